@@ -1,0 +1,372 @@
+//! The JSON file format shared by ground truth and predictions, and its validation.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::EvalError;
+
+/// A set of images with their garment and landmarks: a ground-truth file or a prediction
+/// file, `{"images": [...]}`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSet {
+    /// The images, in file order (the order breaks ties between equal scores).
+    pub images: Vec<ImageRecord>,
+}
+
+/// One image: `{"id": ..., "garment": {...}, "landmarks": [...]}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImageRecord {
+    /// Image id, unique within the file (e.g. `cloA00023`).
+    pub id: String,
+    /// The garment; required in ground truth, may be absent in predictions (counts as wrong).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub garment: Option<GarmentRecord>,
+    /// The landmarks; may be omitted in the file when empty.
+    #[serde(default)]
+    pub landmarks: Vec<LandmarkRecord>,
+}
+
+/// A garment: `{"class": "pants", "box": [x1, y1, x2, y2], "score": 0.93}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GarmentRecord {
+    /// Canonical garment class name (`garm_taxonomy::GARMENT_NAMES`).
+    pub class: String,
+    /// Box corners `[x1, y1, x2, y2]` in pixels, `x1 <= x2`, `y1 <= y2`.
+    #[serde(rename = "box")]
+    pub r#box: [f64; 4],
+    /// Confidence; absent in ground truth, unused by the metrics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<f64>,
+}
+
+/// A landmark point: `{"class": "crotch", "x": 101.5, "y": 88.0, "score": 0.81}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LandmarkRecord {
+    /// Canonical landmark class name (`garm_taxonomy::LANDMARK_NAMES`).
+    pub class: String,
+    /// Horizontal position in pixels.
+    pub x: f64,
+    /// Vertical position in pixels.
+    pub y: f64,
+    /// Confidence; required in predictions (it ranks them), ignored in ground truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<f64>,
+}
+
+impl EvalSet {
+    /// Reads and [validates](Self::validate) a JSON file; errors name `path`.
+    pub fn from_json_file(path: impl AsRef<Path>) -> Result<EvalSet, EvalError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_json_str(&text, &path.display().to_string())
+    }
+
+    /// Parses and [validates](Self::validate) JSON text; errors name `file`.
+    pub fn from_json_str(text: &str, file: &str) -> Result<EvalSet, EvalError> {
+        let set: EvalSet = serde_json::from_str(text).map_err(|source| EvalError::Json {
+            file: file.to_string(),
+            source,
+        })?;
+        set.validate(file)?;
+        Ok(set)
+    }
+
+    /// Checks what holds for both ground truth and predictions: non-empty unique ids,
+    /// canonical class names, finite coordinates and scores, `x1 <= x2` and `y1 <= y2`.
+    /// `source` (a path or label) is named in the error.
+    pub fn validate(&self, source: &str) -> Result<(), EvalError> {
+        let file = || source.to_string();
+        let mut seen = HashSet::new();
+        for (index, image) in self.images.iter().enumerate() {
+            let id = || image.id.clone();
+            if image.id.is_empty() {
+                return Err(EvalError::EmptyId {
+                    index,
+                    file: file(),
+                });
+            }
+            if !seen.insert(image.id.as_str()) {
+                return Err(EvalError::DuplicateImage {
+                    id: id(),
+                    file: file(),
+                });
+            }
+            let non_finite = |what: String| EvalError::NonFinite {
+                what,
+                id: id(),
+                file: file(),
+            };
+            if let Some(garment) = &image.garment {
+                if garm_taxonomy::garment_id(&garment.class).is_none() {
+                    return Err(EvalError::UnknownGarmentClass {
+                        class: garment.class.clone(),
+                        id: id(),
+                        file: file(),
+                    });
+                }
+                if garment.r#box.iter().any(|v| !v.is_finite()) {
+                    return Err(non_finite("garment box".into()));
+                }
+                if garment.score.is_some_and(|s| !s.is_finite()) {
+                    return Err(non_finite("garment score".into()));
+                }
+                let [x1, y1, x2, y2] = garment.r#box;
+                if x2 < x1 || y2 < y1 {
+                    return Err(EvalError::InvertedBox {
+                        box_px: garment.r#box,
+                        id: id(),
+                        file: file(),
+                    });
+                }
+            }
+            for (i, lm) in image.landmarks.iter().enumerate() {
+                if garm_taxonomy::landmark_id(&lm.class).is_none() {
+                    return Err(EvalError::UnknownLandmarkClass {
+                        class: lm.class.clone(),
+                        id: id(),
+                        file: file(),
+                    });
+                }
+                for (name, v) in [("x", Some(lm.x)), ("y", Some(lm.y)), ("score", lm.score)] {
+                    if v.is_some_and(|v| !v.is_finite()) {
+                        return Err(non_finite(format!("landmark {i} ({}) {name}", lm.class)));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks what ground truth needs beyond [`validate`](Self::validate): at least one
+    /// image, and a garment in every image.
+    pub fn validate_ground_truth(&self, source: &str) -> Result<(), EvalError> {
+        self.validate(source)?;
+        if self.images.is_empty() {
+            return Err(EvalError::EmptyGroundTruth {
+                file: source.to_string(),
+            });
+        }
+        match self.images.iter().find(|im| im.garment.is_none()) {
+            Some(im) => Err(EvalError::MissingGtGarment {
+                id: im.id.clone(),
+                file: source.to_string(),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Checks what predictions need beyond [`validate`](Self::validate) against the ground
+    /// truth `gt`: every image id exists in `gt`, every landmark has a score.
+    pub fn validate_predictions(&self, gt: &EvalSet, source: &str) -> Result<(), EvalError> {
+        self.validate(source)?;
+        let gt_ids: HashSet<&str> = gt.images.iter().map(|im| im.id.as_str()).collect();
+        for image in &self.images {
+            if !gt_ids.contains(image.id.as_str()) {
+                return Err(EvalError::ImageNotInGt {
+                    id: image.id.clone(),
+                    file: source.to_string(),
+                });
+            }
+            if let Some((index, lm)) = image
+                .landmarks
+                .iter()
+                .enumerate()
+                .find(|(_, lm)| lm.score.is_none())
+            {
+                return Err(EvalError::MissingLandmarkScore {
+                    index,
+                    class: lm.class.clone(),
+                    id: image.id.clone(),
+                    file: source.to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The images indexed by id (ids are unique after validation).
+    pub fn by_id(&self) -> HashMap<&str, &ImageRecord> {
+        self.images.iter().map(|im| (im.id.as_str(), im)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FILE: &str = "/x/pred.json";
+
+    fn err(text: &str) -> String {
+        EvalSet::from_json_str(text, FILE).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn parses_the_documented_shape() {
+        let set = EvalSet::from_json_str(
+            r#"{"images":[{"id":"cloA00023",
+                "garment":{"class":"pants","box":[1,2,30,40],"score":0.93},
+                "landmarks":[{"class":"crotch","x":101.5,"y":88.0,"score":0.81}]},
+               {"id":"b"}]}"#,
+            FILE,
+        )
+        .unwrap();
+        assert_eq!(set.images.len(), 2);
+        let g = set.images[0].garment.as_ref().unwrap();
+        assert_eq!(
+            (g.class.as_str(), g.r#box, g.score),
+            ("pants", [1.0, 2.0, 30.0, 40.0], Some(0.93))
+        );
+        assert_eq!(set.images[0].landmarks[0].x, 101.5);
+        assert!(set.images[1].garment.is_none() && set.images[1].landmarks.is_empty());
+    }
+
+    #[test]
+    fn serialises_without_absent_fields_and_reads_back() {
+        let set = EvalSet {
+            images: vec![ImageRecord {
+                id: "a".into(),
+                garment: Some(GarmentRecord {
+                    class: "towel".into(),
+                    r#box: [0.0, 0.0, 1.0, 1.0],
+                    score: None,
+                }),
+                landmarks: vec![],
+            }],
+        };
+        let text = serde_json::to_string(&set).unwrap();
+        assert_eq!(
+            text,
+            r#"{"images":[{"id":"a","garment":{"class":"towel","box":[0.0,0.0,1.0,1.0]},"landmarks":[]}]}"#
+        );
+        assert_eq!(EvalSet::from_json_str(&text, FILE).unwrap(), set);
+    }
+
+    #[test]
+    fn unknown_classes_name_class_image_and_file() {
+        assert_eq!(
+            err(r#"{"images":[{"id":"im7","garment":{"class":"sock","box":[0,0,1,1]}}]}"#),
+            r#"unknown garment class "sock" in image "im7" in /x/pred.json"#
+        );
+        assert_eq!(
+            err(r#"{"images":[{"id":"im8","landmarks":[{"class":"left-ear","x":1,"y":2}]}]}"#),
+            r#"unknown landmark class "left-ear" in image "im8" in /x/pred.json"#
+        );
+    }
+
+    #[test]
+    fn duplicate_ids_are_rejected() {
+        assert_eq!(
+            err(r#"{"images":[{"id":"a"},{"id":"b"},{"id":"a"}]}"#),
+            r#"duplicate image id "a" in /x/pred.json"#
+        );
+    }
+
+    #[test]
+    fn non_finite_and_inverted_values_are_rejected() {
+        // JSON has no NaN literal, so build the set in code.
+        let mut set = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","landmarks":[{"class":"crotch","x":1,"y":2,"score":0.5}]}]}"#,
+            FILE,
+        )
+        .unwrap();
+        set.images[0].landmarks[0].y = f64::NAN;
+        assert_eq!(
+            set.validate(FILE).unwrap_err().to_string(),
+            r#"landmark 0 (crotch) y is not a finite number in image "a" in /x/pred.json"#
+        );
+        set.images[0].landmarks[0].y = 2.0;
+        set.images[0].garment = Some(GarmentRecord {
+            class: "polo".into(),
+            r#box: [0.0, f64::INFINITY, 1.0, 1.0],
+            score: None,
+        });
+        assert!(
+            set.validate(FILE)
+                .unwrap_err()
+                .to_string()
+                .starts_with("garment box is not a finite")
+        );
+        // A literal too large for f64 is a JSON error, not an infinity.
+        assert!(
+            err(r#"{"images":[{"id":"a","landmarks":[{"class":"crotch","x":1e999,"y":2}]}]}"#)
+                .starts_with("malformed json in /x/pred.json")
+        );
+        assert!(
+            err(r#"{"images":[{"id":"a","garment":{"class":"polo","box":[5,0,1,1]}}]}"#)
+                .contains("x2 < x1")
+        );
+    }
+
+    #[test]
+    fn malformed_json_and_unknown_keys_name_the_file() {
+        assert_eq!(
+            err(r#"{"images":[{"id":"a",}]}"#),
+            "malformed json in /x/pred.json"
+        );
+        assert_eq!(
+            err(r#"{"images":[{"id":"a","scores":[]}]}"#),
+            "malformed json in /x/pred.json"
+        );
+        let e = EvalSet::from_json_str(r#"{"images":[{"id":"a","scores":[]}]}"#, FILE).unwrap_err();
+        let cause = std::error::Error::source(&e).unwrap().to_string();
+        assert!(cause.contains("unknown field `scores`"), "{cause}");
+    }
+
+    #[test]
+    fn ground_truth_needs_images_and_garments() {
+        let empty = EvalSet::default();
+        assert_eq!(
+            empty
+                .validate_ground_truth("gt.json")
+                .unwrap_err()
+                .to_string(),
+            "the ground truth has no images in gt.json"
+        );
+        let no_garment = EvalSet::from_json_str(r#"{"images":[{"id":"a"}]}"#, "gt.json").unwrap();
+        assert_eq!(
+            no_garment
+                .validate_ground_truth("gt.json")
+                .unwrap_err()
+                .to_string(),
+            r#"ground-truth image "a" has no garment in gt.json"#
+        );
+    }
+
+    #[test]
+    fn predictions_must_refer_to_gt_images_and_carry_scores() {
+        let gt = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","garment":{"class":"polo","box":[0,0,1,1]}}]}"#,
+            "gt.json",
+        )
+        .unwrap();
+        let stray = EvalSet::from_json_str(r#"{"images":[{"id":"zz"}]}"#, FILE).unwrap();
+        assert_eq!(
+            stray
+                .validate_predictions(&gt, FILE)
+                .unwrap_err()
+                .to_string(),
+            r#"prediction for image "zz" which is not in the ground truth in /x/pred.json"#
+        );
+        let unscored = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","landmarks":[{"class":"crotch","x":1,"y":2}]}]}"#,
+            FILE,
+        )
+        .unwrap();
+        assert_eq!(
+            unscored
+                .validate_predictions(&gt, FILE)
+                .unwrap_err()
+                .to_string(),
+            r#"predicted landmark 0 (crotch) has no score in image "a" in /x/pred.json"#
+        );
+    }
+}

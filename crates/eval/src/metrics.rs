@@ -1,0 +1,243 @@
+//! [`evaluate`]: all metrics of one prediction set against its ground truth, as the
+//! [`Metrics`] record that `garm-eval --json` prints.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::classification::garment_errors;
+use crate::matching::landmark_ap;
+use crate::pck::pck;
+use crate::{EvalError, EvalSet};
+
+/// The evaluation's parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalConfig {
+    /// Side in pixels of the square that stands for a landmark in AP matching.
+    pub landmark_box: f64,
+    /// PCK thresholds, as fractions of the ground-truth garment box's longer side.
+    pub pck_thresholds: Vec<f64>,
+}
+
+impl EvalConfig {
+    /// The paper's setting: 26-px landmark squares (the anchor size), PCK at 0.05 and 0.1.
+    pub fn paper() -> EvalConfig {
+        EvalConfig {
+            landmark_box: 26.0,
+            pck_thresholds: vec![0.05, 0.1],
+        }
+    }
+
+    fn check(&self) -> Result<(), EvalError> {
+        if !(self.landmark_box.is_finite() && self.landmark_box > 0.0) {
+            return Err(EvalError::InvalidConfig {
+                reason: format!(
+                    "landmark box side must be a positive number, got {}",
+                    self.landmark_box
+                ),
+            });
+        }
+        if let Some(t) = self
+            .pck_thresholds
+            .iter()
+            .find(|t| !(t.is_finite() && **t >= 0.0))
+        {
+            return Err(EvalError::InvalidConfig {
+                reason: format!("pck threshold must be a non-negative number, got {t}"),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+/// All metrics of a prediction set; serialises to
+/// `{"images", "classification_error", "cls_loc_error", "map_11pt", "map_all", "ap_11pt",
+/// "ap_all", "pck"}` in that order, maps sorted by key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Number of ground-truth images.
+    pub images: usize,
+    /// Share of images with a wrong or missing predicted garment class.
+    pub classification_error: f64,
+    /// Share of images with a wrong class or a garment box IoU below 0.5.
+    pub cls_loc_error: f64,
+    /// Mean of `ap_11pt` over the landmark classes present in the ground truth; `None`
+    /// (JSON `null`) when the ground truth has no landmarks.
+    pub map_11pt: Option<f64>,
+    /// Mean of `ap_all`, as `map_11pt`.
+    pub map_all: Option<f64>,
+    /// VOC2007 11-point AP per landmark class present in the ground truth.
+    pub ap_11pt: BTreeMap<String, f64>,
+    /// VOC2010 all-point AP per landmark class present in the ground truth.
+    pub ap_all: BTreeMap<String, f64>,
+    /// PCK per threshold, keyed by [`pck_key`] (`"0.05"`, `"0.1"`); `None` when the ground
+    /// truth has no landmarks.
+    pub pck: BTreeMap<String, Option<f64>>,
+}
+
+impl Metrics {
+    /// PCK at `threshold`, if it was computed and defined.
+    pub fn pck_at(&self, threshold: f64) -> Option<f64> {
+        self.pck.get(&pck_key(threshold)).copied().flatten()
+    }
+}
+
+/// The key of a PCK threshold in [`Metrics::pck`]: its shortest decimal form (`0.05`, `0.1`).
+pub fn pck_key(threshold: f64) -> String {
+    format!("{threshold}")
+}
+
+/// Scores `pred` against `gt`. Checks `gt` with [`EvalSet::validate_ground_truth`] and `pred`
+/// with [`EvalSet::validate_predictions`] (errors name `<ground truth>` / `<predictions>`;
+/// callers that read files should run those checks with the paths first) and `config`.
+pub fn evaluate(gt: &EvalSet, pred: &EvalSet, config: &EvalConfig) -> Result<Metrics, EvalError> {
+    config.check()?;
+    gt.validate_ground_truth("<ground truth>")?;
+    pred.validate_predictions(gt, "<predictions>")?;
+    let garment = garment_errors(gt, pred);
+    let per_class = landmark_ap(gt, pred, config.landmark_box);
+    let mean = |f: fn(&crate::ClassAp) -> f64| {
+        (!per_class.is_empty())
+            .then(|| per_class.values().map(f).sum::<f64>() / per_class.len() as f64)
+    };
+    Ok(Metrics {
+        images: garment.images,
+        classification_error: garment.classification_error,
+        cls_loc_error: garment.cls_loc_error,
+        map_11pt: mean(|c| c.ap_11pt),
+        map_all: mean(|c| c.ap_all),
+        ap_11pt: per_class
+            .iter()
+            .map(|(k, c)| (k.to_string(), c.ap_11pt))
+            .collect(),
+        ap_all: per_class
+            .iter()
+            .map(|(k, c)| (k.to_string(), c.ap_all))
+            .collect(),
+        pck: config
+            .pck_thresholds
+            .iter()
+            .map(|&t| (pck_key(t), pck(gt, pred, t)))
+            .collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(text: &str) -> EvalSet {
+        EvalSet::from_json_str(text, "test").unwrap()
+    }
+
+    const GT: &str = r#"{"images":[
+        {"id":"a","garment":{"class":"pants","box":[0,0,200,100]},
+         "landmarks":[{"class":"crotch","x":100,"y":50},{"class":"top-left","x":0,"y":0}]},
+        {"id":"b","garment":{"class":"towel","box":[0,0,100,100]},
+         "landmarks":[{"class":"top-left","x":10,"y":10}]}]}"#;
+
+    fn scored(gt: &EvalSet) -> EvalSet {
+        let mut pred = gt.clone();
+        for im in &mut pred.images {
+            im.garment.as_mut().unwrap().score = Some(0.9);
+            for lm in &mut im.landmarks {
+                lm.score = Some(0.8);
+            }
+        }
+        pred
+    }
+
+    #[test]
+    fn perfect_prediction_scores_zero_errors_and_ap_one() {
+        let gt = set(GT);
+        let m = evaluate(&gt, &scored(&gt), &EvalConfig::paper()).unwrap();
+        assert_eq!(m.images, 2);
+        assert_eq!((m.classification_error, m.cls_loc_error), (0.0, 0.0));
+        assert_eq!((m.map_11pt, m.map_all), (Some(1.0), Some(1.0)));
+        assert_eq!(
+            m.ap_all.keys().map(String::as_str).collect::<Vec<_>>(),
+            vec!["crotch", "top-left"]
+        );
+        assert_eq!((m.pck_at(0.05), m.pck_at(0.1)), (Some(1.0), Some(1.0)));
+    }
+
+    #[test]
+    fn map_averages_present_classes_including_zero_ones() {
+        // Predict only crotch (perfectly): crotch AP 1, top-left has GT but no predictions,
+        // AP 0; hood-top is predicted but has no GT, so it is left out.
+        // map = (1 + 0) / 2 = 0.5 for both interpolations.
+        let gt = set(GT);
+        let pred = set(
+            r#"{"images":[{"id":"a","garment":{"class":"pants","box":[0,0,200,100]},
+            "landmarks":[{"class":"crotch","x":100,"y":50,"score":0.9},
+                         {"class":"hood-top","x":5,"y":5,"score":0.9}]}]}"#,
+        );
+        let m = evaluate(&gt, &pred, &EvalConfig::paper()).unwrap();
+        assert_eq!(m.ap_11pt.get("top-left"), Some(&0.0));
+        assert!(!m.ap_11pt.contains_key("hood-top"));
+        assert_eq!((m.map_11pt, m.map_all), (Some(0.5), Some(0.5)));
+        // Image b has no prediction: wrong class -> 1/2 for both garment errors.
+        assert_eq!((m.classification_error, m.cls_loc_error), (0.5, 0.5));
+        // 1 of 3 GT landmarks found.
+        assert_eq!(m.pck_at(0.1), Some(1.0 / 3.0));
+    }
+
+    #[test]
+    fn json_keys_and_order_match_the_issue() {
+        let gt = set(GT);
+        let m = evaluate(&gt, &scored(&gt), &EvalConfig::paper()).unwrap();
+        let text = serde_json::to_string(&m).unwrap();
+        assert_eq!(
+            text,
+            r#"{"images":2,"classification_error":0.0,"cls_loc_error":0.0,"map_11pt":1.0,"map_all":1.0,"ap_11pt":{"crotch":1.0,"top-left":1.0},"ap_all":{"crotch":1.0,"top-left":1.0},"pck":{"0.05":1.0,"0.1":1.0}}"#
+        );
+        let back: Metrics = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, m);
+    }
+
+    #[test]
+    fn no_landmarks_in_gt_gives_null_map_and_pck() {
+        let gt = set(r#"{"images":[{"id":"a","garment":{"class":"polo","box":[0,0,10,10]}}]}"#);
+        let m = evaluate(&gt, &gt, &EvalConfig::paper()).unwrap();
+        assert_eq!((m.map_11pt, m.map_all, m.pck_at(0.05)), (None, None, None));
+        assert!(m.ap_all.is_empty());
+        assert!(
+            serde_json::to_string(&m)
+                .unwrap()
+                .contains(r#""map_11pt":null"#)
+        );
+    }
+
+    #[test]
+    fn invalid_inputs_are_errors() {
+        let gt = set(GT);
+        let stray = set(r#"{"images":[{"id":"zz"}]}"#);
+        let e = evaluate(&gt, &stray, &EvalConfig::paper()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            r#"prediction for image "zz" which is not in the ground truth in <predictions>"#
+        );
+        let bad = EvalConfig {
+            landmark_box: 0.0,
+            ..EvalConfig::paper()
+        };
+        assert!(matches!(
+            evaluate(&gt, &gt, &bad),
+            Err(EvalError::InvalidConfig { .. })
+        ));
+        let bad = EvalConfig {
+            pck_thresholds: vec![f64::NAN],
+            ..EvalConfig::paper()
+        };
+        assert!(matches!(
+            evaluate(&gt, &gt, &bad),
+            Err(EvalError::InvalidConfig { .. })
+        ));
+    }
+}

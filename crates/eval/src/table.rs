@@ -1,0 +1,132 @@
+//! Human-readable tables of [`Metrics`]: a summary and the per-landmark AP table in the
+//! row order of the paper's appendix (`garm_taxonomy::PAPER_LANDMARK_ROWS`).
+
+use std::fmt::Write;
+
+use crate::Metrics;
+
+fn percent(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_string(), |v| format!("{:.1}", 100.0 * v))
+}
+
+/// The summary: image count, the two garment error rates, both mAPs and each PCK, in percent.
+pub fn summary_table(m: &Metrics) -> String {
+    let mut rows = vec![
+        ("images".to_string(), m.images.to_string()),
+        (
+            "classification error (%)".into(),
+            percent(Some(m.classification_error)),
+        ),
+        (
+            "classification+localization error (%)".into(),
+            percent(Some(m.cls_loc_error)),
+        ),
+        ("landmark mAP, 11-point (%)".into(), percent(m.map_11pt)),
+        ("landmark mAP, all-point (%)".into(), percent(m.map_all)),
+    ];
+    let mut pck: Vec<(f64, &String, Option<f64>)> = m
+        .pck
+        .iter()
+        .map(|(k, v)| (k.parse().unwrap_or(f64::NAN), k, *v))
+        .collect();
+    pck.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows.extend(
+        pck.into_iter()
+            .map(|(_, k, v)| (format!("PCK@{k} (%)"), percent(v))),
+    );
+    let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
+    let mut out = String::new();
+    for (k, v) in rows {
+        writeln!(out, "{k:<width$}  {v:>6}").unwrap();
+    }
+    out
+}
+
+/// The per-landmark table: a `mean AP` row, then one row per landmark class in the
+/// paper's order with its label, AP 11-point and AP all-point in percent; `-` for a class
+/// without ground truth.
+pub fn landmark_table(m: &Metrics) -> String {
+    let mut out = String::new();
+    writeln!(
+        out,
+        "{:<20}  {:>9}  {:>9}",
+        "landmark", "AP 11-pt", "AP all"
+    )
+    .unwrap();
+    writeln!(
+        out,
+        "{:<20}  {:>9}  {:>9}",
+        "mean AP",
+        percent(m.map_11pt),
+        percent(m.map_all)
+    )
+    .unwrap();
+    for (name, label) in garm_taxonomy::PAPER_LANDMARK_ROWS {
+        let ap11 = percent(m.ap_11pt.get(name).copied());
+        let ap_all = percent(m.ap_all.get(name).copied());
+        writeln!(out, "{label:<20}  {ap11:>9}  {ap_all:>9}").unwrap();
+    }
+    out
+}
+
+/// [`summary_table`], a blank line, then [`landmark_table`].
+pub fn render(m: &Metrics) -> String {
+    format!("{}\n{}", summary_table(m), landmark_table(m))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+
+    fn metrics() -> Metrics {
+        Metrics {
+            images: 300,
+            classification_error: 0.0,
+            cls_loc_error: 0.178,
+            map_11pt: Some(0.5),
+            map_all: Some(0.25),
+            ap_11pt: BTreeMap::from([("crotch".into(), 0.343), ("left-leg-outer".into(), 0.657)]),
+            ap_all: BTreeMap::from([("crotch".into(), 0.351), ("left-leg-outer".into(), 0.149)]),
+            pck: BTreeMap::from([("0.1".into(), Some(0.83)), ("0.05".into(), Some(0.61))]),
+        }
+    }
+
+    #[test]
+    fn summary_lists_values_in_percent_with_pck_in_numeric_order() {
+        let s = summary_table(&metrics());
+        let lines: Vec<&str> = s.lines().collect();
+        assert_eq!(lines.len(), 7);
+        assert!(
+            lines[2].starts_with("classification+localization error (%)")
+                && lines[2].ends_with("17.8")
+        );
+        assert!(lines[5].starts_with("PCK@0.05 (%)") && lines[5].ends_with("61.0"));
+        assert!(lines[6].starts_with("PCK@0.1 (%)") && lines[6].ends_with("83.0"));
+    }
+
+    #[test]
+    fn landmark_rows_follow_the_paper_order_with_dashes_for_absent_classes() {
+        let t = landmark_table(&metrics());
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 2 + 27);
+        assert_eq!(
+            lines[1].split_whitespace().collect::<Vec<_>>(),
+            ["mean", "AP", "50.0", "25.0"]
+        );
+        assert_eq!(
+            lines[2].split_whitespace().collect::<Vec<_>>(),
+            ["Left", "leg", "outer", "65.7", "14.9"]
+        );
+        assert_eq!(
+            lines[3].split_whitespace().collect::<Vec<_>>(),
+            ["Left", "leg", "inner", "-", "-"]
+        );
+        assert_eq!(
+            lines[4].split_whitespace().collect::<Vec<_>>(),
+            ["Crotch", "34.3", "35.1"]
+        );
+        assert!(lines[28].starts_with("Fold 2"));
+    }
+}
