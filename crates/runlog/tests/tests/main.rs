@@ -1,0 +1,6 @@
+//! End-to-end tests of the run-log crate: write, read back, cut, recover, resume.
+
+mod common;
+mod resume;
+mod round_trip;
+mod truncation;
