@@ -1,1 +1,57 @@
-fn main() {}
+//! `cargo xtask`: the command line of the pipeline in the `xtask` library.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use xtask::{Pipeline, augment, build_binaries, context, import, report, reproduce, split, synth, train};
+
+/// Workspace automation for GarmNet.
+#[derive(Parser, Debug)]
+#[command(about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Run every stage: synth (or import of --data), split, augment, train x4, report.
+    Reproduce(Pipeline),
+    /// Make the synthetic CTU dataset of the profile.
+    Synth(Pipeline),
+    /// Import the CTU tree (synthetic or --data) into a bundle.
+    Import(Pipeline),
+    /// Split the bundle into train and validation.
+    Split(Pipeline),
+    /// Make the balanced, noise-augmented bundle for the `ad` ablation.
+    Augment(Pipeline),
+    /// Train the four ablations (x --seeds).
+    Train(Pipeline),
+    /// Regenerate the report from the run logs.
+    Report(Pipeline),
+}
+
+fn main() {
+    if let Err(err) = run() {
+        eprintln!("error: {err}");
+        for cause in err.chain().skip(1) {
+            eprintln!("  caused by: {cause}");
+        }
+        std::process::exit(1);
+    }
+}
+
+fn run() -> Result<()> {
+    let cli = Cli::parse();
+    let (p, stage): (Pipeline, fn(&xtask::Ctx) -> Result<()>) = match cli.command {
+        Cmd::Reproduce(p) => (p, |c| reproduce(c).map(drop)),
+        Cmd::Synth(p) => (p, synth),
+        Cmd::Import(p) => (p, import),
+        Cmd::Split(p) => (p, split),
+        Cmd::Augment(p) => (p, augment),
+        Cmd::Train(p) => (p, train),
+        Cmd::Report(p) => (p, report),
+    };
+    let ctx = context(&p)?;
+    build_binaries(&ctx)?;
+    stage(&ctx)
+}

@@ -1,0 +1,355 @@
+//! `cargo xtask`: the whole GarmNet pipeline end to end, stage by stage (library part,
+//! also used by the workspace end-to-end test in `tests/`).
+//!
+//! The xtask links none of the workspace crates: it builds the binaries (`garm-data`,
+//! `garm`, `garm-report`) in release mode once and calls them, so it compiles in seconds.
+//!
+//! Stages, each also a subcommand: `synth` (the embedded default dataset, when no
+//! `--data` is given) -> `import` -> `split` -> `augment` -> `train` (four ablations x
+//! seeds) -> `report`. A stage whose outputs exist and whose inputs are unchanged (a stamp
+//! file records a fingerprint of its inputs) is skipped, so a rerun after an interruption
+//! continues where it stopped; an interrupted training run is resumed from its checkpoint.
+
+use std::collections::hash_map::DefaultHasher;
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::Value;
+
+/// Options shared by every stage.
+#[derive(Args, Debug, Clone)]
+pub struct Pipeline {
+    /// Profile: configs/PROFILE.json (training) and configs/PROFILE.pipeline.json (data).
+    #[arg(long, default_value = "quick")]
+    pub profile: String,
+    /// A real CTU tree to import instead of the synthetic dataset.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Output folder (default: runs/PROFILE).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Train every ablation this many times with seeds 0..N.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// Rerun the stages even when their stamps match.
+    #[arg(long)]
+    pub force: bool,
+    /// Use the binaries in this folder instead of building them with cargo.
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+}
+
+pub struct Ctx {
+    root: PathBuf,
+    bin: PathBuf,
+    build: bool,
+    out: PathBuf,
+    profile: String,
+    train_config: PathBuf,
+    pipeline: Value,
+    data: Option<PathBuf>,
+    seeds: u64,
+    force: bool,
+}
+
+const ABLATIONS: [&str; 4] = ["base", "sc", "bridge", "ad"];
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
+}
+
+/// Resolves the profile files and output folders of a pipeline.
+pub fn context(p: &Pipeline) -> Result<Ctx> {
+    let root = workspace_root();
+    let configs = root.join("configs");
+    let train_config = configs.join(format!("{}.json", p.profile));
+    let pipeline_path = configs.join(format!("{}.pipeline.json", p.profile));
+    if !train_config.exists() || !pipeline_path.exists() {
+        bail!(
+            "unknown profile {:?}: expected {} and {}",
+            p.profile,
+            train_config.display(),
+            pipeline_path.display()
+        );
+    }
+    let text = std::fs::read_to_string(&pipeline_path)
+        .with_context(|| format!("cannot read {}", pipeline_path.display()))?;
+    let pipeline: Value =
+        serde_json::from_str(&text).with_context(|| format!("invalid JSON in {}", pipeline_path.display()))?;
+    if p.seeds == 0 {
+        bail!("--seeds must be at least 1");
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    Ok(Ctx {
+        out: p.out.clone().unwrap_or_else(|| root.join("runs").join(&p.profile)),
+        build: p.bin_dir.is_none(),
+        bin: p.bin_dir.clone().unwrap_or_else(|| target.join("release")),
+        root,
+        profile: p.profile.clone(),
+        train_config,
+        pipeline,
+        data: p.data.clone(),
+        seeds: p.seeds,
+        force: p.force,
+    })
+}
+
+/// Builds the workspace binaries in release mode (unless a binary folder was given).
+pub fn build_binaries(ctx: &Ctx) -> Result<()> {
+    if !ctx.build {
+        return Ok(());
+    }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = Command::new(cargo)
+        .current_dir(&ctx.root)
+        .args(["build", "--release", "--quiet", "-p", "garm-data", "-p", "garm-model", "-p", "garm-report", "--bins"])
+        .status()
+        .context("cannot run cargo build")?;
+    if !status.success() {
+        bail!("cargo build of the workspace binaries failed");
+    }
+    Ok(())
+}
+
+fn get_u64(v: &Value, key: &str) -> Result<u64> {
+    v.get(key)
+        .and_then(Value::as_u64)
+        .with_context(|| format!("pipeline config needs a number `{key}`"))
+}
+
+fn fingerprint(parts: &[String]) -> String {
+    let mut h = DefaultHasher::new();
+    parts.hash(&mut h);
+    format!("{:016x}", h.finish())
+}
+
+fn file_text(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_default()
+}
+
+/// Runs `stage` unless its stamp matches `inputs` and `output` exists.
+fn staged(ctx: &Ctx, stage: &str, output: &Path, inputs: &[String], work: impl FnOnce() -> Result<()>) -> Result<()> {
+    let stamps = ctx.out.join(".stamps");
+    let stamp = stamps.join(format!("{stage}.stamp"));
+    let fp = fingerprint(inputs);
+    if !ctx.force && output.exists() && file_text(&stamp).trim() == fp {
+        println!("== {stage}: up to date, skipped ({})", output.display());
+        return Ok(());
+    }
+    println!("== {stage}");
+    let t = Instant::now();
+    work()?;
+    std::fs::create_dir_all(&stamps).with_context(|| format!("cannot create {}", stamps.display()))?;
+    std::fs::write(&stamp, fp).with_context(|| format!("cannot write {}", stamp.display()))?;
+    println!("== {stage}: done in {:.1} s", t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn exec(ctx: &Ctx, bin: &str, args: &[String]) -> Result<()> {
+    let path = ctx.bin.join(bin);
+    println!("$ {} {}", bin, args.join(" "));
+    let status = Command::new(&path)
+        .args(args)
+        .current_dir(&ctx.root)
+        .status()
+        .with_context(|| format!("cannot run {}", path.display()))?;
+    if !status.success() {
+        bail!("{bin} failed ({status})");
+    }
+    Ok(())
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn ctu_dir(ctx: &Ctx) -> PathBuf {
+    ctx.data.clone().unwrap_or_else(|| ctx.out.join("data").join("ctu"))
+}
+
+fn bundle_dir(ctx: &Ctx) -> PathBuf {
+    ctx.out.join("data").join("bundle")
+}
+
+fn augmented_dir(ctx: &Ctx) -> PathBuf {
+    ctx.out.join("data").join("augmented")
+}
+
+/// Stage: the synthetic CTU dataset.
+pub fn synth(ctx: &Ctx) -> Result<()> {
+    let p = &ctx.pipeline;
+    let args = vec![
+        "synth".into(),
+        "--out".into(),
+        s(&ctu_dir(ctx)),
+        "--count".into(),
+        get_u64(p, "synth_count")?.to_string(),
+        "--seed".into(),
+        get_u64(p, "seed")?.to_string(),
+        "--width".into(),
+        get_u64(p, "synth_width_px")?.to_string(),
+        "--height".into(),
+        get_u64(p, "synth_height_px")?.to_string(),
+        "--force".into(),
+    ];
+    staged(ctx, "synth", &ctu_dir(ctx), &args, || exec(ctx, "garm-data", &args))
+}
+
+/// Stage: CTU tree to bundle.
+pub fn import(ctx: &Ctx) -> Result<()> {
+    let args = vec![
+        "import".into(),
+        "--ctu".into(),
+        s(&ctu_dir(ctx)),
+        "--out".into(),
+        s(&bundle_dir(ctx)),
+        "--size".into(),
+        get_u64(&ctx.pipeline, "import_size_px")?.to_string(),
+        "--force".into(),
+    ];
+    let mut inputs = args.clone();
+    inputs.push(file_text(&ctx.out.join(".stamps/synth.stamp")));
+    staged(ctx, "import", &bundle_dir(ctx), &inputs, || exec(ctx, "garm-data", &args))
+}
+
+/// Stage: train/validation split.
+pub fn split(ctx: &Ctx) -> Result<()> {
+    let bundle = bundle_dir(ctx);
+    let args = vec![
+        "split".into(),
+        s(&bundle),
+        "--val".into(),
+        get_u64(&ctx.pipeline, "val_count")?.to_string(),
+        "--seed".into(),
+        get_u64(&ctx.pipeline, "seed")?.to_string(),
+        "--stratify".into(),
+        "--force".into(),
+    ];
+    let mut inputs = args.clone();
+    inputs.push(file_text(&ctx.out.join(".stamps/import.stamp")));
+    staged(ctx, "split", &bundle.join("split.parquet"), &inputs, || exec(ctx, "garm-data", &args))
+}
+
+/// Stage: the augmented bundle of `ad`.
+pub fn augment(ctx: &Ctx) -> Result<()> {
+    let mut args: Vec<String> = vec![
+        "augment".into(),
+        s(&bundle_dir(ctx)),
+        "--out".into(),
+        s(&augmented_dir(ctx)),
+        "--seed".into(),
+        get_u64(&ctx.pipeline, "seed")?.to_string(),
+        "--force".into(),
+    ];
+    for a in ctx
+        .pipeline
+        .get("augment_args")
+        .and_then(Value::as_array)
+        .context("pipeline config needs a list `augment_args`")?
+    {
+        args.push(a.as_str().context("augment_args are strings")?.to_string());
+    }
+    let mut inputs = args.clone();
+    inputs.push(file_text(&ctx.out.join(".stamps/split.stamp")));
+    staged(ctx, "augment", &augmented_dir(ctx), &inputs, || exec(ctx, "garm-data", &args))
+}
+
+/// Stage: the four ablations x seeds.
+pub fn train(ctx: &Ctx) -> Result<()> {
+    let config_text = file_text(&ctx.train_config);
+    for seed in 0..ctx.seeds {
+        for ablation in ABLATIONS {
+            let run = ctx.out.join(format!("{ablation}-s{seed}"));
+            let data = if ablation == "ad" { augmented_dir(ctx) } else { bundle_dir(ctx) };
+            let upstream = if ablation == "ad" { "augment" } else { "split" };
+            let inputs = vec![
+                config_text.clone(),
+                ablation.to_string(),
+                seed.to_string(),
+                file_text(&ctx.out.join(format!(".stamps/{upstream}.stamp"))),
+            ];
+            let stage = format!("train-{ablation}-s{seed}");
+            let mut args = vec![
+                "train".into(),
+                "--data".into(),
+                s(&data),
+                "--ablation".into(),
+                ablation.into(),
+                "--config".into(),
+                s(&ctx.train_config),
+                "--out".into(),
+                s(&run),
+                "--seed".into(),
+                seed.to_string(),
+            ];
+            let stamp = ctx.out.join(".stamps").join(format!("{stage}.stamp"));
+            let stamp_matches = file_text(&stamp).trim() == fingerprint(&inputs);
+            let finished = run.join("model.bpk").exists();
+            if !ctx.force && finished && stamp_matches {
+                println!("== {stage}: up to date, skipped ({})", run.display());
+                continue;
+            }
+            if run.exists() {
+                if !ctx.force && run.join("checkpoint").exists() && (stamp_matches || !stamp.exists()) {
+                    println!("== {stage}: resuming the interrupted run");
+                    args.push("--resume".into());
+                } else {
+                    std::fs::remove_dir_all(&run).with_context(|| format!("cannot clear {}", run.display()))?;
+                }
+            }
+            // Record the stamp before training so that an interrupted run is recognised.
+            std::fs::create_dir_all(stamp.parent().expect("stamp folder"))?;
+            std::fs::write(&stamp, fingerprint(&inputs))?;
+            let t = Instant::now();
+            println!("== {stage}");
+            exec(ctx, "garm", &args)?;
+            println!("== {stage}: done in {:.1} s", t.elapsed().as_secs_f64());
+        }
+    }
+    Ok(())
+}
+
+/// Stage: the report from the run logs.
+pub fn report(ctx: &Ctx) -> Result<()> {
+    let out = ctx.out.join("report");
+    let args = vec!["--runs".into(), s(&ctx.out), "--out".into(), s(&out), "--force".into()];
+    println!("== report");
+    exec(ctx, "garm-report", &args)
+}
+
+/// Every stage in order; returns the report's index.
+pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
+    let started = Instant::now();
+    if ctx.data.is_none() {
+        synth(ctx)?;
+    }
+    import(ctx)?;
+    split(ctx)?;
+    augment(ctx)?;
+    train(ctx)?;
+    report(ctx)?;
+    let index = ctx.out.join("report").join("index.md");
+    println!(
+        "reproduce ({}) finished in {:.1} min: {}",
+        ctx.profile,
+        started.elapsed().as_secs_f64() / 60.0,
+        index.display()
+    );
+    Ok(index)
+}
+
+impl Ctx {
+    /// The output folder.
+    pub fn out(&self) -> &Path {
+        &self.out
+    }
+}
