@@ -1,0 +1,1 @@
+//! Holds no code: the workspace end-to-end test lives in `reproduce.rs`.
