@@ -1,0 +1,175 @@
+//! Class balancing by repetition: per-class repeat factors, computed from a class
+//! histogram (`auto`) or parsed from `pants=1,polo=2,...`.
+
+use garm_taxonomy::{GARMENT_NAMES, N_GARMENTS};
+
+/// The repeat factors of the original GarmNet code, in class-id order
+/// (`pants, polo, hoody, tshirt, tshirt-long, polo-long, towel, skirt, bluse`).
+pub const ORIGINAL_FACTORS: [u32; N_GARMENTS] = [1, 2, 5, 3, 3, 5, 6, 8, 8];
+
+/// Errors of [`parse_factors`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BalanceError {
+    /// The text lists no factor at all.
+    #[error("no repeat factors given (expected e.g. \"pants=1,polo=2\")")]
+    Empty,
+    /// An entry is not of the form `class=factor`.
+    #[error("repeat factor entry \"{entry}\" is not of the form class=factor")]
+    Malformed {
+        /// The offending entry.
+        entry: String,
+    },
+    /// The class name is not one of the nine garment classes.
+    #[error("unknown garment class \"{name}\" in repeat factors (known: {known})")]
+    UnknownClass {
+        /// The unknown name.
+        name: String,
+        /// The known names, comma separated.
+        known: String,
+    },
+    /// The factor is not a whole number >= 0.
+    #[error("repeat factor \"{value}\" of class {class} is not a whole number >= 0")]
+    BadFactor {
+        /// The class.
+        class: String,
+        /// The text given as factor.
+        value: String,
+    },
+    /// A class is listed twice.
+    #[error("garment class {class} is listed twice in repeat factors")]
+    Duplicate {
+        /// The class.
+        class: String,
+    },
+}
+
+/// Repeat factors that make the classes as even as whole repeats allow: class `c`
+/// with `n_c > 0` samples gets `max(1, round(n_max / n_c))`, the whole number that
+/// brings `f * n_c` closest to the largest class count `n_max` (ties round half
+/// up). A class with no sample gets 1 (repeating nothing changes nothing, and 1 is
+/// the neutral factor for explicit lists too).
+pub fn auto_factors(counts: &[usize; N_GARMENTS]) -> [u32; N_GARMENTS] {
+    let max = counts.iter().copied().max().unwrap_or(0);
+    counts.map(|n| {
+        if n == 0 {
+            1
+        } else {
+            ((max as f64 / n as f64).round() as u32).max(1)
+        }
+    })
+}
+
+/// Parses `class=factor` entries separated by commas (spaces allowed), e.g.
+/// `pants=1,polo=2,hoody=5`. Classes not listed get factor 1. A factor of 0 drops
+/// the class from the augmented set.
+pub fn parse_factors(s: &str) -> Result<[u32; N_GARMENTS], BalanceError> {
+    let mut factors = [1u32; N_GARMENTS];
+    let mut seen = [false; N_GARMENTS];
+    let mut any = false;
+    for entry in s.split(',').map(str::trim).filter(|e| !e.is_empty()) {
+        any = true;
+        let Some((name, value)) = entry.split_once('=') else {
+            return Err(BalanceError::Malformed {
+                entry: entry.to_string(),
+            });
+        };
+        let (name, value) = (name.trim(), value.trim());
+        let Some(id) = garm_taxonomy::garment_id(name) else {
+            return Err(BalanceError::UnknownClass {
+                name: name.to_string(),
+                known: GARMENT_NAMES.join(", "),
+            });
+        };
+        if seen[id] {
+            return Err(BalanceError::Duplicate {
+                class: name.to_string(),
+            });
+        }
+        seen[id] = true;
+        factors[id] = value.parse().map_err(|_| BalanceError::BadFactor {
+            class: name.to_string(),
+            value: value.to_string(),
+        })?;
+    }
+    if !any {
+        return Err(BalanceError::Empty);
+    }
+    Ok(factors)
+}
+
+/// Class counts after repeating each class `factors[c]` times.
+pub fn balanced_counts(
+    counts: &[usize; N_GARMENTS],
+    factors: &[u32; N_GARMENTS],
+) -> [usize; N_GARMENTS] {
+    std::array::from_fn(|c| counts[c] * factors[c] as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_factors_match_a_hand_computation() {
+        // Largest class 200 (pants). 200/100 = 2; 200/40 = 5; 200/70 = 2.857 -> 3;
+        // 200/65 = 3.08 -> 3; 200/45 = 4.44 -> 4; 200/33 = 6.06 -> 6;
+        // 200/23 = 8.70 -> 9; 200/0 -> 1 (empty class); 200/180 = 1.11 -> 1.
+        let counts = [200, 100, 40, 70, 65, 45, 33, 23, 0];
+        assert_eq!(auto_factors(&counts), [1, 2, 5, 3, 3, 4, 6, 9, 1]);
+        let counts = [10, 180, 200, 199, 101, 99, 150, 60, 201];
+        // 201/10 = 20.1 -> 20; 201/180 = 1.12 -> 1; 201/101 = 1.99 -> 2;
+        // 201/99 = 2.03 -> 2; 201/150 = 1.34 -> 1; 201/60 = 3.35 -> 3.
+        assert_eq!(auto_factors(&counts), [20, 1, 1, 1, 2, 2, 1, 3, 1]);
+        assert_eq!(auto_factors(&[0; 9]), [1; 9]);
+    }
+
+    #[test]
+    fn auto_factors_even_out_the_counts() {
+        let counts = [200, 100, 40, 70, 65, 45, 33, 23, 7];
+        let after = balanced_counts(&counts, &auto_factors(&counts));
+        // Every class ends within half a repeat of the largest one: |f n - max| <= n/2.
+        for c in 0..9 {
+            assert!((after[c] as i64 - 200).unsigned_abs() as usize <= counts[c].div_ceil(2));
+        }
+    }
+
+    #[test]
+    fn explicit_factors_parse() {
+        assert_eq!(
+            parse_factors(
+                "pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8"
+            )
+            .unwrap(),
+            ORIGINAL_FACTORS
+        );
+        // Missing classes default to 1, spaces are allowed, 0 drops a class.
+        assert_eq!(
+            parse_factors(" skirt = 4 , towel=0 ").unwrap(),
+            [1, 1, 1, 1, 1, 1, 0, 4, 1]
+        );
+    }
+
+    #[test]
+    fn bad_factor_lists_are_rejected_with_the_culprit_named() {
+        let e = parse_factors("pants=1,blouse=2").unwrap_err();
+        assert!(matches!(&e, BalanceError::UnknownClass { name, .. } if name == "blouse"));
+        assert!(e.to_string().contains("\"blouse\""));
+        assert!(matches!(
+            parse_factors("pants"),
+            Err(BalanceError::Malformed { .. })
+        ));
+        assert!(matches!(
+            parse_factors("pants=-1"),
+            Err(BalanceError::BadFactor { .. })
+        ));
+        assert!(matches!(
+            parse_factors("pants=1.5"),
+            Err(BalanceError::BadFactor { .. })
+        ));
+        assert!(matches!(
+            parse_factors("polo=1,polo=2"),
+            Err(BalanceError::Duplicate { .. })
+        ));
+        assert_eq!(parse_factors(" , "), Err(BalanceError::Empty));
+    }
+}

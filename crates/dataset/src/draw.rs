@@ -1,0 +1,330 @@
+//! Drawing a sample for `garm-data show`: landmarks (one colour per landmark class,
+//! with their names), the garment box and the class label, with small primitives
+//! (lines, discs, rectangles, text in an embedded 5x7 bitmap font) for reuse.
+
+use image::{Rgb, RgbImage};
+
+use crate::sample::LandmarkPoint;
+
+/// Glyph width and height of the embedded font, in font pixels.
+pub const GLYPH_W: u32 = 5;
+/// Glyph height of the embedded font, in font pixels.
+pub const GLYPH_H: u32 = 7;
+
+/// The embedded 5x7 font, drawn by hand: lower-case letters, digits and
+/// ` #%()+,-./:=_`, sorted by character. Each row is 5 bits, the most significant
+/// bit leftmost. Upper-case letters are drawn in lower case; other characters as
+/// a box (the `?` entry).
+#[rustfmt::skip]
+const FONT: &[(char, [u8; 7])] = &[
+    (' ', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000]),
+    ('#', [0b01010, 0b01010, 0b11111, 0b01010, 0b11111, 0b01010, 0b01010]),
+    ('%', [0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011]),
+    ('(', [0b00010, 0b00100, 0b01000, 0b01000, 0b01000, 0b00100, 0b00010]),
+    (')', [0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000]),
+    ('+', [0b00000, 0b00100, 0b00100, 0b11111, 0b00100, 0b00100, 0b00000]),
+    (',', [0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b00100, 0b01000]),
+    ('-', [0b00000, 0b00000, 0b00000, 0b11111, 0b00000, 0b00000, 0b00000]),
+    ('.', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b01100, 0b01100]),
+    ('/', [0b00000, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b00000]),
+    ('0', [0b01110, 0b10001, 0b10011, 0b10101, 0b11001, 0b10001, 0b01110]),
+    ('1', [0b00100, 0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
+    ('2', [0b01110, 0b10001, 0b00001, 0b00010, 0b00100, 0b01000, 0b11111]),
+    ('3', [0b11111, 0b00010, 0b00100, 0b00010, 0b00001, 0b10001, 0b01110]),
+    ('4', [0b00010, 0b00110, 0b01010, 0b10010, 0b11111, 0b00010, 0b00010]),
+    ('5', [0b11111, 0b10000, 0b11110, 0b00001, 0b00001, 0b10001, 0b01110]),
+    ('6', [0b00110, 0b01000, 0b10000, 0b11110, 0b10001, 0b10001, 0b01110]),
+    ('7', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b01000, 0b01000]),
+    ('8', [0b01110, 0b10001, 0b10001, 0b01110, 0b10001, 0b10001, 0b01110]),
+    ('9', [0b01110, 0b10001, 0b10001, 0b01111, 0b00001, 0b00010, 0b01100]),
+    (':', [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000]),
+    ('=', [0b00000, 0b00000, 0b11111, 0b00000, 0b11111, 0b00000, 0b00000]),
+    ('?', [0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111]),
+    ('_', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b11111]),
+    ('a', [0b00000, 0b00000, 0b01110, 0b00001, 0b01111, 0b10001, 0b01111]),
+    ('b', [0b10000, 0b10000, 0b11110, 0b10001, 0b10001, 0b10001, 0b11110]),
+    ('c', [0b00000, 0b00000, 0b01110, 0b10000, 0b10000, 0b10001, 0b01110]),
+    ('d', [0b00001, 0b00001, 0b01111, 0b10001, 0b10001, 0b10001, 0b01111]),
+    ('e', [0b00000, 0b00000, 0b01110, 0b10001, 0b11111, 0b10000, 0b01110]),
+    ('f', [0b00110, 0b01001, 0b01000, 0b11100, 0b01000, 0b01000, 0b01000]),
+    ('g', [0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
+    ('h', [0b10000, 0b10000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
+    ('i', [0b00100, 0b00000, 0b01100, 0b00100, 0b00100, 0b00100, 0b01110]),
+    ('j', [0b00010, 0b00000, 0b00110, 0b00010, 0b00010, 0b10010, 0b01100]),
+    ('k', [0b10000, 0b10000, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010]),
+    ('l', [0b01100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
+    ('m', [0b00000, 0b00000, 0b11010, 0b10101, 0b10101, 0b10001, 0b10001]),
+    ('n', [0b00000, 0b00000, 0b10110, 0b11001, 0b10001, 0b10001, 0b10001]),
+    ('o', [0b00000, 0b00000, 0b01110, 0b10001, 0b10001, 0b10001, 0b01110]),
+    ('p', [0b00000, 0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000]),
+    ('q', [0b00000, 0b01111, 0b10001, 0b10001, 0b01111, 0b00001, 0b00001]),
+    ('r', [0b00000, 0b00000, 0b10110, 0b11001, 0b10000, 0b10000, 0b10000]),
+    ('s', [0b00000, 0b00000, 0b01111, 0b10000, 0b01110, 0b00001, 0b11110]),
+    ('t', [0b01000, 0b01000, 0b11100, 0b01000, 0b01000, 0b01001, 0b00110]),
+    ('u', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b10011, 0b01101]),
+    ('v', [0b00000, 0b00000, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
+    ('w', [0b00000, 0b00000, 0b10001, 0b10001, 0b10101, 0b10101, 0b01010]),
+    ('x', [0b00000, 0b00000, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001]),
+    ('y', [0b00000, 0b10001, 0b10001, 0b10001, 0b01111, 0b00001, 0b01110]),
+    ('z', [0b00000, 0b00000, 0b11111, 0b00010, 0b00100, 0b01000, 0b11111]),
+];
+
+fn glyph(c: char) -> [u8; 7] {
+    let c = c.to_ascii_lowercase();
+    match FONT.binary_search_by(|(k, _)| k.cmp(&c)) {
+        Ok(i) => FONT[i].1,
+        Err(_) => FONT[FONT.binary_search_by(|(k, _)| k.cmp(&'?')).unwrap_or(0)].1,
+    }
+}
+
+/// A distinct, saturated colour per landmark class id (golden-ratio hue steps).
+pub fn landmark_colour(landmark_id: usize) -> Rgb<u8> {
+    let h = (landmark_id as f32 * 0.618_034).fract();
+    let v = if landmark_id.is_multiple_of(2) {
+        1.0
+    } else {
+        0.85
+    };
+    let s = 0.85f32;
+    let h6 = h * 6.0;
+    let c = v * s;
+    let x = c * (1.0 - (h6 % 2.0 - 1.0).abs());
+    let (r, g, b) = match h6 as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    Rgb([r + m, g + m, b + m].map(|u| (u * 255.0).round() as u8))
+}
+
+fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {
+    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+        img.put_pixel(x as u32, y as u32, colour);
+    }
+}
+
+/// Fills the disc of radius `r` (pixels) around `c` (continuous pixel coordinates):
+/// every pixel whose centre lies within `r` of `c`.
+pub fn fill_disc(img: &mut RgbImage, c: [f32; 2], r: f32, colour: Rgb<u8>) {
+    let (x0, x1) = (
+        (c[0] - r - 1.0).floor() as i64,
+        (c[0] + r + 1.0).ceil() as i64,
+    );
+    let (y0, y1) = (
+        (c[1] - r - 1.0).floor() as i64,
+        (c[1] + r + 1.0).ceil() as i64,
+    );
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let dx = x as f32 + 0.5 - c[0];
+            let dy = y as f32 + 0.5 - c[1];
+            if dx * dx + dy * dy <= r * r {
+                put(img, x, y, colour);
+            }
+        }
+    }
+}
+
+/// Draws a line of the given thickness (pixels) from `a` to `b`.
+pub fn draw_line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], colour: Rgb<u8>, thickness: f32) {
+    let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let steps = (len * 2.0).ceil().max(1.0) as usize;
+    let r = (thickness * 0.5).max(0.5);
+    for k in 0..=steps {
+        let t = k as f32 / steps as f32;
+        let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+        fill_disc(img, p, r, colour);
+    }
+}
+
+/// Draws the outline of the box `[x1, y1, x2, y2]`.
+pub fn draw_rect(img: &mut RgbImage, box_px: [f32; 4], colour: Rgb<u8>, thickness: f32) {
+    let [x1, y1, x2, y2] = box_px;
+    for (a, b) in [
+        ([x1, y1], [x2, y1]),
+        ([x2, y1], [x2, y2]),
+        ([x2, y2], [x1, y2]),
+        ([x1, y2], [x1, y1]),
+    ] {
+        draw_line(img, a, b, colour, thickness);
+    }
+}
+
+/// Fills the axis-aligned rectangle of pixels `[x, x + w) x [y, y + h)`.
+pub fn fill_rect(img: &mut RgbImage, x: i64, y: i64, w: u32, h: u32, colour: Rgb<u8>) {
+    for yy in y..y + h as i64 {
+        for xx in x..x + w as i64 {
+            put(img, xx, yy, colour);
+        }
+    }
+}
+
+/// Size in pixels of `text` drawn at `scale` (one font pixel = `scale` pixels, one
+/// font pixel of spacing between glyphs).
+pub fn text_size(text: &str, scale: u32) -> (u32, u32) {
+    let n = text.chars().count() as u32;
+    let w = if n == 0 { 0 } else { n * (GLYPH_W + 1) - 1 };
+    (w * scale, GLYPH_H * scale)
+}
+
+/// Draws `text` with its top-left corner at `(x, y)`; with a `background`, first
+/// fills the text box grown by `scale` pixels. Returns the drawn width in pixels.
+pub fn draw_text(
+    img: &mut RgbImage,
+    x: i64,
+    y: i64,
+    text: &str,
+    scale: u32,
+    colour: Rgb<u8>,
+    background: Option<Rgb<u8>>,
+) -> u32 {
+    let (w, h) = text_size(text, scale);
+    if let Some(bg) = background {
+        let s = scale as i64;
+        fill_rect(img, x - s, y - s, w + 2 * scale, h + 2 * scale, bg);
+    }
+    for (i, c) in text.chars().enumerate() {
+        let rows = glyph(c);
+        let gx = x + (i as u32 * (GLYPH_W + 1) * scale) as i64;
+        for (ry, bits) in rows.iter().enumerate() {
+            for rx in 0..GLYPH_W {
+                if bits >> (GLYPH_W - 1 - rx) & 1 == 1 {
+                    fill_rect(
+                        img,
+                        gx + (rx * scale) as i64,
+                        y + (ry as u32 * scale) as i64,
+                        scale,
+                        scale,
+                        colour,
+                    );
+                }
+            }
+        }
+    }
+    w
+}
+
+/// Line and font scale for an image: 1 up to ~450 px on the short side, then one
+/// more per 300 px.
+pub fn scale_for(img: &RgbImage) -> u32 {
+    (img.width().min(img.height()) / 300).max(1)
+}
+
+/// Draws a sample: the garment box (yellow) with the class label above it, each
+/// landmark as a disc in its class colour with a black rim, and the landmark names
+/// next to them. Returns a new image of the same size.
+pub fn draw_sample(
+    image: &RgbImage,
+    landmarks: &[LandmarkPoint],
+    box_px: [f32; 4],
+    garment_name: &str,
+) -> RgbImage {
+    let mut img = image.clone();
+    let s = scale_for(&img);
+    let yellow = Rgb([255, 220, 0]);
+    let black = Rgb([0, 0, 0]);
+    draw_rect(&mut img, box_px, yellow, s as f32 + 0.5);
+    let label_h = GLYPH_H * s + 2 * s;
+    let ly = if box_px[1] as i64 > label_h as i64 {
+        box_px[1] as i64 - label_h as i64 + s as i64 - 1
+    } else {
+        box_px[1] as i64 + 2 * s as i64
+    };
+    draw_text(
+        &mut img,
+        box_px[0] as i64 + s as i64,
+        ly,
+        garment_name,
+        s,
+        black,
+        Some(yellow),
+    );
+    let r = 2.0 * s as f32 + 1.0;
+    // Names first, discs on top, so no label hides a point.
+    for p in landmarks {
+        let name = garm_taxonomy::landmark_name(p.landmark_id).unwrap_or("?");
+        let colour = landmark_colour(p.landmark_id);
+        draw_text(
+            &mut img,
+            (p.x_px + r + 2.0 * s as f32) as i64,
+            (p.y_px - (GLYPH_H * s) as f32 / 2.0) as i64,
+            name,
+            s,
+            colour,
+            Some(Rgb([20, 20, 20])),
+        );
+    }
+    for p in landmarks {
+        let c = [p.x_px, p.y_px];
+        fill_disc(&mut img, c, r + s as f32, black);
+        fill_disc(&mut img, c, r, landmark_colour(p.landmark_id));
+    }
+    img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn landmarks_are_drawn_in_their_class_colour_and_the_size_is_kept() {
+        let img = RgbImage::from_pixel(224, 224, Rgb([128, 128, 128]));
+        let pts = [
+            LandmarkPoint {
+                landmark_id: 1,
+                x_px: 30.5,
+                y_px: 40.5,
+            },
+            LandmarkPoint {
+                landmark_id: 26,
+                x_px: 150.5,
+                y_px: 190.5,
+            },
+        ];
+        let out = draw_sample(&img, &pts, [20.0, 30.0, 200.0, 210.0], "pants");
+        assert_eq!(out.dimensions(), img.dimensions());
+        for p in &pts {
+            let px = out.get_pixel(p.x_px as u32, p.y_px as u32);
+            assert_eq!(*px, landmark_colour(p.landmark_id));
+        }
+        // The box outline is yellow and the class label was written near it.
+        assert_eq!(*out.get_pixel(110, 30), Rgb([255, 220, 0]));
+        assert_ne!(landmark_colour(1), landmark_colour(26));
+        // Text pixels: the name of landmark 1 is drawn to the right of its disc.
+        let changed = (36..100)
+            .flat_map(|x| (35..47).map(move |y| (x, y)))
+            .filter(|&(x, y)| *out.get_pixel(x, y) != Rgb([128, 128, 128]))
+            .count();
+        assert!(changed > 50);
+    }
+
+    #[test]
+    fn landmark_colours_are_distinct() {
+        let colours: Vec<Rgb<u8>> = (1..=27).map(landmark_colour).collect();
+        for i in 0..27 {
+            for j in i + 1..27 {
+                assert_ne!(colours[i], colours[j], "ids {} and {}", i + 1, j + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn text_uses_the_font_bitmap() {
+        // "-" is a full middle row: at scale 1 from (2, 2), row 3 (y = 5) x = 2..=6.
+        let mut img = RgbImage::new(10, 10);
+        let w = draw_text(&mut img, 2, 2, "-", 1, Rgb([255, 255, 255]), None);
+        assert_eq!(w, 5);
+        for x in 2..7 {
+            assert_eq!(img.get_pixel(x, 5).0, [255, 255, 255]);
+        }
+        assert_eq!(img.get_pixel(4, 4).0, [0, 0, 0]);
+        assert_eq!(text_size("ab", 2), (22, 14));
+        // Every glyph row fits in 5 bits and the table is sorted for binary search.
+        assert!(FONT.iter().all(|(_, rows)| rows.iter().all(|r| *r < 32)));
+        assert!(FONT.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+}

@@ -1,0 +1,608 @@
+//! The synthetic CTU generator: writes a dataset in exactly the on-disk layout of
+//! the CTU garment dataset (`FlatAndWrinkled/` and `Folded/`, each sample a
+//! `cloAnnnnn.yaml` annotation, a `cloCnnnnn.png` colour image and a
+//! `cloDnnnnn.png` 16-bit depth image), so the whole pipeline runs without the
+//! real data.
+//!
+//! * Classes: all nine, deliberately unbalanced like the real set (weights the
+//!   inverse of the original repeat factors 1, 2, 5, 3, 3, 5, 6, 8, 8, every class at
+//!   least once when `count >= 9`).
+//! * Shapes: flat, wrinkled and folded in turn within each class; folded samples
+//!   carry `fold_1` and `fold_2`, each twice (the ends of the fold line), with the
+//!   folded-over part drawn on top.
+//! * Numbering: `FlatAndWrinkled` takes numbers `1..=n`, `Folded` the rest (as in
+//!   the real set, where folded numbers follow the flat and wrinkled ones).
+//! * Determinism: every sample draws from its own generator seeded by
+//!   `(seed, number)`, so the bytes do not depend on the thread count.
+
+pub mod depth;
+pub mod floor;
+pub mod fold;
+pub mod geom;
+pub mod look;
+pub mod raster;
+pub mod render;
+pub mod scene;
+pub mod shapes;
+pub mod yaml;
+
+mod fastmath;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use image::RgbImage;
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ExtendedColorType, ImageEncoder};
+use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::sample::LandmarkPoint;
+use depth::DepthImage;
+
+/// Name of the group folder of flat and wrinkled samples.
+pub const GROUP_FLAT_AND_WRINKLED: &str = "FlatAndWrinkled";
+/// Name of the group folder of folded samples.
+pub const GROUP_FOLDED: &str = "Folded";
+
+/// Relative class weights: the inverse of the original repeat factors.
+const REPEAT_FACTORS: [f64; 9] = [1.0, 2.0, 5.0, 3.0, 3.0, 5.0, 6.0, 8.0, 8.0];
+
+/// Share of face-down (`facing: back`) samples.
+const BACK_SHARE: f64 = 0.1;
+
+/// Settings of one generator run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SynthConfig {
+    /// Number of samples (1..=99999).
+    pub count: usize,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Colour image width (CTU: 1280).
+    pub width_px: u32,
+    /// Colour image height (CTU: 1024).
+    pub height_px: u32,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        SynthConfig {
+            count: 600,
+            seed: 0,
+            width_px: 1280,
+            height_px: 1024,
+        }
+    }
+}
+
+/// Garment state, the CTU `shape` field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Shape {
+    /// Spread flat.
+    Flat,
+    /// Spread with wrinkles.
+    Wrinkled,
+    /// Folded twice.
+    Folded,
+}
+
+impl Shape {
+    /// The spelling in the YAML files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Shape::Flat => "flat",
+            Shape::Wrinkled => "wrinkled",
+            Shape::Folded => "folded",
+        }
+    }
+
+    /// The group folder holding samples of this shape.
+    pub fn group(self) -> &'static str {
+        match self {
+            Shape::Folded => GROUP_FOLDED,
+            _ => GROUP_FLAT_AND_WRINKLED,
+        }
+    }
+}
+
+/// What the generator decided for one sample before drawing it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlannedSample {
+    /// The `nnnnn` of the file names, from 1.
+    pub number: u32,
+    /// Garment class id (0..9).
+    pub garment_id: usize,
+    /// Flat, wrinkled or folded.
+    pub shape: Shape,
+}
+
+/// One generated sample, in memory.
+#[derive(Debug, Clone)]
+pub struct SynthSample {
+    /// The plan it was drawn from.
+    pub plan: PlannedSample,
+    /// `true` for `facing: front`.
+    pub front: bool,
+    /// Canonical landmark names and exact colour-image pixel positions, in the
+    /// order written to `poly_c`.
+    pub points: Vec<(&'static str, [f64; 2])>,
+    /// The YAML text.
+    pub yaml: String,
+    /// Colour image.
+    pub colour: RgbImage,
+    /// Depth image (millimetres, 0 = missing).
+    pub depth: DepthImage,
+}
+
+/// What one written sample holds, for summaries and round-trip tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SynthRecord {
+    /// Sample id, e.g. `cloA00023` (the annotation file's stem).
+    pub id: String,
+    /// Group folder (`FlatAndWrinkled` or `Folded`).
+    pub group: &'static str,
+    /// Garment class id.
+    pub garment_id: usize,
+    /// Flat, wrinkled or folded.
+    pub shape: Shape,
+    /// `front` or `back`.
+    pub facing: &'static str,
+    /// Landmarks in polygon order: canonical ids, positions as `f32` of the exact
+    /// `f64` values written to the YAML.
+    pub landmarks: Vec<LandmarkPoint>,
+}
+
+/// Result of [`generate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SynthSummary {
+    /// Samples per garment class id.
+    pub per_class: [usize; 9],
+    /// Samples per shape name (`flat`, `wrinkled`, `folded`).
+    pub per_shape: BTreeMap<String, usize>,
+    /// Samples per group folder.
+    pub per_group: BTreeMap<String, usize>,
+    /// Every sample written, in number order.
+    pub samples: Vec<SynthRecord>,
+    /// Wall time of the run.
+    pub elapsed_secs: f64,
+    /// Throughput (samples per second).
+    pub samples_per_sec: f64,
+}
+
+impl std::fmt::Display for SynthSummary {
+    /// A small table: samples per class, per shape and per group, and the timing.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{:<12} {:>7}", "class", "samples")?;
+        for (name, n) in garm_taxonomy::GARMENT_NAMES.iter().zip(&self.per_class) {
+            writeln!(f, "{name:<12} {n:>7}")?;
+        }
+        for (what, map) in [("shape", &self.per_shape), ("group", &self.per_group)] {
+            let parts: Vec<String> = map.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            writeln!(f, "{what}: {}", parts.join(", "))?;
+        }
+        write!(
+            f,
+            "generated {} samples in {:.1} s ({:.1} samples/s)",
+            self.samples.len(),
+            self.elapsed_secs,
+            self.samples_per_sec
+        )
+    }
+}
+
+/// Errors of the generator.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// The configuration cannot be generated.
+    #[error("invalid synth configuration: {reason}")]
+    InvalidConfig {
+        /// What is wrong.
+        reason: String,
+    },
+    /// The output folder already holds files.
+    #[error("output folder is not empty (refusing to overwrite): {}", path.display())]
+    OutputNotEmpty {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// Creating or writing a file failed.
+    #[error("cannot write {}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Encoding an image failed.
+    #[error("cannot encode {}", path.display())]
+    Encode {
+        /// The image file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: image::ImageError,
+    },
+}
+
+impl SynthConfig {
+    /// Checks the limits: 1..=99999 samples (five-digit numbers), images from
+    /// 32 x 32 to 8192 x 8192 pixels.
+    pub fn validate(&self) -> Result<(), SynthError> {
+        let bad = |reason: String| Err(SynthError::InvalidConfig { reason });
+        if self.count == 0 || self.count > 99_999 {
+            return bad(format!("count must be 1..=99999, got {}", self.count));
+        }
+        for (what, v) in [("width", self.width_px), ("height", self.height_px)] {
+            if !(32..=8192).contains(&v) {
+                return bad(format!("{what} must be 32..=8192 px, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Number of samples per class: one each (when `count >= 9`), the rest shared in
+/// proportion to the inverse repeat factors by largest remainder (ties to the
+/// lower class id).
+pub fn class_quotas(count: usize) -> [usize; 9] {
+    let mut q = [0usize; 9];
+    let base = if count >= 9 { 1 } else { 0 };
+    q.iter_mut().for_each(|v| *v = base);
+    let rest = count - 9 * base;
+    let w: Vec<f64> = REPEAT_FACTORS.iter().map(|f| 1.0 / f).collect();
+    let total: f64 = w.iter().sum();
+    let exact: Vec<f64> = w.iter().map(|wi| rest as f64 * wi / total).collect();
+    let mut given = 0;
+    for (qi, e) in q.iter_mut().zip(&exact) {
+        *qi += e.floor() as usize;
+        given += e.floor() as usize;
+    }
+    let mut order: Vec<usize> = (0..9).collect();
+    order.sort_by(|&a, &b| {
+        let ra = exact[a] - exact[a].floor();
+        let rb = exact[b] - exact[b].floor();
+        rb.total_cmp(&ra).then(a.cmp(&b))
+    });
+    for &c in order.iter().take(rest - given) {
+        q[c] += 1;
+    }
+    q
+}
+
+/// The plan of a run: class and shape of every sample, numbered.
+pub fn plan(config: &SynthConfig) -> Vec<PlannedSample> {
+    let quotas = class_quotas(config.count);
+    let mut items: Vec<(usize, Shape)> = Vec::with_capacity(config.count);
+    for (g, &n) in quotas.iter().enumerate() {
+        for k in 0..n {
+            let shape = [Shape::Flat, Shape::Wrinkled, Shape::Folded][(k + g) % 3];
+            items.push((g, shape));
+        }
+    }
+    // Shuffle (Fisher-Yates) so classes are interleaved, then put the flat and
+    // wrinkled samples first.
+    let mut rng = ChaCha8Rng::from_seed(seed_bytes(config.seed, 0, b"garm-synth-plan\0"));
+    for i in (1..items.len()).rev() {
+        let j = rng.random_range(0..=i);
+        items.swap(i, j);
+    }
+    items.sort_by_key(|(_, s)| *s == Shape::Folded);
+    items
+        .into_iter()
+        .enumerate()
+        .map(|(i, (garment_id, shape))| PlannedSample {
+            number: i as u32 + 1,
+            garment_id,
+            shape,
+        })
+        .collect()
+}
+
+fn seed_bytes(seed: u64, number: u64, tag: &[u8; 16]) -> [u8; 32] {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&number.to_le_bytes());
+    key[16..].copy_from_slice(tag);
+    key
+}
+
+/// Draws one planned sample (pure function of the config's seed and size and the plan).
+pub fn render_sample(config: &SynthConfig, plan: &PlannedSample) -> SynthSample {
+    let mut rng = ChaCha8Rng::from_seed(seed_bytes(
+        config.seed,
+        plan.number as u64,
+        b"garm-synth-smpl\0",
+    ));
+    let front = rng.random::<f64>() >= BACK_SHARE;
+    let scene = scene::build(
+        plan.garment_id,
+        plan.shape,
+        front,
+        config.width_px,
+        config.height_px,
+        &mut rng,
+    );
+    let colour = render::render_colour(&scene, config.width_px, config.height_px, &mut rng);
+    let depth = depth::render_depth(&scene, config.width_px, config.height_px, &mut rng);
+    let points = scene.annotation();
+    let type_first = rng.random::<f64>() < 0.4;
+    let with_moves = plan.shape != Shape::Folded || rng.random::<f64>() < 0.5;
+    let yaml = yaml::to_yaml(&yaml::Annotation {
+        number: plan.number,
+        facing: if front { "front" } else { "back" },
+        shape: plan.shape.as_str(),
+        garment: garm_taxonomy::GARMENT_NAMES[plan.garment_id],
+        points: &points,
+        type_first,
+        with_moves,
+    });
+    SynthSample {
+        plan: *plan,
+        front,
+        points,
+        yaml,
+        colour,
+        depth,
+    }
+}
+
+/// Encodes an image as PNG (deterministic: fixed compression and filter).
+pub fn encode_png(
+    bytes: &[u8],
+    width: u32,
+    height: u32,
+    colour: ExtendedColorType,
+    path: &Path,
+) -> Result<Vec<u8>, SynthError> {
+    let mut out = Vec::with_capacity(bytes.len() / 2);
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
+        .write_image(bytes, width, height, colour)
+        .map_err(|source| SynthError::Encode {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok(out)
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    std::fs::write(path, bytes).map_err(|source| SynthError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn write_sample(s: &SynthSample, out_dir: &Path) -> Result<SynthRecord, SynthError> {
+    let dir = out_dir.join(s.plan.shape.group());
+    let (a, c, d) = yaml::file_names(s.plan.number);
+    let c_path = dir.join(&c);
+    let png = encode_png(
+        s.colour.as_raw(),
+        s.colour.width(),
+        s.colour.height(),
+        ExtendedColorType::Rgb8,
+        &c_path,
+    )?;
+    write(&c_path, &png)?;
+    let d_path = dir.join(&d);
+    let mut ne = Vec::with_capacity(s.depth.as_raw().len() * 2);
+    for v in s.depth.as_raw() {
+        ne.extend_from_slice(&v.to_ne_bytes());
+    }
+    let png = encode_png(
+        &ne,
+        s.depth.width(),
+        s.depth.height(),
+        ExtendedColorType::L16,
+        &d_path,
+    )?;
+    write(&d_path, &png)?;
+    write(&dir.join(&a), s.yaml.as_bytes())?;
+    Ok(SynthRecord {
+        id: a.trim_end_matches(".yaml").to_string(),
+        group: s.plan.shape.group(),
+        garment_id: s.plan.garment_id,
+        shape: s.plan.shape,
+        facing: if s.front { "front" } else { "back" },
+        landmarks: s
+            .points
+            .iter()
+            .map(|(name, p)| LandmarkPoint {
+                landmark_id: garm_taxonomy::landmark_id(name)
+                    .expect("synthetic landmarks use canonical names"),
+                x_px: p[0] as f32,
+                y_px: p[1] as f32,
+            })
+            .collect(),
+    })
+}
+
+/// Generates `config.count` samples under `out_dir` (created if missing; refused
+/// with [`SynthError::OutputNotEmpty`] if it already holds anything), in parallel
+/// on the current rayon pool, with a progress bar on stderr if `progress`.
+pub fn generate(
+    config: &SynthConfig,
+    out_dir: &Path,
+    progress: bool,
+) -> Result<SynthSummary, SynthError> {
+    config.validate()?;
+    let start = Instant::now();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SynthError::Io { path, source }
+    };
+    if out_dir.exists() {
+        let mut entries = std::fs::read_dir(out_dir).map_err(io(out_dir))?;
+        if entries.next().is_some() {
+            return Err(SynthError::OutputNotEmpty {
+                path: out_dir.to_path_buf(),
+            });
+        }
+    }
+    let planned = plan(config);
+    for group in [GROUP_FLAT_AND_WRINKLED, GROUP_FOLDED] {
+        let dir = out_dir.join(group);
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    }
+    let bar = if progress {
+        let bar = ProgressBar::new(planned.len() as u64);
+        if let Ok(style) = ProgressStyle::with_template(
+            "synth {bar:40} {pos}/{len} samples [{elapsed_precise} < {eta_precise}]",
+        ) {
+            bar.set_style(style);
+        }
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let records: Vec<SynthRecord> = planned
+        .par_iter()
+        .progress_with(bar.clone())
+        .map(|p| write_sample(&render_sample(config, p), out_dir))
+        .collect::<Result<_, _>>()?;
+    bar.finish_and_clear();
+
+    let mut per_class = [0usize; 9];
+    let mut per_shape = BTreeMap::new();
+    let mut per_group = BTreeMap::new();
+    for r in &records {
+        per_class[r.garment_id] += 1;
+        *per_shape.entry(r.shape.as_str().to_string()).or_insert(0) += 1;
+        *per_group.entry(r.group.to_string()).or_insert(0) += 1;
+    }
+    let elapsed_secs = start.elapsed().as_secs_f64();
+    Ok(SynthSummary {
+        per_class,
+        per_shape,
+        per_group,
+        samples_per_sec: records.len() as f64 / elapsed_secs.max(1e-9),
+        samples: records,
+        elapsed_secs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quotas_follow_the_inverse_repeat_factors() {
+        // 600 samples: 9 given one each, 591 shared by weights 1/f (sum 2.98333):
+        // pants 591/2.98333 = 198.1 -> 198 + 1; bluse 591/8/2.98333 = 24.76 -> 24 or 25, + 1.
+        let q = class_quotas(600);
+        assert_eq!(q.iter().sum::<usize>(), 600);
+        assert_eq!(q[0], 199);
+        assert!(q[8] == 25 || q[8] == 26);
+        assert!(q[0] > q[1] && q[1] > q[3] && q[3] > q[2] && q[6] > q[7]);
+        // Nine samples: one of each class.
+        assert_eq!(class_quotas(9), [1; 9]);
+        assert_eq!(class_quotas(3).iter().sum::<usize>(), 3);
+    }
+
+    #[test]
+    fn plan_numbers_flat_and_wrinkled_before_folded() {
+        let cfg = SynthConfig {
+            count: 40,
+            ..SynthConfig::default()
+        };
+        let p = plan(&cfg);
+        assert_eq!(p.len(), 40);
+        let first_folded = p.iter().position(|s| s.shape == Shape::Folded).unwrap();
+        assert!(p[first_folded..].iter().all(|s| s.shape == Shape::Folded));
+        assert!(p.iter().enumerate().all(|(i, s)| s.number == i as u32 + 1));
+        for shape in [Shape::Flat, Shape::Wrinkled, Shape::Folded] {
+            assert!(p.iter().any(|s| s.shape == shape));
+        }
+        assert_eq!(plan(&cfg), p, "the plan is a pure function of the config");
+    }
+
+    #[test]
+    fn invalid_configs_are_rejected() {
+        let bad = SynthConfig {
+            width_px: 8,
+            ..SynthConfig::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(SynthError::InvalidConfig { .. })
+        ));
+        let none = SynthConfig {
+            count: 0,
+            ..SynthConfig::default()
+        };
+        assert!(none.validate().is_err());
+    }
+
+    #[test]
+    fn generate_writes_the_ctu_layout_deterministically() {
+        let cfg = SynthConfig {
+            count: 12,
+            seed: 5,
+            width_px: 96,
+            height_px: 80,
+        };
+        let a = tempfile::tempdir().unwrap();
+        let b = tempfile::tempdir().unwrap();
+        let sa = generate(&cfg, a.path(), false).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let sb = pool.install(|| generate(&cfg, b.path(), false)).unwrap();
+        assert_eq!(sa.samples, sb.samples);
+        assert_eq!(sa.per_class.iter().sum::<usize>(), 12);
+        assert!(sa.per_class.iter().all(|&n| n >= 1));
+        for r in &sa.samples {
+            let n = &r.id[4..];
+            for f in [
+                format!("cloA{n}.yaml"),
+                format!("cloC{n}.png"),
+                format!("cloD{n}.png"),
+            ] {
+                let x = std::fs::read(a.path().join(r.group).join(&f)).unwrap();
+                let y = std::fs::read(b.path().join(r.group).join(&f)).unwrap();
+                assert!(x == y, "{f} differs between 1 thread and the default pool");
+            }
+            let img = image::open(a.path().join(r.group).join(format!("cloC{n}.png"))).unwrap();
+            assert_eq!((img.width(), img.height()), (96, 80));
+            assert!(matches!(img, image::DynamicImage::ImageRgb8(_)));
+            let d = image::open(a.path().join(r.group).join(format!("cloD{n}.png"))).unwrap();
+            assert!(matches!(d, image::DynamicImage::ImageLuma16(_)));
+        }
+        // A second run into a non-empty folder is refused.
+        assert!(matches!(
+            generate(&cfg, a.path(), false),
+            Err(SynthError::OutputNotEmpty { .. })
+        ));
+    }
+
+    #[test]
+    fn yaml_parses_back_to_the_recorded_landmarks() {
+        let cfg = SynthConfig {
+            count: 9,
+            seed: 1,
+            width_px: 128,
+            height_px: 96,
+        };
+        for p in plan(&cfg) {
+            let s = render_sample(&cfg, &p);
+            let v: serde_norway::Value = serde_norway::from_str(&s.yaml).unwrap();
+            let names = v["node_names"].as_sequence().unwrap();
+            let poly = v["poly_c"].as_sequence().unwrap();
+            assert_eq!(names.len(), s.points.len());
+            for ((name, p), (n, q)) in s.points.iter().zip(names.iter().zip(poly)) {
+                let raw = n[0].as_str().unwrap();
+                assert_eq!(garm_taxonomy::normalise_landmark_name(raw), Some(*name));
+                assert_eq!(q[0].as_f64().unwrap(), p[0]);
+                assert_eq!(q[1].as_f64().unwrap(), p[1]);
+            }
+            assert_eq!(
+                v["type"].as_str().unwrap(),
+                garm_taxonomy::GARMENT_NAMES[p.garment_id]
+            );
+        }
+    }
+}

@@ -1,0 +1,764 @@
+//! Per-garment silhouette templates: a dense outline through the class's landmarks
+//! (in the CTU polygon order) plus front/back details (pockets, plackets, collars,
+//! hood opening, bands) that make the class and its orientation recognisable.
+//!
+//! Garment frame: x to the right, y down, the garment lying face up and upright,
+//! about one unit tall, centred on the origin. Facing the camera with its front, the
+//! wearer's left is at +x, which makes the CTU polygon order turn clockwise on screen
+//! (positive [`signed_area`]), as in the real annotations.
+
+use rand::Rng;
+
+use super::geom::{Pt, dist, lerp, self_intersects, signed_area};
+
+/// One outline vertex; `landmark` is the canonical landmark name when the vertex is
+/// an annotated landmark (`fold_1`/`fold_2` included), `None` for shape-only vertices.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vertex {
+    /// Position in the frame of the polygon holding the vertex.
+    pub p: Pt,
+    /// Canonical landmark name, if the vertex is annotated.
+    pub landmark: Option<&'static str>,
+}
+
+/// Which side of the garment a detail is sewn on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// Visible when the garment lies face up.
+    Front,
+    /// Visible when the garment lies face down.
+    Back,
+}
+
+/// The region a detail covers, in garment coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DetailShape {
+    /// A filled disc.
+    Disc {
+        /// Centre.
+        c: Pt,
+        /// Radius.
+        r: f64,
+    },
+    /// A thick segment (seams, stitches, strings).
+    Segment {
+        /// First end.
+        a: Pt,
+        /// Second end.
+        b: Pt,
+        /// Half of the line width.
+        half_width: f64,
+    },
+    /// A simple polygon (even-odd rule).
+    Polygon(Vec<Pt>),
+}
+
+/// What a detail does to the fabric colour under it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Paint {
+    /// Multiplies the fabric colour.
+    Shade(f32),
+    /// Replaces it by the garment's secondary colour (buttons, bands, thread).
+    Secondary,
+    /// Replaces it by the garment's stitch colour.
+    Stitch,
+}
+
+/// A garment detail: a region, how it is painted and on which side it is sewn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detail {
+    /// Covered region.
+    pub shape: DetailShape,
+    /// Paint applied inside.
+    pub paint: Paint,
+    /// Side of the garment.
+    pub side: Side,
+}
+
+impl Detail {
+    /// Bounds `[min_x, min_y, max_x, max_y]` of the region.
+    pub fn bounds(&self) -> [f64; 4] {
+        match &self.shape {
+            DetailShape::Disc { c, r } => [c[0] - r, c[1] - r, c[0] + r, c[1] + r],
+            DetailShape::Segment { a, b, half_width } => [
+                a[0].min(b[0]) - half_width,
+                a[1].min(b[1]) - half_width,
+                a[0].max(b[0]) + half_width,
+                a[1].max(b[1]) + half_width,
+            ],
+            DetailShape::Polygon(poly) => super::geom::bounds(poly.iter().copied()),
+        }
+    }
+
+    /// Whether garment point `g` lies inside the region.
+    pub fn contains(&self, g: Pt) -> bool {
+        match &self.shape {
+            DetailShape::Disc { c, r } => dist(g, *c) <= *r,
+            DetailShape::Segment { a, b, half_width } => {
+                super::geom::dist_to_segment(g, *a, *b) <= *half_width
+            }
+            DetailShape::Polygon(poly) => point_in_polygon(g, poly),
+        }
+    }
+}
+
+/// Even-odd point-in-polygon test.
+pub fn point_in_polygon(p: Pt, poly: &[Pt]) -> bool {
+    let mut inside = false;
+    let n = poly.len();
+    let mut j = n - 1;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[j]);
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+/// A garment template in the garment frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Template {
+    /// Dense outline in CTU polygon order (landmark vertices tagged).
+    pub outline: Vec<Vertex>,
+    /// Details drawn on the fabric.
+    pub details: Vec<Detail>,
+}
+
+/// Spacing of the shape-only vertices inserted along the outline (garment units).
+const STEP: f64 = 0.012;
+
+/// Builds a dense outline from landmark corners and the lines/curves between them.
+struct Outline {
+    v: Vec<Vertex>,
+}
+
+impl Outline {
+    fn start(name: &'static str, p: Pt) -> Outline {
+        Outline {
+            v: vec![Vertex {
+                p,
+                landmark: Some(name),
+            }],
+        }
+    }
+
+    fn last(&self) -> Pt {
+        self.v[self.v.len() - 1].p
+    }
+
+    /// Straight edge to `p`, subdivided.
+    fn line(&mut self, p: Pt, name: Option<&'static str>) -> &mut Self {
+        let a = self.last();
+        let n = (dist(a, p) / STEP).ceil().max(1.0) as usize;
+        for k in 1..n {
+            self.v.push(Vertex {
+                p: lerp(a, p, k as f64 / n as f64),
+                landmark: None,
+            });
+        }
+        self.v.push(Vertex { p, landmark: name });
+        self
+    }
+
+    /// Quadratic Bezier edge to `p` with control point `c`, subdivided.
+    fn curve(&mut self, c: Pt, p: Pt, name: Option<&'static str>) -> &mut Self {
+        let a = self.last();
+        let n = ((dist(a, c) + dist(c, p)) / STEP).ceil().max(2.0) as usize;
+        for k in 1..n {
+            let t = k as f64 / n as f64;
+            let q = lerp(lerp(a, c, t), lerp(c, p, t), t);
+            self.v.push(Vertex {
+                p: q,
+                landmark: None,
+            });
+        }
+        self.v.push(Vertex { p, landmark: name });
+        self
+    }
+
+    /// Closes the outline with a straight edge back to the first vertex.
+    fn close(mut self) -> Vec<Vertex> {
+        let first = self.v[0].p;
+        let a = self.last();
+        let n = (dist(a, first) / STEP).ceil().max(1.0) as usize;
+        for k in 1..n {
+            self.v.push(Vertex {
+                p: lerp(a, first, k as f64 / n as f64),
+                landmark: None,
+            });
+        }
+        self.v
+    }
+}
+
+fn u(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.random::<f64>()
+}
+
+fn mirror(p: Pt) -> Pt {
+    [-p[0], p[1]]
+}
+
+fn seg(a: Pt, b: Pt, half_width: f64, paint: Paint, side: Side) -> Detail {
+    Detail {
+        shape: DetailShape::Segment { a, b, half_width },
+        paint,
+        side,
+    }
+}
+
+fn poly(points: Vec<Pt>, paint: Paint, side: Side) -> Detail {
+    Detail {
+        shape: DetailShape::Polygon(points),
+        paint,
+        side,
+    }
+}
+
+fn disc(c: Pt, r: f64, paint: Paint, side: Side) -> Detail {
+    Detail {
+        shape: DetailShape::Disc { c, r },
+        paint,
+        side,
+    }
+}
+
+/// Builds the template of garment class `garment_id` (0..9), with random proportions.
+/// `front` is whether the garment lies face up (it changes the neckline depth).
+pub fn template(garment_id: usize, front: bool, rng: &mut impl Rng) -> Template {
+    // Retry the random proportions until the outline is simple (it nearly always is).
+    loop {
+        let t = match garment_id {
+            0 => pants(rng),
+            1 => top(rng, TopKind::Polo, false, front),
+            2 => top(rng, TopKind::Hoody, true, front),
+            3 => top(rng, TopKind::Tshirt, false, front),
+            4 => top(rng, TopKind::Tshirt, true, front),
+            5 => top(rng, TopKind::Polo, true, front),
+            6 => towel(rng),
+            7 => skirt(rng),
+            _ => bluse(rng, front),
+        };
+        let pts: Vec<Pt> = t.outline.iter().map(|v| v.p).collect();
+        if !self_intersects(&pts) && signed_area(&pts) > 0.0 {
+            return t;
+        }
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum TopKind {
+    Tshirt,
+    Polo,
+    Hoody,
+}
+
+/// Sleeve cuff corners `(inner, outer)` for a sleeve between `armpit` and `shoulder`
+/// pointing outwards (towards -x) and down by `angle` radians.
+fn sleeve(armpit: Pt, shoulder: Pt, angle: f64, length: f64, half_cuff: f64) -> (Pt, Pt, Pt) {
+    let m = lerp(armpit, shoulder, 0.5);
+    let d = [-angle.cos(), angle.sin()];
+    let e = [angle.sin(), angle.cos()]; // towards the armpit side
+    let c = [m[0] + length * d[0], m[1] + length * d[1]];
+    let inner = [c[0] + half_cuff * e[0], c[1] + half_cuff * e[1]];
+    let outer = [c[0] - half_cuff * e[0], c[1] - half_cuff * e[1]];
+    (inner, outer, d)
+}
+
+fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
+    let y_sh = -0.38;
+    let y_b = 0.4;
+    let aw = u(rng, 0.25, 0.31);
+    let bw = aw * u(rng, 0.92, 1.0);
+    let sw = aw * u(rng, 0.86, 1.0);
+    let nw = match kind {
+        TopKind::Tshirt => u(rng, 0.08, 0.11),
+        TopKind::Polo => u(rng, 0.09, 0.12),
+        TopKind::Hoody => u(rng, 0.09, 0.11),
+    };
+    let y_a = y_sh + u(rng, 0.19, 0.25);
+    let armpit = [-aw, y_a];
+    let shoulder = [-sw, y_sh + u(rng, 0.03, 0.05)];
+    let span = dist(armpit, shoulder);
+    // Each sleeve has its own pose (real garments lie unevenly).
+    let sleeve_pose = |rng: &mut _| {
+        if long {
+            (
+                u(rng, 0.2, 0.95),
+                u(rng, 0.5, 0.64),
+                span * 0.5 * u(rng, 0.45, 0.6),
+            )
+        } else {
+            (
+                u(rng, 0.2, 0.9),
+                u(rng, 0.15, 0.24),
+                span * 0.5 * u(rng, 0.75, 0.95),
+            )
+        }
+    };
+    let (ar, lr, cr) = sleeve_pose(rng);
+    let (al, ll, cl) = sleeve_pose(rng);
+    let (r_in, r_out, r_dir) = sleeve(armpit, shoulder, ar, lr, cr);
+    let (l_in_m, l_out_m, l_dir_m) = sleeve(armpit, shoulder, al, ll, cl);
+    let (l_in, l_out) = (mirror(l_in_m), mirror(l_out_m));
+    let l_dir = mirror(l_dir_m);
+    let neck_r = [-nw, y_sh];
+    let neck_depth = if front {
+        u(rng, 0.05, 0.09)
+    } else {
+        u(rng, 0.015, 0.03)
+    };
+
+    let mut o = Outline::start("bottom-left", [bw, y_b]);
+    o.line([-bw, y_b], Some("bottom-right"))
+        .line(armpit, Some("right-armpit"))
+        .line(r_in, Some("right-sleeve-inner"))
+        .line(r_out, Some("right-sleeve-outer"))
+        .line(shoulder, Some("right-shoulder"));
+    let mut details = Vec::new();
+    match kind {
+        TopKind::Tshirt => {
+            o.line(neck_r, Some("neckline-right")).curve(
+                [0.0, y_sh + 2.0 * neck_depth],
+                mirror(neck_r),
+                Some("neckline-left"),
+            );
+            // A ribbed neck band following the neckline curve.
+            let ctrl = [0.0, y_sh + 2.0 * neck_depth];
+            let n = 16;
+            let mut band = Vec::with_capacity(2 * n + 2);
+            for k in 0..=n {
+                let t = k as f64 / n as f64;
+                band.push(lerp(
+                    lerp(neck_r, ctrl, t),
+                    lerp(ctrl, mirror(neck_r), t),
+                    t,
+                ));
+            }
+            for k in (0..=n).rev() {
+                let p = band[k];
+                band.push([p[0] * 0.9, p[1] + 0.022]);
+            }
+            details.push(poly(band, Paint::Shade(0.86), Side::Front));
+            if rng.random::<f64>() < 0.5 {
+                // A printed motif on the chest.
+                let c = [u(rng, -0.08, 0.08), u(rng, -0.15, 0.05)];
+                let r = u(rng, 0.05, 0.1);
+                details.push(disc(c, r, Paint::Secondary, Side::Front));
+            }
+        }
+        TopKind::Polo => {
+            let ch = u(rng, 0.04, 0.07);
+            let collar_r = [-nw * u(rng, 0.8, 0.95), y_sh - ch];
+            o.line(neck_r, Some("neckline-right"))
+                .line(collar_r, Some("collar-right"))
+                .curve(
+                    [0.0, y_sh - ch - 0.015],
+                    mirror(collar_r),
+                    Some("collar-left"),
+                )
+                .line(mirror(neck_r), Some("neckline-left"));
+            // Collar flaps, placket and buttons on the front.
+            let tip = [0.0, y_sh + u(rng, 0.1, 0.14)];
+            let flap_r = vec![
+                neck_r,
+                [-nw * 0.2, y_sh],
+                [-0.012, tip[1]],
+                [-nw * 0.9, y_sh + 0.09],
+            ];
+            let flap_l: Vec<Pt> = flap_r.iter().map(|p| mirror(*p)).collect();
+            details.push(poly(flap_r, Paint::Shade(1.12), Side::Front));
+            details.push(poly(flap_l, Paint::Shade(1.12), Side::Front));
+            let bottom = tip[1] + u(rng, 0.08, 0.12);
+            details.push(poly(
+                vec![
+                    [-0.025, tip[1]],
+                    [0.025, tip[1]],
+                    [0.025, bottom],
+                    [-0.025, bottom],
+                ],
+                Paint::Shade(0.9),
+                Side::Front,
+            ));
+            for k in 0..3 {
+                let y = tip[1] + 0.02 + (bottom - tip[1] - 0.03) * k as f64 / 2.0;
+                details.push(disc([0.0, y], 0.009, Paint::Secondary, Side::Front));
+            }
+            details.push(poly(
+                vec![neck_r, collar_r, mirror(collar_r), mirror(neck_r)],
+                Paint::Shade(1.08),
+                Side::Back,
+            ));
+        }
+        TopKind::Hoody => {
+            let hw = nw * u(rng, 1.25, 1.6);
+            let hh = u(rng, 0.17, 0.25);
+            let top = [u(rng, -0.03, 0.03), y_sh - hh];
+            let hood_r = [-hw, y_sh + 0.005];
+            o.line(hood_r, Some("hood-right"))
+                .curve([-hw * 1.05, y_sh - hh * 1.05], top, Some("hood-top"))
+                .curve(
+                    [hw * 1.05, y_sh - hh * 1.05],
+                    mirror(hood_r),
+                    Some("hood-left"),
+                );
+            // Face opening (the lining shows), strings and a kangaroo pocket.
+            let open = vec![
+                [-hw * 0.75, y_sh + 0.01],
+                [-hw * 0.55, y_sh - hh * 0.55],
+                [top[0] * 0.5, y_sh - hh * 0.7],
+                [hw * 0.55, y_sh - hh * 0.55],
+                [hw * 0.75, y_sh + 0.01],
+                [0.0, y_sh + 0.07],
+            ];
+            details.push(poly(open, Paint::Shade(0.62), Side::Front));
+            for sx in [-1.0, 1.0] {
+                let a = [sx * 0.035, y_sh + 0.05];
+                let b = [sx * u(rng, 0.03, 0.06), y_sh + u(rng, 0.17, 0.25)];
+                details.push(seg(a, b, 0.006, Paint::Secondary, Side::Front));
+            }
+            let py = u(rng, 0.1, 0.17);
+            details.push(poly(
+                vec![
+                    [-bw * 0.62, y_b - 0.06],
+                    [bw * 0.62, y_b - 0.06],
+                    [bw * 0.45, py],
+                    [-bw * 0.45, py],
+                ],
+                Paint::Shade(0.88),
+                Side::Front,
+            ));
+            // Hem band, both sides.
+            for side in [Side::Front, Side::Back] {
+                details.push(poly(
+                    vec![[-bw, y_b - 0.05], [bw, y_b - 0.05], [bw, y_b], [-bw, y_b]],
+                    Paint::Shade(0.85),
+                    side,
+                ));
+            }
+        }
+    }
+    o.line(mirror(shoulder), Some("left-shoulder"))
+        .line(l_out, Some("left-sleeve-outer"))
+        .line(l_in, Some("left-sleeve-inner"))
+        .line(mirror(armpit), Some("left-armpit"));
+    // Ribbed cuffs on long sleeves.
+    if long {
+        for (inner, outer, d) in [(r_in, r_out, r_dir), (l_in, l_out, l_dir)] {
+            let back = 0.05;
+            let ib = [inner[0] - back * d[0], inner[1] - back * d[1]];
+            let ob = [outer[0] - back * d[0], outer[1] - back * d[1]];
+            for side in [Side::Front, Side::Back] {
+                details.push(poly(vec![ib, inner, outer, ob], Paint::Shade(0.84), side));
+            }
+        }
+    }
+    // Neck label on the back.
+    details.push(poly(
+        vec![
+            [-0.03, y_sh + 0.01],
+            [0.03, y_sh + 0.01],
+            [0.03, y_sh + 0.05],
+            [-0.03, y_sh + 0.05],
+        ],
+        Paint::Secondary,
+        Side::Back,
+    ));
+    Template {
+        outline: o.close(),
+        details,
+    }
+}
+
+fn pants(rng: &mut impl Rng) -> Template {
+    let y_w = -0.5;
+    let ww = u(rng, 0.19, 0.24);
+    let y_c = y_w + u(rng, 0.27, 0.34);
+    let hem = u(rng, 0.065, 0.09);
+    let leg = u(rng, 0.62, 0.72);
+    let leg_end = |beta: f64| -> (Pt, Pt) {
+        let o = [ww * 0.5, y_c];
+        let c = [o[0] + leg * beta.sin(), o[1] + leg * beta.cos()];
+        let n = [beta.cos(), -beta.sin()];
+        let outer = [c[0] + hem * n[0], c[1] + hem * n[1]];
+        let inner = [c[0] - hem * n[0], c[1] - hem * n[1]];
+        (outer, inner)
+    };
+    // Legs spread a little at least, so the crotch is a visible corner.
+    let (lo, li) = leg_end(u(rng, 0.1, 0.45));
+    let (ro_m, ri_m) = leg_end(u(rng, 0.1, 0.45));
+    let (ro, ri) = (mirror(ro_m), mirror(ri_m));
+    let hip = ww + u(rng, 0.005, 0.025);
+    let mut o = Outline::start("left-leg-outer", lo);
+    o.line(li, Some("left-leg-inner"))
+        .line([0.0, y_c], Some("crotch"))
+        .line(ri, Some("right-leg-inner"))
+        .line(ro, Some("right-leg-outer"))
+        .line([-hip, y_w + 0.15], None)
+        .line([-ww, y_w], Some("top-right"))
+        .line([ww, y_w], Some("top-left"))
+        .line([hip, y_w + 0.15], None);
+    let mut details = Vec::new();
+    for side in [Side::Front, Side::Back] {
+        details.push(poly(
+            vec![[-ww, y_w], [ww, y_w], [ww, y_w + 0.04], [-ww, y_w + 0.04]],
+            Paint::Shade(0.88),
+            side,
+        ));
+    }
+    // Fly, front pockets, a button.
+    details.push(seg(
+        [0.02, y_w + 0.04],
+        [0.03, y_c - 0.05],
+        0.003,
+        Paint::Stitch,
+        Side::Front,
+    ));
+    details.push(seg(
+        [0.03, y_c - 0.05],
+        [0.0, y_c - 0.02],
+        0.003,
+        Paint::Stitch,
+        Side::Front,
+    ));
+    for sx in [-1.0, 1.0] {
+        details.push(seg(
+            [sx * (ww - 0.09), y_w + 0.04],
+            [sx * ww, y_w + 0.11],
+            0.003,
+            Paint::Stitch,
+            Side::Front,
+        ));
+        // Back pockets.
+        let c = [sx * ww * 0.5, y_w + 0.15];
+        details.push(poly(
+            vec![
+                [c[0] - 0.055, c[1] - 0.05],
+                [c[0] + 0.055, c[1] - 0.05],
+                [c[0] + 0.05, c[1] + 0.05],
+                [c[0], c[1] + 0.07],
+                [c[0] - 0.05, c[1] + 0.05],
+            ],
+            Paint::Shade(0.85),
+            Side::Back,
+        ));
+    }
+    details.push(disc(
+        [0.0, y_w + 0.02],
+        0.012,
+        Paint::Secondary,
+        Side::Front,
+    ));
+    // Hems on both legs, both sides.
+    for (outer, inner) in [(lo, li), (ro, ri)] {
+        let up = [0.0, -0.035];
+        let mut q = vec![inner, outer];
+        q.push([outer[0] + up[0], outer[1] + up[1]]);
+        q.push([inner[0] + up[0], inner[1] + up[1]]);
+        for side in [Side::Front, Side::Back] {
+            details.push(poly(q.clone(), Paint::Shade(0.9), side));
+        }
+    }
+    Template {
+        outline: o.close(),
+        details,
+    }
+}
+
+fn towel(rng: &mut impl Rng) -> Template {
+    let a = u(rng, 0.28, 0.5);
+    let b = 0.5;
+    let mut o = Outline::start("bottom-left", [a, b]);
+    o.line([-a, b], Some("bottom-right"))
+        .line([-a, -b], Some("top-right"))
+        .line([a, -b], Some("top-left"));
+    let band_lo = b - u(rng, 0.07, 0.1);
+    let band_hi = band_lo - u(rng, 0.04, 0.08);
+    let mut details = Vec::new();
+    for side in [Side::Front, Side::Back] {
+        // A woven band near the bottom edge only, and a tag at the top-left corner.
+        details.push(poly(
+            vec![[-a, band_hi], [a, band_hi], [a, band_lo], [-a, band_lo]],
+            Paint::Secondary,
+            side,
+        ));
+        details.push(poly(
+            vec![[-a, b - 0.025], [a, b - 0.025], [a, b], [-a, b]],
+            Paint::Shade(0.85),
+            side,
+        ));
+        details.push(poly(
+            vec![[-a, -b], [a, -b], [a, -b + 0.025], [-a, -b + 0.025]],
+            Paint::Shade(0.85),
+            side,
+        ));
+    }
+    details.push(poly(
+        vec![
+            [a - 0.09, -b + 0.03],
+            [a - 0.03, -b + 0.03],
+            [a - 0.03, -b + 0.1],
+            [a - 0.09, -b + 0.1],
+        ],
+        Paint::Stitch,
+        Side::Front,
+    ));
+    Template {
+        outline: o.close(),
+        details,
+    }
+}
+
+fn skirt(rng: &mut impl Rng) -> Template {
+    let h = 0.5;
+    let wt = u(rng, 0.2, 0.28);
+    let wb = wt * u(rng, 1.4, 2.1);
+    let mut o = Outline::start("bottom-left", [wb, h]);
+    o.curve(
+        [0.0, h + u(rng, 0.03, 0.09)],
+        [-wb, h],
+        Some("bottom-right"),
+    )
+    .line([-wt, -h], Some("top-right"))
+    .curve([0.0, -h - 0.02], [wt, -h], Some("top-left"));
+    let mut details = Vec::new();
+    for side in [Side::Front, Side::Back] {
+        details.push(poly(
+            vec![
+                [-wt, -h],
+                [wt, -h],
+                [wt * 1.01, -h + 0.07],
+                [-wt * 1.01, -h + 0.07],
+            ],
+            Paint::Shade(0.82),
+            side,
+        ));
+    }
+    if rng.random::<f64>() < 0.6 {
+        let pleats = rng.random_range(4..9);
+        for k in 1..pleats {
+            let t = k as f64 / pleats as f64 * 2.0 - 1.0;
+            details.push(seg(
+                [t * wt, -h + 0.07],
+                [t * wb * 0.97, h],
+                0.005,
+                Paint::Shade(0.8),
+                Side::Front,
+            ));
+        }
+    }
+    details.push(seg(
+        [0.0, -h + 0.07],
+        [0.0, -h + 0.25],
+        0.004,
+        Paint::Stitch,
+        Side::Back,
+    ));
+    Template {
+        outline: o.close(),
+        details,
+    }
+}
+
+fn bluse(rng: &mut impl Rng, front: bool) -> Template {
+    let y_sh = -0.36;
+    let y_b = 0.36;
+    let aw = u(rng, 0.26, 0.32);
+    let bw = aw * u(rng, 0.92, 1.02);
+    let sw = aw * u(rng, 0.68, 0.82);
+    let nw = u(rng, 0.08, 0.11);
+    let ch = u(rng, 0.035, 0.06);
+    let y_a = y_sh + u(rng, 0.2, 0.26);
+    let armpit = [-aw, y_a];
+    let shoulder = [-sw, y_sh + u(rng, 0.02, 0.04)];
+    let neck_r = [-nw, y_sh];
+    let collar_r = [-nw * u(rng, 0.75, 0.9), y_sh - ch];
+    let mid = [0.0, y_b + u(rng, 0.05, 0.09)];
+    let hole = [-(sw + (aw - sw) * 0.15), y_a - 0.04];
+    let mut o = Outline::start("bottom-left", [bw, y_b]);
+    o.line(mid, Some("bottom-middle"))
+        .line([-bw, y_b], Some("bottom-right"))
+        .line(armpit, Some("right-armpit"))
+        .curve(hole, shoulder, Some("right-shoulder"))
+        .line(neck_r, Some("neckline-right"))
+        .line(collar_r, Some("collar-right"))
+        .curve(
+            [0.0, y_sh - ch - 0.012],
+            mirror(collar_r),
+            Some("collar-left"),
+        )
+        .line(mirror(neck_r), Some("neckline-left"))
+        .line(mirror(shoulder), Some("left-shoulder"))
+        .curve(mirror(hole), mirror(armpit), Some("left-armpit"));
+    let mut details = Vec::new();
+    let tip = [0.0, y_sh + u(rng, 0.09, 0.13)];
+    let flap_r = vec![
+        neck_r,
+        [-nw * 0.2, y_sh],
+        [-0.01, tip[1]],
+        [-nw * 1.0, y_sh + 0.08],
+    ];
+    let flap_l: Vec<Pt> = flap_r.iter().map(|p| mirror(*p)).collect();
+    details.push(poly(flap_r, Paint::Shade(1.12), Side::Front));
+    details.push(poly(flap_l, Paint::Shade(1.12), Side::Front));
+    details.push(seg(tip, mid, 0.004, Paint::Shade(0.82), Side::Front));
+    let n_buttons = rng.random_range(4..7);
+    for k in 0..n_buttons {
+        let t = (k as f64 + 0.5) / n_buttons as f64;
+        let p = lerp(tip, mid, t * 0.92);
+        details.push(disc([0.015, p[1]], 0.009, Paint::Secondary, Side::Front));
+    }
+    details.push(poly(
+        vec![neck_r, collar_r, mirror(collar_r), mirror(neck_r)],
+        Paint::Shade(1.08),
+        Side::Back,
+    ));
+    details.push(seg(
+        [0.0, y_sh + 0.02],
+        [0.0, if front { y_sh + 0.02 } else { y_sh + 0.12 }],
+        0.004,
+        Paint::Shade(0.85),
+        Side::Back,
+    ));
+    Template {
+        outline: o.close(),
+        details,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn templates_list_the_taxonomy_landmarks_in_polygon_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for g in 0..garm_taxonomy::N_GARMENTS {
+            for front in [true, false] {
+                for _ in 0..20 {
+                    let t = template(g, front, &mut rng);
+                    let names: Vec<&str> = t.outline.iter().filter_map(|v| v.landmark).collect();
+                    assert_eq!(names, garm_taxonomy::garment_landmarks(g), "garment {g}");
+                    let pts: Vec<Pt> = t.outline.iter().map(|v| v.p).collect();
+                    assert!(signed_area(&pts) > 0.0, "garment {g} turns the wrong way");
+                    assert!(!self_intersects(&pts), "garment {g} self-intersects");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn point_in_polygon_follows_even_odd() {
+        let sq = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]];
+        assert!(point_in_polygon([1.0, 1.0], &sq));
+        assert!(!point_in_polygon([3.0, 1.0], &sq));
+        assert!(!point_in_polygon([1.0, -0.5], &sq));
+    }
+}
