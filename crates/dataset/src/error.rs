@@ -143,6 +143,14 @@ pub enum DataError {
         /// The directory searched.
         path: PathBuf,
     },
+    /// Every annotation was skipped as invalid.
+    #[error("no valid sample ({skipped} skipped) in {path}")]
+    NoValidSamples {
+        /// Number of skipped files.
+        skipped: usize,
+        /// The directory imported.
+        path: PathBuf,
+    },
     /// An output exists and `--force` was not given.
     #[error("refusing to overwrite (pass --force) {path}")]
     OutputExists {

@@ -1,0 +1,922 @@
+//! The dataset bundle: the on-disk format that `import` and `augment` write and
+//! training reads, with its reader ([`Bundle::open`]) and the atomic writer
+//! ([`BundleWriter`]).
+//!
+//! # Format (version 1)
+//!
+//! ```text
+//! BUNDLE/
+//!   bundle.json          {"format_version": 1, "kind": "imported"|"augmented",
+//!                         "image_size_px": 224, "samples": N}
+//!   manifest.parquet     one row per sample, sorted by id
+//!   landmarks.parquet    one row per landmark point, sorted by (id, index)
+//!   images/<id>.png      the colour image resized to image_size_px^2 (RGB 8-bit,
+//!                        aspect ratio ignored as in the original GarmNet)
+//!   split.parquet        optional: id, split ("train" | "val"), sorted by id
+//!   import-report.json   imported bundles: counts and skipped files
+//!   augment.json         augmented bundles: the exact options used
+//! ```
+//!
+//! `manifest.parquet` columns: `id` (str), `group` (str: `FlatAndWrinkled` |
+//! `Folded`), `shape` (str: `flat` | `wrinkled` | `folded`), `facing` (str:
+//! `front` | `back`), `garment` (str, canonical class name), `garment_id` (u32,
+//! 0..9 in `garm_taxonomy::GARMENT_NAMES` order), `image` (str, relative path
+//! `images/<id>.png`), `source_image` (str, the colour image relative to the
+//! imported CTU directory), `source_width_px`, `source_height_px` (u32),
+//! `box_x1_px`, `box_y1_px`, `box_x2_px`, `box_y2_px` (f32, the min/max of the
+//! sample's landmark points, paper eq. 3-4). Augmented bundles add `source_id`
+//! (str: the imported sample a copy was made from; the sample's own id for
+//! carried-through validation samples), `copy` (u32, null for validation
+//! samples, which are not augmented) and `flipped` (bool).
+//!
+//! `landmarks.parquet` columns: `id` (str), `index` (u32, vertex order of
+//! `poly_c`), `landmark` (str, canonical name), `landmark_id` (u32, 1..=27 in
+//! `garm_taxonomy::LANDMARK_NAMES` order), `x_px`, `y_px` (f32).
+//!
+//! **Frames.** Every coordinate in the tables is in *source-image pixels*
+//! (continuous: pixel `(i, j)` covers `[i, i+1) x [j, j+1)`); the bundle image is
+//! the source image scaled by `image_size_px / source_width_px` horizontally and
+//! `image_size_px / source_height_px` vertically
+//! ([`crate::sample::SampleRecord::to_image_frame`]). Coordinates are stored as
+//! `f32` (about 1e-4 px of rounding at 1280 px).
+//!
+//! **Writing** goes into a sibling `OUT.tmp-<pid>` directory that is renamed to
+//! `OUT` only when complete, and removed on any error, so a failed command
+//! leaves nothing half-written. An existing `OUT` is replaced only with `force`,
+//! and only if it is a bundle (or an empty directory).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::DataError;
+use crate::sample::{Facing, LandmarkPoint, SampleRecord, Shape, Split};
+
+/// Version written to `bundle.json`.
+pub const FORMAT_VERSION: u32 = 1;
+/// The bundle marker and metadata file.
+pub const META_FILE: &str = "bundle.json";
+/// One row per sample.
+pub const MANIFEST_FILE: &str = "manifest.parquet";
+/// One row per landmark point.
+pub const LANDMARKS_FILE: &str = "landmarks.parquet";
+/// The optional train/val split.
+pub const SPLIT_FILE: &str = "split.parquet";
+/// The folder of resized images.
+pub const IMAGES_DIR: &str = "images";
+/// Import counts and skipped files.
+pub const IMPORT_REPORT_FILE: &str = "import-report.json";
+/// Options of the augmentation that made a bundle.
+pub const AUGMENT_FILE: &str = "augment.json";
+
+/// Whether a bundle was imported from a CTU tree or made by `augment`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BundleKind {
+    /// Written by `garm-data import`.
+    Imported,
+    /// Written by `garm-data augment` (has `source_id`, `copy`, `flipped`).
+    Augmented,
+}
+
+/// The content of `bundle.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BundleMeta {
+    /// Format version ([`FORMAT_VERSION`]).
+    pub format_version: u32,
+    /// Imported or augmented.
+    pub kind: BundleKind,
+    /// Side of the square bundle images in pixels.
+    pub image_size_px: u32,
+    /// Number of samples in the manifest.
+    pub samples: usize,
+}
+
+/// A bundle read into memory (the images stay on disk).
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// The bundle directory.
+    pub dir: PathBuf,
+    /// `bundle.json`.
+    pub meta: BundleMeta,
+    /// The samples, sorted by id, each with its landmarks in vertex order.
+    pub samples: Vec<SampleRecord>,
+    /// `split.parquet`, if the bundle has one: every sample id to its split.
+    pub split: Option<BTreeMap<String, Split>>,
+}
+
+impl Bundle {
+    /// Reads `bundle.json`, the manifest, the landmarks and the split (if any),
+    /// checking that they agree with each other.
+    pub fn open(dir: impl AsRef<Path>) -> Result<Bundle, DataError> {
+        let dir = dir.as_ref().to_path_buf();
+        let meta: BundleMeta = read_json(&dir.join(META_FILE))?;
+        if meta.format_version != FORMAT_VERSION {
+            return Err(DataError::InvalidBundle {
+                reason: format!(
+                    "format version {} (this build reads {FORMAT_VERSION})",
+                    meta.format_version
+                ),
+                path: dir.join(META_FILE),
+            });
+        }
+        let augmented = meta.kind == BundleKind::Augmented;
+        let mut samples = read_manifest(&dir.join(MANIFEST_FILE), augmented)?;
+        attach_landmarks(&dir.join(LANDMARKS_FILE), &mut samples)?;
+        if samples.len() != meta.samples {
+            return Err(DataError::InvalidBundle {
+                reason: format!(
+                    "bundle.json says {} samples but the manifest has {}",
+                    meta.samples,
+                    samples.len()
+                ),
+                path: dir.clone(),
+            });
+        }
+        let split_path = dir.join(SPLIT_FILE);
+        let split = if split_path.is_file() {
+            let split = read_split(&split_path)?;
+            check_split_covers(&split, &samples, &split_path)?;
+            Some(split)
+        } else {
+            None
+        };
+        Ok(Bundle {
+            dir,
+            meta,
+            samples,
+            split,
+        })
+    }
+
+    /// Whether the bundle was written by `augment`.
+    pub fn is_augmented(&self) -> bool {
+        self.meta.kind == BundleKind::Augmented
+    }
+
+    /// Side of the square bundle images in pixels.
+    pub fn image_size_px(&self) -> u32 {
+        self.meta.image_size_px
+    }
+
+    /// The sample with this id.
+    pub fn sample(&self, id: &str) -> Option<&SampleRecord> {
+        self.samples
+            .binary_search_by(|s| s.id.as_str().cmp(id))
+            .ok()
+            .map(|i| &self.samples[i])
+    }
+
+    /// The split of a sample; `None` without a split.
+    pub fn split_of(&self, id: &str) -> Option<Split> {
+        self.split.as_ref().and_then(|m| m.get(id).copied())
+    }
+
+    /// The samples of one split, in id order; an error if the bundle has no split.
+    pub fn samples_in(&self, split: Split) -> Result<Vec<&SampleRecord>, DataError> {
+        let map = self.split.as_ref().ok_or_else(|| DataError::NoSplit {
+            path: self.dir.clone(),
+        })?;
+        Ok(self
+            .samples
+            .iter()
+            .filter(|s| map.get(&s.id) == Some(&split))
+            .collect())
+    }
+
+    /// Absolute path of a sample's bundle image.
+    pub fn image_path(&self, sample: &SampleRecord) -> PathBuf {
+        self.dir.join(&sample.image)
+    }
+
+    /// Decodes a sample's bundle image as 8-bit RGB.
+    pub fn load_image(&self, sample: &SampleRecord) -> Result<RgbImage, DataError> {
+        load_rgb(&self.image_path(sample))
+    }
+}
+
+/// Decodes any image file as 8-bit RGB (the format is guessed from the content).
+pub fn load_rgb(path: &Path) -> Result<RgbImage, DataError> {
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| DataError::io("open", path, e))?
+        .with_guessed_format()
+        .map_err(|e| DataError::io("read", path, e))?;
+    let img = reader.decode().map_err(|source| DataError::Image {
+        action: "decode",
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(img.into_rgb8())
+}
+
+/// Encodes an RGB image as PNG.
+pub fn save_png(img: &RgbImage, path: &Path) -> Result<(), DataError> {
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|source| DataError::Image {
+            action: "encode",
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
+/// Writes a value as pretty JSON with a trailing newline.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|source| DataError::Json {
+        action: "serialise",
+        path: path.to_path_buf(),
+        source,
+    })?;
+    text.push('\n');
+    std::fs::write(path, text).map_err(|e| DataError::io("write", path, e))
+}
+
+/// Reads a JSON file.
+pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, DataError> {
+    let text = std::fs::read_to_string(path).map_err(|e| DataError::io("read", path, e))?;
+    serde_json::from_str(&text).map_err(|source| DataError::Json {
+        action: "parse",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes `manifest.parquet` and `landmarks.parquet` of `samples` into `dir`
+/// (rows in the order given; callers pass samples sorted by id). With
+/// `augmented`, the manifest gets the `source_id`, `copy` and `flipped` columns.
+pub fn write_tables(
+    dir: &Path,
+    samples: &[SampleRecord],
+    augmented: bool,
+) -> Result<(), DataError> {
+    let manifest_path = dir.join(MANIFEST_FILE);
+    let mut manifest = manifest_frame(samples, augmented)
+        .map_err(|e| DataError::parquet("build", &manifest_path, e))?;
+    write_parquet(&manifest_path, &mut manifest)?;
+    let landmarks_path = dir.join(LANDMARKS_FILE);
+    let mut landmarks =
+        landmarks_frame(samples).map_err(|e| DataError::parquet("build", &landmarks_path, e))?;
+    write_parquet(&landmarks_path, &mut landmarks)
+}
+
+/// Writes a split (`id`, `split`, sorted by id) to `path`, through a temporary
+/// file renamed into place.
+pub fn write_split(path: &Path, split: &BTreeMap<String, Split>) -> Result<(), DataError> {
+    let ids: Vec<&str> = split.keys().map(String::as_str).collect();
+    let names: Vec<&str> = split.values().map(|s| s.as_str()).collect();
+    let mut df =
+        df!("id" => ids, "split" => names).map_err(|e| DataError::parquet("build", path, e))?;
+    let tmp = path.with_file_name(format!(
+        "{}.tmp-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let result = write_parquet(&tmp, &mut df).and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|e| DataError::io("rename into place", path, e))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Reads a split file.
+pub fn read_split(path: &Path) -> Result<BTreeMap<String, Split>, DataError> {
+    let df = read_parquet(path)?;
+    let ids = str_column(&df, "id", path)?;
+    let names = str_column(&df, "split", path)?;
+    let mut map = BTreeMap::new();
+    for (id, name) in ids.into_iter().zip(names) {
+        let split = Split::parse(&name).ok_or_else(|| DataError::InvalidValue {
+            field: "split",
+            value: name.clone(),
+            path: path.to_path_buf(),
+        })?;
+        if map.insert(id.clone(), split).is_some() {
+            return Err(DataError::InvalidBundle {
+                reason: format!("id {id} listed twice"),
+                path: path.to_path_buf(),
+            });
+        }
+    }
+    Ok(map)
+}
+
+fn check_split_covers(
+    split: &BTreeMap<String, Split>,
+    samples: &[SampleRecord],
+    path: &Path,
+) -> Result<(), DataError> {
+    if let Some(s) = samples.iter().find(|s| !split.contains_key(&s.id)) {
+        return Err(DataError::InvalidBundle {
+            reason: format!("sample {} has no split", s.id),
+            path: path.to_path_buf(),
+        });
+    }
+    if split.len() != samples.len() {
+        let extra = split
+            .keys()
+            .find(|id| samples.binary_search_by(|s| s.id.as_str().cmp(id)).is_err());
+        return Err(DataError::InvalidBundle {
+            reason: format!(
+                "split lists unknown id {}",
+                extra.map_or("?", |s| s.as_str())
+            ),
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+fn manifest_frame(samples: &[SampleRecord], augmented: bool) -> PolarsResult<DataFrame> {
+    let strs = |f: &dyn Fn(&SampleRecord) -> &str| -> Vec<String> {
+        samples.iter().map(|s| f(s).to_string()).collect()
+    };
+    let u32s = |f: &dyn Fn(&SampleRecord) -> u32| -> Vec<u32> { samples.iter().map(f).collect() };
+    let f32s = |k: usize| -> Vec<f32> { samples.iter().map(|s| s.box_px[k]).collect() };
+    let mut columns: Vec<Column> = vec![
+        Column::new("id".into(), strs(&|s| &s.id)),
+        Column::new("group".into(), strs(&|s| &s.group)),
+        Column::new("shape".into(), strs(&|s| s.shape.as_str())),
+        Column::new("facing".into(), strs(&|s| s.facing.as_str())),
+        Column::new("garment".into(), strs(&|s| s.garment_name())),
+        Column::new("garment_id".into(), u32s(&|s| s.garment_id as u32)),
+        Column::new("image".into(), strs(&|s| &s.image)),
+        Column::new("source_image".into(), strs(&|s| &s.source_image)),
+        Column::new("source_width_px".into(), u32s(&|s| s.source_width_px)),
+        Column::new("source_height_px".into(), u32s(&|s| s.source_height_px)),
+        Column::new("box_x1_px".into(), f32s(0)),
+        Column::new("box_y1_px".into(), f32s(1)),
+        Column::new("box_x2_px".into(), f32s(2)),
+        Column::new("box_y2_px".into(), f32s(3)),
+    ];
+    if augmented {
+        let source_ids: Vec<Option<String>> = samples.iter().map(|s| s.source_id.clone()).collect();
+        let copies: Vec<Option<u32>> = samples.iter().map(|s| s.copy).collect();
+        let flipped: Vec<Option<bool>> = samples.iter().map(|s| s.flipped).collect();
+        columns.push(Column::new("source_id".into(), source_ids));
+        columns.push(Column::new("copy".into(), copies));
+        columns.push(Column::new("flipped".into(), flipped));
+    }
+    DataFrame::new(samples.len(), columns)
+}
+
+fn landmarks_frame(samples: &[SampleRecord]) -> PolarsResult<DataFrame> {
+    let n: usize = samples.iter().map(|s| s.landmarks.len()).sum();
+    let mut ids = Vec::with_capacity(n);
+    let mut index = Vec::with_capacity(n);
+    let mut names = Vec::with_capacity(n);
+    let mut landmark_ids = Vec::with_capacity(n);
+    let mut xs = Vec::with_capacity(n);
+    let mut ys = Vec::with_capacity(n);
+    for s in samples {
+        for (i, p) in s.landmarks.iter().enumerate() {
+            ids.push(s.id.as_str());
+            index.push(i as u32);
+            names.push(garm_taxonomy::landmark_name(p.landmark_id).unwrap_or("unknown"));
+            landmark_ids.push(p.landmark_id as u32);
+            xs.push(p.x_px);
+            ys.push(p.y_px);
+        }
+    }
+    df!(
+        "id" => ids,
+        "index" => index,
+        "landmark" => names,
+        "landmark_id" => landmark_ids,
+        "x_px" => xs,
+        "y_px" => ys,
+    )
+}
+
+fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, DataError> {
+    let df = read_parquet(path)?;
+    let ids = str_column(&df, "id", path)?;
+    let groups = str_column(&df, "group", path)?;
+    let shapes = str_column(&df, "shape", path)?;
+    let facings = str_column(&df, "facing", path)?;
+    let garment_ids = u32_column(&df, "garment_id", path)?;
+    let images = str_column(&df, "image", path)?;
+    let source_images = str_column(&df, "source_image", path)?;
+    let widths = u32_column(&df, "source_width_px", path)?;
+    let heights = u32_column(&df, "source_height_px", path)?;
+    let boxes = [
+        f32_column(&df, "box_x1_px", path)?,
+        f32_column(&df, "box_y1_px", path)?,
+        f32_column(&df, "box_x2_px", path)?,
+        f32_column(&df, "box_y2_px", path)?,
+    ];
+    let n = df.height();
+    let (source_ids, copies, flipped) = if augmented {
+        (
+            opt_str_column(&df, "source_id", path)?,
+            opt_u32_column(&df, "copy", path)?,
+            opt_bool_column(&df, "flipped", path)?,
+        )
+    } else {
+        (vec![None; n], vec![None; n], vec![None; n])
+    };
+    let mut samples = Vec::with_capacity(n);
+    for i in 0..n {
+        let invalid = |field: &'static str, value: &str| DataError::InvalidValue {
+            field,
+            value: value.to_string(),
+            path: path.to_path_buf(),
+        };
+        let garment_id = garment_ids[i] as usize;
+        if garment_id >= garm_taxonomy::N_GARMENTS {
+            return Err(invalid("garment_id", &garment_id.to_string()));
+        }
+        samples.push(SampleRecord {
+            id: ids[i].clone(),
+            group: groups[i].clone(),
+            shape: Shape::parse(&shapes[i]).ok_or_else(|| invalid("shape", &shapes[i]))?,
+            facing: Facing::parse(&facings[i]).ok_or_else(|| invalid("facing", &facings[i]))?,
+            garment_id,
+            image: images[i].clone(),
+            source_image: source_images[i].clone(),
+            source_width_px: widths[i],
+            source_height_px: heights[i],
+            box_px: [boxes[0][i], boxes[1][i], boxes[2][i], boxes[3][i]],
+            landmarks: Vec::new(),
+            source_id: source_ids[i].clone(),
+            copy: copies[i],
+            flipped: flipped[i],
+        });
+    }
+    samples.sort_by(|a, b| a.id.cmp(&b.id));
+    if let Some(w) = samples.windows(2).find(|w| w[0].id == w[1].id) {
+        return Err(DataError::InvalidBundle {
+            reason: format!("id {} listed twice", w[0].id),
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(samples)
+}
+
+fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Result<(), DataError> {
+    let df = read_parquet(path)?;
+    let ids = str_column(&df, "id", path)?;
+    let index = u32_column(&df, "index", path)?;
+    let landmark_ids = u32_column(&df, "landmark_id", path)?;
+    let xs = f32_column(&df, "x_px", path)?;
+    let ys = f32_column(&df, "y_px", path)?;
+    let mut rows: Vec<usize> = (0..ids.len()).collect();
+    rows.sort_by(|&a, &b| ids[a].cmp(&ids[b]).then(index[a].cmp(&index[b])));
+    for &r in &rows {
+        let pos = samples
+            .binary_search_by(|s| s.id.as_str().cmp(&ids[r]))
+            .map_err(|_| DataError::InvalidBundle {
+                reason: format!("landmark row for unknown id {}", ids[r]),
+                path: path.to_path_buf(),
+            })?;
+        let sample = &mut samples[pos];
+        if index[r] as usize != sample.landmarks.len() {
+            return Err(DataError::InvalidBundle {
+                reason: format!("landmark indices of {} are not 0..n", ids[r]),
+                path: path.to_path_buf(),
+            });
+        }
+        let landmark_id = landmark_ids[r] as usize;
+        if garm_taxonomy::landmark_name(landmark_id).is_none() {
+            return Err(DataError::InvalidValue {
+                field: "landmark_id",
+                value: landmark_id.to_string(),
+                path: path.to_path_buf(),
+            });
+        }
+        sample.landmarks.push(LandmarkPoint {
+            landmark_id,
+            x_px: xs[r],
+            y_px: ys[r],
+        });
+    }
+    if let Some(s) = samples.iter().find(|s| s.landmarks.is_empty()) {
+        return Err(DataError::InvalidBundle {
+            reason: format!("sample {} has no landmarks", s.id),
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+/// Reads a whole Parquet file.
+pub fn read_parquet(path: &Path) -> Result<DataFrame, DataError> {
+    let file = File::open(path).map_err(|e| DataError::io("open", path, e))?;
+    ParquetReader::new(file)
+        .finish()
+        .map_err(|e| DataError::parquet("read", path, e))
+}
+
+/// Writes a Parquet file (zstd, statistics on; the bytes depend only on the frame).
+pub fn write_parquet(path: &Path, df: &mut DataFrame) -> Result<(), DataError> {
+    let file = File::create(path).map_err(|e| DataError::io("create", path, e))?;
+    ParquetWriter::new(file)
+        .finish(df)
+        .map_err(|e| DataError::parquet("write", path, e))?;
+    Ok(())
+}
+
+fn column_error(name: &str, path: &Path, e: PolarsError) -> DataError {
+    DataError::parquet(format!("read column {name:?} of"), path, e)
+}
+
+fn null_error(name: &str, path: &Path) -> DataError {
+    DataError::InvalidBundle {
+        reason: format!("null in column {name:?}"),
+        path: path.to_path_buf(),
+    }
+}
+
+fn opt_str_column(
+    df: &DataFrame,
+    name: &str,
+    path: &Path,
+) -> Result<Vec<Option<String>>, DataError> {
+    let col = df.column(name).map_err(|e| column_error(name, path, e))?;
+    let ca = col.str().map_err(|e| column_error(name, path, e))?;
+    Ok(ca.iter().map(|v| v.map(str::to_string)).collect())
+}
+
+fn str_column(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<String>, DataError> {
+    opt_str_column(df, name, path)?
+        .into_iter()
+        .map(|v| v.ok_or_else(|| null_error(name, path)))
+        .collect()
+}
+
+fn opt_u32_column(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<Option<u32>>, DataError> {
+    let col = df
+        .column(name)
+        .and_then(|c| c.cast(&DataType::UInt32))
+        .map_err(|e| column_error(name, path, e))?;
+    let ca = col.u32().map_err(|e| column_error(name, path, e))?;
+    Ok(ca.iter().collect())
+}
+
+fn u32_column(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<u32>, DataError> {
+    opt_u32_column(df, name, path)?
+        .into_iter()
+        .map(|v| v.ok_or_else(|| null_error(name, path)))
+        .collect()
+}
+
+fn f32_column(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<f32>, DataError> {
+    let col = df
+        .column(name)
+        .and_then(|c| c.cast(&DataType::Float32))
+        .map_err(|e| column_error(name, path, e))?;
+    let ca = col.f32().map_err(|e| column_error(name, path, e))?;
+    ca.iter()
+        .map(|v| v.ok_or_else(|| null_error(name, path)))
+        .collect()
+}
+
+fn opt_bool_column(
+    df: &DataFrame,
+    name: &str,
+    path: &Path,
+) -> Result<Vec<Option<bool>>, DataError> {
+    let col = df.column(name).map_err(|e| column_error(name, path, e))?;
+    let ca = col.bool().map_err(|e| column_error(name, path, e))?;
+    Ok(ca.iter().collect())
+}
+
+/// Builds a bundle (or any output directory) in `OUT.tmp-<pid>` and renames it
+/// to `OUT` in [`BundleWriter::finish`]; dropping it unfinished removes the
+/// temporary directory.
+#[derive(Debug)]
+pub struct BundleWriter {
+    out: PathBuf,
+    temp: PathBuf,
+    finished: bool,
+}
+
+impl BundleWriter {
+    /// Checks that `out` may be written (absent, or `force` and replaceable; not
+    /// overlapping any of `inputs`) and creates the temporary directory with its
+    /// `images/` folder.
+    pub fn create(out: &Path, force: bool, inputs: &[&Path]) -> Result<BundleWriter, DataError> {
+        check_output(out, force, inputs)?;
+        let name = out
+            .file_name()
+            .ok_or_else(|| DataError::InvalidParameter {
+                what: "output path",
+                reason: format!("{} has no file name", out.display()),
+            })?
+            .to_string_lossy()
+            .into_owned();
+        let temp = out.with_file_name(format!("{name}.tmp-{}", std::process::id()));
+        if temp.exists() {
+            std::fs::remove_dir_all(&temp).map_err(|e| DataError::io("remove stale", &temp, e))?;
+        }
+        std::fs::create_dir_all(temp.join(IMAGES_DIR))
+            .map_err(|e| DataError::io("create directory", temp.join(IMAGES_DIR), e))?;
+        Ok(BundleWriter {
+            out: out.to_path_buf(),
+            temp,
+            finished: false,
+        })
+    }
+
+    /// Like [`BundleWriter::create`] but without the `images/` folder (for other
+    /// output trees, such as a synthetic CTU tree).
+    pub fn create_empty(
+        out: &Path,
+        force: bool,
+        inputs: &[&Path],
+    ) -> Result<BundleWriter, DataError> {
+        let writer = BundleWriter::create(out, force, inputs)?;
+        std::fs::remove_dir(writer.images_dir())
+            .map_err(|e| DataError::io("remove", writer.images_dir(), e))?;
+        Ok(writer)
+    }
+
+    /// The directory to write into (the temporary one).
+    pub fn dir(&self) -> &Path {
+        &self.temp
+    }
+
+    /// `dir()/images`.
+    pub fn images_dir(&self) -> PathBuf {
+        self.temp.join(IMAGES_DIR)
+    }
+
+    /// Moves the finished directory to its final place (replacing an existing
+    /// output, which `create` has checked) and returns that path.
+    pub fn finish(mut self) -> Result<PathBuf, DataError> {
+        if self.out.exists() {
+            let old = self.out.with_file_name(format!(
+                "{}.old-{}",
+                file_name(&self.out),
+                std::process::id()
+            ));
+            std::fs::rename(&self.out, &old)
+                .map_err(|e| DataError::io("move aside", &self.out, e))?;
+            std::fs::rename(&self.temp, &self.out)
+                .map_err(|e| DataError::io("rename into place", &self.out, e))?;
+            std::fs::remove_dir_all(&old).map_err(|e| DataError::io("remove", &old, e))?;
+        } else {
+            std::fs::rename(&self.temp, &self.out)
+                .map_err(|e| DataError::io("rename into place", &self.out, e))?;
+        }
+        self.finished = true;
+        Ok(self.out.clone())
+    }
+}
+
+impl Drop for BundleWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_dir_all(&self.temp);
+        }
+    }
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Absolute, symlink-free form of a path that may not exist yet (its nearest
+/// existing ancestor is canonicalised).
+fn resolve(p: &Path) -> PathBuf {
+    let abs = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut existing = abs.as_path();
+    let mut rest = Vec::new();
+    while !existing.exists() {
+        match (existing.parent(), existing.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                existing = parent;
+            }
+            _ => break,
+        }
+    }
+    let mut out = existing
+        .canonicalize()
+        .unwrap_or_else(|_| existing.to_path_buf());
+    for name in rest.into_iter().rev() {
+        out.push(name);
+    }
+    out
+}
+
+/// Checks that an output directory may be (re)written: it must not overlap an
+/// input, and an existing one needs `force` and must be a bundle, a CTU tree we
+/// generated (`FlatAndWrinkled/` or `Folded/` only) or an empty directory.
+pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), DataError> {
+    let out_abs = resolve(out);
+    for input in inputs {
+        let in_abs = resolve(input);
+        if out_abs.starts_with(&in_abs) || in_abs.starts_with(&out_abs) {
+            return Err(DataError::OutputOverlapsInput {
+                output: out.to_path_buf(),
+                input: input.to_path_buf(),
+            });
+        }
+    }
+    if !out.exists() {
+        return Ok(());
+    }
+    if !force {
+        return Err(DataError::OutputExists {
+            path: out.to_path_buf(),
+        });
+    }
+    if !out.is_dir() || !is_replaceable(out) {
+        return Err(DataError::NotReplaceable {
+            path: out.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+fn is_replaceable(dir: &Path) -> bool {
+    if dir.join(META_FILE).is_file() {
+        return true;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    let names: Vec<String> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names
+        .iter()
+        .all(|n| crate::ctu::GROUPS.contains(&n.as_str()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(id: &str, n_points: usize) -> SampleRecord {
+        let landmarks: Vec<LandmarkPoint> = (0..n_points)
+            .map(|i| LandmarkPoint {
+                landmark_id: 15 + i,
+                x_px: 10.5 + i as f32,
+                y_px: 20.25 * (i + 1) as f32,
+            })
+            .collect();
+        SampleRecord {
+            id: id.to_string(),
+            group: "FlatAndWrinkled".into(),
+            shape: Shape::Wrinkled,
+            facing: Facing::Back,
+            garment_id: 6,
+            image: format!("images/{id}.png"),
+            source_image: format!("FlatAndWrinkled/{id}.png"),
+            source_width_px: 1280,
+            source_height_px: 1024,
+            box_px: crate::sample::box_of(&landmarks).unwrap(),
+            landmarks,
+            source_id: None,
+            copy: None,
+            flipped: None,
+        }
+    }
+
+    fn write_bundle(dir: &Path, samples: &[SampleRecord], kind: BundleKind) {
+        std::fs::create_dir_all(dir).unwrap();
+        write_tables(dir, samples, kind == BundleKind::Augmented).unwrap();
+        let meta = BundleMeta {
+            format_version: FORMAT_VERSION,
+            kind,
+            image_size_px: 64,
+            samples: samples.len(),
+        };
+        write_json(&dir.join(META_FILE), &meta).unwrap();
+    }
+
+    #[test]
+    fn tables_round_trip_exactly() {
+        let tmp = tempfile::tempdir().unwrap();
+        let samples = vec![record("cloA00001", 4), record("cloA00002", 3)];
+        write_bundle(tmp.path(), &samples, BundleKind::Imported);
+        let b = Bundle::open(tmp.path()).unwrap();
+        assert_eq!(b.samples, samples);
+        assert!(!b.is_augmented());
+        assert_eq!(b.split, None);
+        assert_eq!(b.sample("cloA00002").unwrap().landmarks.len(), 3);
+        assert!(b.sample("cloA00003").is_none());
+        assert!(matches!(
+            b.samples_in(Split::Val),
+            Err(DataError::NoSplit { .. })
+        ));
+    }
+
+    #[test]
+    fn augmented_columns_round_trip() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut a = record("cloA00001-c0", 4);
+        a.source_id = Some("cloA00001".into());
+        a.copy = Some(0);
+        a.flipped = Some(true);
+        let mut v = record("cloA00002", 2);
+        v.source_id = Some("cloA00002".into());
+        v.flipped = Some(false);
+        write_bundle(tmp.path(), &[a.clone(), v.clone()], BundleKind::Augmented);
+        let mut split = BTreeMap::new();
+        split.insert(a.id.clone(), Split::Train);
+        split.insert(v.id.clone(), Split::Val);
+        write_split(&tmp.path().join(SPLIT_FILE), &split).unwrap();
+        let b = Bundle::open(tmp.path()).unwrap();
+        assert!(b.is_augmented());
+        assert_eq!(b.samples, vec![a, v]);
+        assert_eq!(b.split_of("cloA00002"), Some(Split::Val));
+        let train: Vec<&str> = b
+            .samples_in(Split::Train)
+            .unwrap()
+            .iter()
+            .map(|s| s.id.as_str())
+            .collect();
+        assert_eq!(train, vec!["cloA00001-c0"]);
+    }
+
+    #[test]
+    fn split_must_cover_the_manifest() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_bundle(
+            tmp.path(),
+            &[record("a", 1), record("b", 1)],
+            BundleKind::Imported,
+        );
+        let mut split = BTreeMap::new();
+        split.insert("a".to_string(), Split::Train);
+        write_split(&tmp.path().join(SPLIT_FILE), &split).unwrap();
+        let err = Bundle::open(tmp.path()).unwrap_err().to_string();
+        assert!(err.contains("sample b has no split"), "{err}");
+        assert!(err.ends_with("split.parquet"), "{err}");
+    }
+
+    #[test]
+    fn writing_the_same_tables_twice_gives_the_same_bytes() {
+        let tmp = tempfile::tempdir().unwrap();
+        let samples = vec![record("x", 5)];
+        for sub in ["one", "two"] {
+            let d = tmp.path().join(sub);
+            std::fs::create_dir_all(&d).unwrap();
+            write_tables(&d, &samples, false).unwrap();
+        }
+        for f in [MANIFEST_FILE, LANDMARKS_FILE] {
+            let a = std::fs::read(tmp.path().join("one").join(f)).unwrap();
+            let b = std::fs::read(tmp.path().join("two").join(f)).unwrap();
+            assert_eq!(a, b, "{f}");
+        }
+    }
+
+    #[test]
+    fn writer_is_atomic_and_refuses_overwrites() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        {
+            let w = BundleWriter::create(&out, false, &[]).unwrap();
+            std::fs::write(w.dir().join("partial"), "x").unwrap();
+            // dropped without finish: nothing remains
+        }
+        assert!(!out.exists());
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+
+        let w = BundleWriter::create(&out, false, &[]).unwrap();
+        write_json(&w.dir().join(META_FILE), &1).unwrap();
+        w.finish().unwrap();
+        assert!(out.join(META_FILE).is_file());
+
+        let err = BundleWriter::create(&out, false, &[]).unwrap_err();
+        assert!(matches!(err, DataError::OutputExists { .. }), "{err}");
+        let w = BundleWriter::create(&out, true, &[]).unwrap();
+        w.finish().unwrap();
+        assert!(!out.join(META_FILE).exists(), "the old bundle was replaced");
+
+        let foreign = tmp.path().join("home");
+        std::fs::create_dir_all(&foreign).unwrap();
+        std::fs::write(foreign.join("thesis.tex"), "x").unwrap();
+        let err = BundleWriter::create(&foreign, true, &[]).unwrap_err();
+        assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
+
+        let err =
+            BundleWriter::create(&tmp.path().join("home/sub"), true, &[&foreign]).unwrap_err();
+        assert!(
+            matches!(err, DataError::OutputOverlapsInput { .. }),
+            "{err}"
+        );
+        let err = BundleWriter::create(tmp.path(), true, &[&foreign]).unwrap_err();
+        assert!(
+            matches!(err, DataError::OutputOverlapsInput { .. }),
+            "{err}"
+        );
+    }
+}

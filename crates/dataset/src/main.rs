@@ -1,0 +1,389 @@
+//! `garm-data`: the command line of the dataset crate (synthetic CTU data, import,
+//! split, statistics, augmentation, and a picture of one sample).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+
+use garm_data::augment::{AugmentConfig, HueMode};
+use garm_data::augment_bundle::{self, AugmentBundleConfig, Balance};
+use garm_data::bundle::{self, Bundle, BundleWriter};
+use garm_data::import::{self, ImportConfig};
+use garm_data::{split, stats, synth};
+
+/// Dataset tool of the GarmNet workspace: CTU garment import, synthetic CTU data,
+/// train/val split, class balancing and augmentation.
+#[derive(Debug, Parser)]
+#[command(name = "garm-data", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Write a synthetic dataset in the exact CTU layout (FlatAndWrinkled/ and
+    /// Folded/ with cloA*.yaml, cloC*.png colour and cloD*.png depth images).
+    Synth {
+        /// Output directory (a CTU tree).
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of samples.
+        #[arg(long, default_value_t = 600)]
+        count: usize,
+        /// Seed of every random choice: same seed, same bytes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Width of the colour images in pixels.
+        #[arg(long, default_value_t = 1280)]
+        width: u32,
+        /// Height of the colour images in pixels.
+        #[arg(long, default_value_t = 1024)]
+        height: u32,
+        /// Replace an existing output directory.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Import a CTU tree (FlatAndWrinkled/ and Folded/, or a flat folder of
+    /// cloA*.yaml files) into a dataset bundle: manifest.parquet,
+    /// landmarks.parquet, resized images/ and import-report.json.
+    Import {
+        /// The CTU directory (only read).
+        #[arg(long)]
+        ctu: PathBuf,
+        /// The bundle directory to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Side of the square bundle images in pixels (aspect ratio ignored, as in
+        /// the original GarmNet).
+        #[arg(long, default_value_t = 224)]
+        size: u32,
+        /// Skip invalid samples and list them in import-report.json instead of
+        /// failing on the first one.
+        #[arg(long)]
+        skip_invalid: bool,
+        /// Replace an existing bundle.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Write BUNDLE/split.parquet: a seeded random train/val split, a pure
+    /// function of the sample ids and the seed.
+    Split {
+        /// The bundle.
+        bundle: PathBuf,
+        /// Number of validation samples (the paper uses 300).
+        #[arg(long, default_value_t = 300)]
+        val: usize,
+        /// Seed of the shuffle.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Keep the class proportions in the validation set (every class with at
+        /// least 2 samples gets at least 1 validation sample).
+        #[arg(long)]
+        stratify: bool,
+        /// Replace an existing split.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Print sample counts per class and shape (and per split) of a bundle.
+    Stats {
+        /// The bundle.
+        bundle: PathBuf,
+    },
+    /// Write a new bundle AUG: the training split of BUNDLE balanced by
+    /// repetition and augmented (Gaussian noise, hue noise, optional flip), plus
+    /// the validation split unchanged. BUNDLE is only read.
+    Augment {
+        /// The bundle to augment (needs a split).
+        bundle: PathBuf,
+        /// The augmented bundle to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Class balancing: `auto` (repeat factors that make the classes as even
+        /// as whole repeats allow), `none`, or explicit factors such as
+        /// `pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8`
+        /// (the original GarmNet's factors).
+        #[arg(long, default_value = "auto")]
+        balance: String,
+        /// Standard deviation of the i.i.d. Gaussian pixel noise, in 0-255 units
+        /// (result clamped to 0-255); 0 disables it.
+        #[arg(long, default_value_t = 10.0)]
+        noise_sigma: f32,
+        /// Hue noise: `hsv` rotates the hue in HSV space by an angle drawn per
+        /// image from N(0, sigma) degrees, keeping saturation and value;
+        /// `channel-offset` reproduces the original code: one N(0, sigma) offset
+        /// per image added to each RGB channel.
+        #[arg(long, value_enum, default_value = "hsv")]
+        hue_mode: HueMode,
+        /// Sigma of the hue noise (degrees for `hsv`, 0-255 units for
+        /// `channel-offset`); 0 disables it.
+        #[arg(long, default_value_t = 10.0)]
+        hue_sigma: f32,
+        /// Probability of a horizontal flip per copy (mirrors the landmarks and
+        /// swaps left/right classes).
+        #[arg(long, default_value_t = 0.0)]
+        flip: f32,
+        /// Seed; each image's randomness comes from (seed, source id, copy).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Replace an existing output bundle.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Draw one sample (image, landmarks with names, box, class) into a PNG.
+    Show {
+        /// The bundle.
+        bundle: PathBuf,
+        /// The sample id (e.g. cloA00023, or cloA00023-c1 in an augmented bundle).
+        id: String,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Side of the drawing in pixels (the bundle image is scaled to it).
+        #[arg(long, default_value_t = 512)]
+        size: u32,
+        /// Replace an existing file.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Synth {
+            out,
+            count,
+            seed,
+            width,
+            height,
+            force,
+        } => run_synth(&out, count, seed, width, height, force),
+        Command::Import {
+            ctu,
+            out,
+            size,
+            skip_invalid,
+            force,
+        } => run_import(ImportConfig {
+            ctu_dir: ctu,
+            out_dir: out,
+            size_px: size,
+            skip_invalid,
+            force,
+            progress: true,
+        }),
+        Command::Split {
+            bundle,
+            val,
+            seed,
+            stratify,
+            force,
+        } => run_split(&bundle, val, seed, stratify, force),
+        Command::Stats { bundle } => run_stats(&bundle),
+        Command::Augment {
+            bundle,
+            out,
+            balance,
+            noise_sigma,
+            hue_mode,
+            hue_sigma,
+            flip,
+            seed,
+            force,
+        } => {
+            let config = AugmentBundleConfig {
+                bundle_dir: bundle,
+                out_dir: out,
+                balance: Balance::parse(&balance).context("invalid --balance")?,
+                augment: AugmentConfig {
+                    noise_sigma,
+                    hue_mode,
+                    hue_sigma,
+                    flip_prob: flip,
+                    seed,
+                },
+                force,
+                progress: true,
+            };
+            run_augment(&config)
+        }
+        Command::Show {
+            bundle,
+            id,
+            out,
+            size,
+            force,
+        } => run_show(&bundle, &id, &out, size, force),
+    }
+}
+
+fn rate(n: usize, secs: f64) -> f64 {
+    if secs > 0.0 { n as f64 / secs } else { 0.0 }
+}
+
+fn run_synth(
+    out: &Path,
+    count: usize,
+    seed: u64,
+    width: u32,
+    height: u32,
+    force: bool,
+) -> Result<()> {
+    let config = synth::SynthConfig {
+        count,
+        seed,
+        width_px: width,
+        height_px: height,
+    };
+    let writer = BundleWriter::create_empty(out, force, &[])
+        .with_context(|| format!("cannot write the synthetic dataset {}", out.display()))?;
+    let summary = synth::generate(&config, writer.dir(), true)
+        .with_context(|| format!("synthetic generation into {} failed", out.display()))?;
+    let written = writer.finish()?;
+    println!("{summary}");
+    println!("wrote {}", written.display());
+    Ok(())
+}
+
+fn run_import(config: ImportConfig) -> Result<()> {
+    let start = Instant::now();
+    let report = import::import_ctu(&config).with_context(|| {
+        format!(
+            "import of {} into {} failed",
+            config.ctu_dir.display(),
+            config.out_dir.display()
+        )
+    })?;
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "imported {} of {} samples into {} in {secs:.1} s ({:.1} images/s)",
+        report.samples,
+        report.annotations_found,
+        config.out_dir.display(),
+        rate(report.samples, secs)
+    );
+    for name in garm_taxonomy::GARMENT_NAMES {
+        println!(
+            "  {name:<12} {}",
+            report.per_class.get(name).copied().unwrap_or(0)
+        );
+    }
+    if !report.skipped.is_empty() {
+        println!("skipped {} invalid samples:", report.skipped.len());
+        for s in &report.skipped {
+            println!("  {}: {}", s.file.display(), s.reason);
+        }
+    }
+    Ok(())
+}
+
+fn run_split(dir: &Path, val: usize, seed: u64, stratify: bool, force: bool) -> Result<()> {
+    let map = split::split_bundle(dir, val, seed, stratify, force)
+        .with_context(|| format!("cannot split {}", dir.display()))?;
+    let n_val = map
+        .values()
+        .filter(|s| **s == garm_data::sample::Split::Val)
+        .count();
+    println!(
+        "wrote {} ({} train, {n_val} val)",
+        dir.join(bundle::SPLIT_FILE).display(),
+        map.len() - n_val
+    );
+    Ok(())
+}
+
+fn run_stats(dir: &Path) -> Result<()> {
+    let b = Bundle::open(dir).with_context(|| format!("cannot open bundle {}", dir.display()))?;
+    println!(
+        "{} ({} samples, {}x{} images{})",
+        dir.display(),
+        b.samples.len(),
+        b.image_size_px(),
+        b.image_size_px(),
+        if b.is_augmented() { ", augmented" } else { "" }
+    );
+    println!("{}", stats::class_table(&b)?);
+    println!("{}", stats::group_table(&b)?);
+    Ok(())
+}
+
+fn print_counts(label: &str, counts: &[usize; garm_taxonomy::N_GARMENTS]) {
+    let cells: Vec<String> = garm_taxonomy::GARMENT_NAMES
+        .iter()
+        .zip(counts)
+        .map(|(n, c)| format!("{n}={c}"))
+        .collect();
+    println!(
+        "{label:<7} {} (total {})",
+        cells.join(" "),
+        counts.iter().sum::<usize>()
+    );
+}
+
+fn run_augment(config: &AugmentBundleConfig) -> Result<()> {
+    let start = Instant::now();
+    let s = augment_bundle::augment_bundle(config).with_context(|| {
+        format!(
+            "augmentation of {} into {} failed",
+            config.bundle_dir.display(),
+            config.out_dir.display()
+        )
+    })?;
+    let secs = start.elapsed().as_secs_f64();
+    let copies: usize = s.train_after.iter().sum();
+    print_counts("before", &s.train_before);
+    println!(
+        "factors {}",
+        garm_taxonomy::GARMENT_NAMES
+            .iter()
+            .zip(s.factors)
+            .map(|(n, f)| format!("{n}={f}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    print_counts("after", &s.train_after);
+    println!(
+        "wrote {copies} training copies ({} flipped) and {} validation samples to {} in {secs:.1} s ({:.1} images/s)",
+        s.flipped,
+        s.val_samples,
+        config.out_dir.display(),
+        rate(copies, secs)
+    );
+    Ok(())
+}
+
+fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<()> {
+    if size == 0 {
+        bail!("--size must be at least 1");
+    }
+    if out.exists() && !force {
+        bail!("refusing to overwrite (pass --force) {}", out.display());
+    }
+    let b = Bundle::open(dir).with_context(|| format!("cannot open bundle {}", dir.display()))?;
+    let sample = b
+        .sample(id)
+        .ok_or_else(|| garm_data::DataError::UnknownId {
+            id: id.to_string(),
+            path: dir.to_path_buf(),
+        })?;
+    let image = b.load_image(sample)?;
+    let image = image::imageops::resize(&image, size, size, import::RESIZE_FILTER);
+    let (landmarks, box_px) = sample.to_image_frame(size, size);
+    let picture = garm_data::draw::draw_sample(&image, &landmarks, box_px, sample.garment_name());
+    bundle::save_png(&picture, out)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}

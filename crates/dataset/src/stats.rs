@@ -1,0 +1,150 @@
+//! `garm-data stats`: sample counts of a bundle per class and shape (and per
+//! split when the bundle has one), as polars tables.
+
+use std::collections::BTreeMap;
+
+use polars::prelude::*;
+
+use crate::bundle::Bundle;
+use crate::error::DataError;
+use crate::sample::{Shape, Split};
+
+/// One row per garment class (all nine, class-id order) plus a `total` row;
+/// columns `garment`, `flat`, `wrinkled`, `folded`, `total`, and `train`, `val`
+/// when the bundle has a split.
+pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
+    let n_rows = garm_taxonomy::N_GARMENTS + 1;
+    let mut shape_counts = vec![[0u32; 3]; n_rows];
+    let mut split_counts = vec![[0u32; 2]; n_rows];
+    for s in &bundle.samples {
+        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(0);
+        for row in [s.garment_id, garm_taxonomy::N_GARMENTS] {
+            shape_counts[row][shape] += 1;
+            match bundle.split_of(&s.id) {
+                Some(Split::Train) => split_counts[row][0] += 1,
+                Some(Split::Val) => split_counts[row][1] += 1,
+                None => {}
+            }
+        }
+    }
+    let mut names: Vec<&str> = garm_taxonomy::GARMENT_NAMES.to_vec();
+    names.push("total");
+    let col = |f: &dyn Fn(usize) -> u32| -> Vec<u32> { (0..n_rows).map(f).collect() };
+    let mut columns = vec![
+        Column::new("garment".into(), names),
+        Column::new("flat".into(), col(&|r| shape_counts[r][0])),
+        Column::new("wrinkled".into(), col(&|r| shape_counts[r][1])),
+        Column::new("folded".into(), col(&|r| shape_counts[r][2])),
+        Column::new("total".into(), col(&|r| shape_counts[r].iter().sum())),
+    ];
+    if bundle.split.is_some() {
+        columns.push(Column::new("train".into(), col(&|r| split_counts[r][0])));
+        columns.push(Column::new("val".into(), col(&|r| split_counts[r][1])));
+    }
+    DataFrame::new(n_rows, columns).map_err(|e| DataError::parquet("tabulate", &bundle.dir, e))
+}
+
+/// One row per CTU group with its shape counts.
+pub fn group_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
+    let mut counts: BTreeMap<&str, [u32; 3]> = BTreeMap::new();
+    for s in &bundle.samples {
+        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(0);
+        counts.entry(s.group.as_str()).or_default()[shape] += 1;
+    }
+    let groups: Vec<&str> = counts.keys().copied().collect();
+    let shape_col = |k: usize| -> Vec<u32> { counts.values().map(|c| c[k]).collect() };
+    df!(
+        "group" => groups,
+        "flat" => shape_col(0),
+        "wrinkled" => shape_col(1),
+        "folded" => shape_col(2),
+        "total" => counts.values().map(|c| c.iter().sum()).collect::<Vec<u32>>(),
+    )
+    .map_err(|e| DataError::parquet("tabulate", &bundle.dir, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bundle::{BundleKind, BundleMeta, FORMAT_VERSION};
+    use crate::sample::{Facing, LandmarkPoint, SampleRecord};
+
+    fn sample(id: &str, garment_id: usize, shape: Shape) -> SampleRecord {
+        SampleRecord {
+            id: id.into(),
+            group: shape.ctu_group().into(),
+            shape,
+            facing: Facing::Front,
+            garment_id,
+            image: format!("images/{id}.png"),
+            source_image: String::new(),
+            source_width_px: 10,
+            source_height_px: 10,
+            box_px: [1.0, 1.0, 1.0, 1.0],
+            landmarks: vec![LandmarkPoint {
+                landmark_id: 1,
+                x_px: 1.0,
+                y_px: 1.0,
+            }],
+            source_id: None,
+            copy: None,
+            flipped: None,
+        }
+    }
+
+    fn u32s(df: &DataFrame, name: &str) -> Vec<u32> {
+        df.column(name)
+            .unwrap()
+            .u32()
+            .unwrap()
+            .into_no_null_iter()
+            .collect()
+    }
+
+    #[test]
+    fn counts_per_class_shape_and_split() {
+        let samples = vec![
+            sample("a", 0, Shape::Flat),
+            sample("b", 0, Shape::Folded),
+            sample("c", 8, Shape::Wrinkled),
+        ];
+        let mut bundle = Bundle {
+            dir: "/b".into(),
+            meta: BundleMeta {
+                format_version: FORMAT_VERSION,
+                kind: BundleKind::Imported,
+                image_size_px: 8,
+                samples: 3,
+            },
+            samples,
+            split: None,
+        };
+        let t = class_table(&bundle).unwrap();
+        assert_eq!(t.height(), 10);
+        assert_eq!(t.width(), 5);
+        assert_eq!(u32s(&t, "total"), vec![2, 0, 0, 0, 0, 0, 0, 0, 1, 3]);
+        assert_eq!(u32s(&t, "folded"), vec![1, 0, 0, 0, 0, 0, 0, 0, 0, 1]);
+
+        bundle.split = Some(
+            [("a", Split::Val), ("b", Split::Train), ("c", Split::Train)]
+                .into_iter()
+                .map(|(id, s)| (id.to_string(), s))
+                .collect(),
+        );
+        let t = class_table(&bundle).unwrap();
+        assert_eq!(u32s(&t, "val"), vec![1, 0, 0, 0, 0, 0, 0, 0, 0, 1]);
+        assert_eq!(u32s(&t, "train"), vec![1, 0, 0, 0, 0, 0, 0, 0, 1, 2]);
+
+        let g = group_table(&bundle).unwrap();
+        assert_eq!(u32s(&g, "total"), vec![2, 1]);
+        let groups: Vec<&str> = g
+            .column("group")
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        assert_eq!(groups, vec!["FlatAndWrinkled", "Folded"]);
+    }
+}

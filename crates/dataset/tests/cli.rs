@@ -1,0 +1,365 @@
+//! End-to-end tests of the `garm-data` binary: synth -> import -> split -> stats
+//! -> augment -> show on a tiny synthetic set, and the failure paths of import.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use garm_data::bundle::{self, Bundle};
+use garm_data::ctu;
+use garm_data::sample::Split;
+
+const TREE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ctu");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garm-data"))
+        .args(args)
+        .output()
+        .expect("cannot start garm-data")
+}
+
+/// Runs a command that must succeed and returns its stdout.
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "garm-data {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Runs a command that must fail and returns its stderr.
+fn fails(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(!out.status.success(), "garm-data {args:?} succeeded");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_tree(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+fn files_of(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                ));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn pipeline_from_synth_to_show() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ctu_dir = tmp.path().join("ctu");
+    let bundle_dir = tmp.path().join("bundle");
+    let aug_dir = tmp.path().join("aug");
+
+    ok(&[
+        "synth",
+        "--out",
+        s(&ctu_dir),
+        "--count",
+        "20",
+        "--seed",
+        "3",
+        "--width",
+        "160",
+        "--height",
+        "128",
+    ]);
+    let annotations = ctu::discover(&ctu_dir).unwrap();
+    assert_eq!(annotations.len(), 20);
+    let synth_files = files_of(&ctu_dir);
+
+    let stdout = ok(&[
+        "import",
+        "--ctu",
+        s(&ctu_dir),
+        "--out",
+        s(&bundle_dir),
+        "--size",
+        "64",
+    ]);
+    assert!(stdout.contains("imported 20 of 20 samples"), "{stdout}");
+    assert_eq!(
+        files_of(&ctu_dir),
+        synth_files,
+        "import modified its source"
+    );
+
+    // Round trip: the bundle holds exactly the generator's YAML points.
+    let b = Bundle::open(&bundle_dir).unwrap();
+    assert_eq!(b.samples.len(), 20);
+    for f in &annotations {
+        let text = std::fs::read_to_string(&f.path).unwrap();
+        let parsed = ctu::parse_annotation(&text, &f.path).unwrap();
+        let rec = b.sample(&f.id).unwrap();
+        assert_eq!(rec.garment_id, parsed.garment_id);
+        assert_eq!((rec.source_width_px, rec.source_height_px), (160, 128));
+        let ids: Vec<usize> = rec.landmarks.iter().map(|p| p.landmark_id).collect();
+        assert_eq!(ids, parsed.landmark_ids, "{}", f.id);
+        for (p, [x, y]) in rec.landmarks.iter().zip(&parsed.points_px) {
+            assert_eq!((p.x_px, p.y_px), (*x as f32, *y as f32), "{}", f.id);
+        }
+        assert_eq!(b.load_image(rec).unwrap().dimensions(), (64, 64));
+    }
+
+    let stdout = ok(&["split", s(&bundle_dir), "--val", "5", "--seed", "1"]);
+    assert!(stdout.contains("15 train, 5 val"), "{stdout}");
+    let err = fails(&["split", s(&bundle_dir), "--val", "5"]);
+    assert!(
+        err.contains("refusing to overwrite (pass --force)"),
+        "{err}"
+    );
+    assert!(err.contains("split.parquet"), "{err}");
+    ok(&[
+        "split",
+        s(&bundle_dir),
+        "--val",
+        "5",
+        "--seed",
+        "1",
+        "--force",
+    ]);
+    let err = fails(&["split", s(&bundle_dir), "--val", "20", "--force"]);
+    assert!(err.contains("leaves no training sample"), "{err}");
+
+    let stdout = ok(&["stats", s(&bundle_dir)]);
+    for word in [
+        "pants",
+        "bluse",
+        "total",
+        "wrinkled",
+        "train",
+        "val",
+        "FlatAndWrinkled",
+    ] {
+        assert!(stdout.contains(word), "stats lacks {word}:\n{stdout}");
+    }
+
+    let before = files_of(&bundle_dir);
+    let stdout = ok(&[
+        "augment",
+        s(&bundle_dir),
+        "--out",
+        s(&aug_dir),
+        "--flip",
+        "0.5",
+        "--seed",
+        "2",
+    ]);
+    assert!(
+        stdout.contains("before") && stdout.contains("after"),
+        "{stdout}"
+    );
+    assert_eq!(files_of(&bundle_dir), before, "augment modified its input");
+    let aug = Bundle::open(&aug_dir).unwrap();
+    assert!(aug.is_augmented());
+    assert_eq!(aug.samples_in(Split::Val).unwrap().len(), 5);
+    let split_bundle = Bundle::open(&bundle_dir).unwrap();
+    let train_sources = split_bundle.samples_in(Split::Train).unwrap().len();
+    assert_eq!(train_sources, 15);
+    assert!(aug.samples_in(Split::Train).unwrap().len() >= train_sources);
+    assert!(aug_dir.join(bundle::AUGMENT_FILE).is_file());
+    let err = fails(&["augment", s(&bundle_dir), "--out", s(&aug_dir)]);
+    assert!(err.contains("refusing to overwrite"), "{err}");
+
+    let copy = &aug.samples_in(Split::Train).unwrap()[0].id.clone();
+    let picture = tmp.path().join("show.png");
+    ok(&[
+        "show",
+        s(&aug_dir),
+        copy,
+        "--out",
+        s(&picture),
+        "--size",
+        "128",
+    ]);
+    let img = image::open(&picture).unwrap();
+    assert!(img.width() >= 128 && img.height() >= 128);
+    let err = fails(&[
+        "show",
+        s(&aug_dir),
+        "nope",
+        "--out",
+        s(&tmp.path().join("x.png")),
+    ]);
+    assert!(err.contains("no sample with id \"nope\""), "{err}");
+}
+
+#[test]
+fn bad_input_fails_naming_the_file_and_leaves_nothing_behind() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ctu_dir = tmp.path().join("ctu");
+    copy_tree(Path::new(TREE), &ctu_dir);
+    let yaml = ctu_dir.join("Folded/cloA02321.yaml");
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    std::fs::write(&yaml, text.replace("[crotch]", "[left-ear]")).unwrap();
+    let out = tmp.path().join("bundle");
+
+    let err = fails(&[
+        "import",
+        "--ctu",
+        s(&ctu_dir),
+        "--out",
+        s(&out),
+        "--size",
+        "16",
+    ]);
+    assert!(err.contains("unknown landmark name \"left-ear\""), "{err}");
+    assert!(err.contains(s(&yaml)), "{err}");
+    let left: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("ctu")],
+        "a failed import left files"
+    );
+
+    let stdout = ok(&[
+        "import",
+        "--ctu",
+        s(&ctu_dir),
+        "--out",
+        s(&out),
+        "--size",
+        "16",
+        "--skip-invalid",
+    ]);
+    assert!(stdout.contains("imported 2 of 3 samples"), "{stdout}");
+    assert!(stdout.contains("skipped 1 invalid samples"), "{stdout}");
+    assert!(stdout.contains("cloA02321.yaml"), "{stdout}");
+    let report = std::fs::read_to_string(out.join(bundle::IMPORT_REPORT_FILE)).unwrap();
+    assert!(report.contains("left-ear"), "{report}");
+}
+
+#[test]
+fn synth_is_deterministic_and_refuses_to_overwrite() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    let b = tmp.path().join("b");
+    for dir in [&a, &b] {
+        ok(&[
+            "synth",
+            "--out",
+            s(dir),
+            "--count",
+            "4",
+            "--seed",
+            "9",
+            "--width",
+            "96",
+            "--height",
+            "80",
+        ]);
+    }
+    assert_eq!(files_of(&a), files_of(&b));
+    let err = fails(&[
+        "synth",
+        "--out",
+        s(&a),
+        "--count",
+        "4",
+        "--width",
+        "96",
+        "--height",
+        "80",
+    ]);
+    assert!(err.contains("refusing to overwrite"), "{err}");
+    ok(&[
+        "synth",
+        "--out",
+        s(&a),
+        "--count",
+        "2",
+        "--width",
+        "96",
+        "--height",
+        "80",
+        "--force",
+    ]);
+    assert_eq!(ctu::discover(&a).unwrap().len(), 2);
+}
+
+#[test]
+fn help_documents_every_command() {
+    let help = ok(&["--help"]);
+    for cmd in ["synth", "import", "split", "stats", "augment", "show"] {
+        assert!(help.contains(cmd), "--help lacks {cmd}");
+    }
+    let augment = ok(&["augment", "--help"]);
+    for word in [
+        "channel-offset",
+        "hsv",
+        "--balance",
+        "--noise-sigma",
+        "--flip",
+    ] {
+        assert!(augment.contains(word), "augment --help lacks {word}");
+    }
+}
+
+#[test]
+fn synth_import_round_trip_keeps_the_drawn_landmarks() {
+    use garm_data::import::{ImportConfig, import_ctu};
+    use garm_data::synth::{SynthConfig, generate};
+    let tmp = tempfile::tempdir().unwrap();
+    let ctu_dir = tmp.path().join("ctu");
+    let config = SynthConfig {
+        count: 12,
+        seed: 4,
+        width_px: 128,
+        height_px: 96,
+    };
+    let summary = generate(&config, &ctu_dir, false).unwrap();
+    let bundle_dir = tmp.path().join("bundle");
+    import_ctu(&ImportConfig {
+        ctu_dir: ctu_dir.clone(),
+        out_dir: bundle_dir.clone(),
+        size_px: 32,
+        skip_invalid: false,
+        force: false,
+        progress: false,
+    })
+    .unwrap();
+    let b = Bundle::open(&bundle_dir).unwrap();
+    assert_eq!(b.samples.len(), summary.samples.len());
+    for drawn in &summary.samples {
+        let rec = b
+            .sample(&drawn.id)
+            .unwrap_or_else(|| panic!("{} not imported", drawn.id));
+        assert_eq!(rec.garment_id, drawn.garment_id, "{}", drawn.id);
+        assert_eq!(rec.group, drawn.group, "{}", drawn.id);
+        assert_eq!(rec.shape.as_str(), drawn.shape.as_str(), "{}", drawn.id);
+        assert_eq!(rec.facing.as_str(), drawn.facing, "{}", drawn.id);
+        // Both sides round the generator's f64 points to f32 the same way.
+        assert_eq!(rec.landmarks, drawn.landmarks, "{}", drawn.id);
+    }
+}
