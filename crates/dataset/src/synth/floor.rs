@@ -44,7 +44,7 @@ pub fn render_floor(buf: &mut [f32], width: usize, height: usize, rng: &mut impl
         while x < w {
             let len = w * (0.3 + 0.45 * rng.random::<f32>());
             let bright = 0.9 + 0.17 * rng.random::<f32>();
-            let tint = 0.97 + 0.06 * rng.random::<f32>();
+            let tint = 0.985 + 0.03 * rng.random::<f32>();
             planks.push(Plank {
                 x0: x,
                 x1: x + len,

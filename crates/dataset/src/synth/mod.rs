@@ -10,6 +10,11 @@
 //! * Shapes: flat, wrinkled and folded in turn within each class; folded samples
 //!   carry `fold_1` and `fold_2`, each twice (the ends of the fold line), with the
 //!   folded-over part drawn on top.
+//! * Facing: 10 % of the garments lie face down (`facing: back`): the silhouette is
+//!   mirrored, so left/right landmarks keep the wearer's sides, and the back's
+//!   details (labels, back pockets) are drawn instead of the front's.
+//! * Images: colour `width_px x height_px` RGB 8-bit; depth 640 x 480 16-bit mm
+//!   (0 = missing), or the colour size when that is smaller (see [`depth`]).
 //! * Numbering: `FlatAndWrinkled` takes numbers `1..=n`, `Folded` the rest (as in
 //!   the real set, where folded numbers follow the flat and wrinkled ones).
 //! * Determinism: every sample draws from its own generator seeded by
