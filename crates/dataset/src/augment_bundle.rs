@@ -129,6 +129,7 @@ pub fn hue_mode_name(mode: HueMode) -> &'static str {
 
 /// Augments the training split of a bundle into a new bundle.
 pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, DataError> {
+    check_parameters(&config.augment)?;
     let src = Bundle::open(&config.bundle_dir)?;
     if src.is_augmented() {
         return Err(DataError::InvalidParameter {
@@ -225,6 +226,24 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     bundle::write_json(&writer.dir().join(bundle::AUGMENT_FILE), &record)?;
     writer.finish()?;
     Ok(summary)
+}
+
+fn check_parameters(a: &AugmentConfig) -> Result<(), DataError> {
+    for (what, sigma) in [("noise sigma", a.noise_sigma), ("hue sigma", a.hue_sigma)] {
+        if !(sigma.is_finite() && sigma >= 0.0) {
+            return Err(DataError::InvalidParameter {
+                what,
+                reason: format!("must be finite and >= 0, got {sigma}"),
+            });
+        }
+    }
+    if !(0.0..=1.0).contains(&a.flip_prob) {
+        return Err(DataError::InvalidParameter {
+            what: "flip probability",
+            reason: format!("must be in [0, 1], got {}", a.flip_prob),
+        });
+    }
+    Ok(())
 }
 
 fn augment_one(
@@ -459,5 +478,12 @@ mod tests {
         let err = augment_bundle(&config(&src_dir, &tmp.path().join("aug3"), 0.0)).unwrap_err();
         assert!(matches!(err, DataError::NoSplit { .. }), "{err}");
         assert!(!tmp.path().join("aug3").exists());
+        let mut bad = config(&src_dir, &tmp.path().join("aug4"), 1.5);
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert_eq!(err, "invalid flip probability: must be in [0, 1], got 1.5");
+        bad.augment.flip_prob = 0.0;
+        bad.augment.noise_sigma = -1.0;
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert_eq!(err, "invalid noise sigma: must be finite and >= 0, got -1");
     }
 }
