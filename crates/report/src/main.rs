@@ -1,0 +1,68 @@
+//! `garm-report`: writes the GarmNet report (tables, plots, index.md, index.html) from the
+//! MCAP run logs of a runs folder.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use garm_report::{ReportOptions, generate};
+
+/// Regenerates the GarmNet paper's Table 1, appendix table and plots from run logs
+/// (DIR/*/run.mcap), with the paper's numbers beside ours.
+#[derive(Debug, Parser)]
+#[command(name = "garm-report", version)]
+struct Args {
+    /// Folder of run folders, each holding one run.mcap.
+    #[arg(long, value_name = "DIR")]
+    runs: PathBuf,
+    /// Output folder [default: RUNS/report].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Write into a non-empty output folder, overwriting the report's files (other files
+    /// there are left alone).
+    #[arg(long)]
+    force: bool,
+    /// Most validation samples (columns) in val_grid.png.
+    #[arg(long, value_name = "N", default_value_t = 6)]
+    grid_samples: usize,
+}
+
+fn run() -> anyhow::Result<()> {
+    let args = Args::parse();
+    let out = args.out.unwrap_or_else(|| args.runs.join("report"));
+    let options = ReportOptions {
+        force: args.force,
+        grid_samples: args.grid_samples,
+    };
+    let summary = generate(&args.runs, &out, &options).with_context(|| {
+        format!(
+            "cannot write the report of {} into {}",
+            args.runs.display(),
+            out.display()
+        )
+    })?;
+    for warning in &summary.warnings {
+        eprintln!("warning: {warning}");
+    }
+    println!(
+        "report of {} runs written to {} ({} files)",
+        summary.runs.len(),
+        summary.out_dir.display(),
+        summary.files.len()
+    );
+    for (name, ablation, seed, epochs) in &summary.runs {
+        println!("  {name}: {ablation}, seed {seed}, {epochs} epochs");
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,450 @@
+//! The grid of validation images (`val_grid.png`), like the paper's spatial-constraint
+//! figure: one column per validation sample, a row of predictions for each of two ablations
+//! (GarmNet (S.C.) on top, GarmNet below, when both ran), and the ground truth at the bottom,
+//! all redrawn from the `/val/image` PNGs and the `/val/sample` messages of each run's last
+//! logged epoch.
+//!
+//! Drawing: the PNG is scaled (triangle filter) so its longer side is [`CELL_PX`]; boxes and
+//! landmark points, given in pixels of the logged PNG (origin at the top-left corner, `y`
+//! down), are multiplied by the same scale. Predicted boxes are drawn in the ablation's
+//! colour, ground-truth boxes in black; landmarks are dots coloured by landmark class.
+
+use image::imageops::FilterType;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, VPos};
+
+use garm_eval::iou;
+use garm_runlog::BoxPx;
+use garm_taxonomy::landmark_id;
+
+use crate::ablation::Ablation;
+use crate::error::ReportError;
+use crate::plot::encode_png;
+use crate::plot::font;
+use crate::plot::style::{LABEL_PX, TICK_PX, ablation_color, anchored, landmark_color};
+use crate::plot::text::CrispText;
+use crate::runs::{RunSummary, VisualSample};
+
+/// The longer side of a scaled image, pixels.
+pub const CELL_PX: u32 = 220;
+const LABEL_W: u32 = 170;
+const HEADER_H: u32 = 34;
+const CAPTION_H: u32 = 24;
+const PAD: u32 = 10;
+const FOOTER_H: u32 = 50;
+/// The narrowest picture, so that the footer's two lines fit.
+const MIN_W: u32 = 760;
+
+/// What a row of the grid shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowKind {
+    /// The predictions of a run of this ablation.
+    Prediction(Ablation),
+    /// The ground truth.
+    GroundTruth,
+}
+
+/// One row: its kind, the run it comes from, its epoch and one cell per grid column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridRow<'a> {
+    /// What the row shows.
+    pub kind: RowKind,
+    /// The run's name.
+    pub run: &'a str,
+    /// The epoch of the samples.
+    pub epoch: u32,
+    /// The sample of each column; `None` when the run did not log that id.
+    pub cells: Vec<Option<&'a VisualSample>>,
+}
+
+/// The layout of the grid: column ids and rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValGrid<'a> {
+    /// Sample ids, one per column.
+    pub ids: Vec<&'a str>,
+    /// The rows, top to bottom.
+    pub rows: Vec<GridRow<'a>>,
+}
+
+impl<'a> ValGrid<'a> {
+    /// Picks the runs and samples: the first run (in `runs` order) with samples of `sc` and of
+    /// `base`; when one of them is missing, the first two ablations (in [`Ablation::ALL`]
+    /// order) that have such a run. Columns: the first `max_samples` ids of the top row's
+    /// run, sorted. The ground-truth row comes from the top row's run.
+    pub fn choose(runs: &'a [RunSummary], max_samples: usize) -> Self {
+        let with_samples = |a: Ablation| {
+            runs.iter()
+                .find(|r| r.ablation == a && !r.samples.is_empty())
+        };
+        let chosen: Vec<&RunSummary> =
+            match (with_samples(Ablation::Sc), with_samples(Ablation::Base)) {
+                (Some(sc), Some(base)) => vec![sc, base],
+                _ => Ablation::ALL
+                    .into_iter()
+                    .filter_map(with_samples)
+                    .take(2)
+                    .collect(),
+            };
+        let Some(first) = chosen.first() else {
+            return Self {
+                ids: Vec::new(),
+                rows: Vec::new(),
+            };
+        };
+        let ids: Vec<&str> = first
+            .samples
+            .iter()
+            .take(max_samples)
+            .map(|s| s.sample.id.as_str())
+            .collect();
+        let cells = |run: &'a RunSummary| -> Vec<Option<&'a VisualSample>> {
+            ids.iter()
+                .map(|id| run.samples.iter().find(|s| s.sample.id == *id))
+                .collect()
+        };
+        let epoch = |run: &RunSummary| run.samples.first().map_or(0, |s| s.sample.epoch);
+        let mut rows: Vec<GridRow<'a>> = chosen
+            .iter()
+            .map(|run| GridRow {
+                kind: RowKind::Prediction(run.ablation),
+                run: &run.name,
+                epoch: epoch(run),
+                cells: cells(run),
+            })
+            .collect();
+        rows.push(GridRow {
+            kind: RowKind::GroundTruth,
+            run: &first.name,
+            epoch: epoch(first),
+            cells: cells(first),
+        });
+        Self { ids, rows }
+    }
+
+    /// Width and height of the picture, pixels.
+    pub fn size(&self) -> (u32, u32) {
+        let cols = self.ids.len().max(1) as u32;
+        let rows = self.rows.len().max(1) as u32;
+        (
+            (LABEL_W + cols * (CELL_PX + PAD) + PAD).max(MIN_W),
+            HEADER_H + rows * (CELL_PX + CAPTION_H + PAD) + FOOTER_H,
+        )
+    }
+}
+
+/// Top-left corner of cell (`row`, `col`), pixels.
+fn cell_origin(row: usize, col: usize) -> (u32, u32) {
+    (
+        LABEL_W + col as u32 * (CELL_PX + PAD),
+        HEADER_H + row as u32 * (CELL_PX + CAPTION_H + PAD),
+    )
+}
+
+/// The scale from logged-image pixels to cell pixels and the scaled size.
+fn cell_scale(width_px: u32, height_px: u32) -> (f64, u32, u32) {
+    let longer = width_px.max(height_px).max(1);
+    let s = f64::from(CELL_PX) / f64::from(longer);
+    let w = ((f64::from(width_px) * s).round() as u32).clamp(1, CELL_PX);
+    let h = ((f64::from(height_px) * s).round() as u32).clamp(1, CELL_PX);
+    (s, w, h)
+}
+
+/// Copies the scaled PNG of `sample` (or a grey square without one) into `canvas` at `at`.
+/// Returns a warning when the PNG does not decode.
+fn blit(
+    canvas: &mut [u8],
+    canvas_w: u32,
+    at: (u32, u32),
+    vs: &VisualSample,
+    run: &str,
+) -> Option<String> {
+    let (_, w, h) = cell_scale(vs.sample.width_px, vs.sample.height_px);
+    let mut warning = None;
+    let decoded = vs.png.as_ref().and_then(|png| {
+        match image::load_from_memory_with_format(png, image::ImageFormat::Png) {
+            Ok(img) => Some(img.to_rgb8()),
+            Err(e) => {
+                warning = Some(format!(
+                    "run {run}: cannot decode /val/image {} of epoch {}: {e}",
+                    vs.sample.id, vs.sample.epoch
+                ));
+                None
+            }
+        }
+    });
+    if vs.png.is_none() {
+        warning = Some(format!(
+            "run {run}: no /val/image for sample {} of epoch {}",
+            vs.sample.id, vs.sample.epoch
+        ));
+    }
+    let scaled = decoded.map(|img| image::imageops::resize(&img, w, h, FilterType::Triangle));
+    for y in 0..h {
+        for x in 0..w {
+            let rgb = scaled
+                .as_ref()
+                .map_or([200, 200, 200], |img| img.get_pixel(x, y).0);
+            let i = (((at.1 + y) * canvas_w + at.0 + x) * 3) as usize;
+            canvas[i..i + 3].copy_from_slice(&rgb);
+        }
+    }
+    warning
+}
+
+fn box_corners(b: &BoxPx, s: f64, at: (u32, u32)) -> [(i32, i32); 2] {
+    let p = |x: f64, y: f64| {
+        (
+            at.0 as i32 + (x * s).round() as i32,
+            at.1 as i32 + (y * s).round() as i32,
+        )
+    };
+    [p(b.x_min, b.y_min), p(b.x_max, b.y_max)]
+}
+
+fn box_array(b: &BoxPx) -> [f64; 4] {
+    [b.x_min, b.y_min, b.x_max, b.y_max]
+}
+
+/// Draws the grid as PNG bytes; warnings about missing or broken images go to `warnings`.
+pub fn render_val_grid(
+    grid: &ValGrid<'_>,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<u8>, ReportError> {
+    const NAME: &str = "val_grid";
+    font::register()?;
+    let (w, h) = grid.size();
+    let mut rgb = vec![255u8; w as usize * h as usize * 3];
+    for (r, row) in grid.rows.iter().enumerate() {
+        for (c, cell) in row.cells.iter().enumerate() {
+            if let Some(vs) = cell
+                && let Some(warning) = blit(&mut rgb, w, cell_origin(r, c), vs, row.run)
+                && row.kind != RowKind::GroundTruth
+            {
+                warnings.push(warning);
+            }
+        }
+    }
+    {
+        let root = CrispText::with_buffer(&mut rgb, (w, h))?.into_drawing_area();
+        draw_overlays(grid, &root).map_err(|e| ReportError::plot(NAME, e))?;
+        root.present().map_err(|e| ReportError::plot(NAME, e))?;
+    }
+    encode_png(NAME, &rgb, w, h)
+}
+
+type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
+type BitmapResult<'b> =
+    Result<(), DrawingAreaErrorKind<<CrispText<'b> as DrawingBackend>::ErrorType>>;
+
+fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
+    if grid.rows.is_empty() {
+        let (w, h) = grid.size();
+        return root.draw(&Text::new(
+            "no /val/sample messages in the run logs".to_owned(),
+            (w as i32 / 2, h as i32 / 2),
+            anchored(LABEL_PX, HPos::Center, VPos::Center),
+        ));
+    }
+    for (c, id) in grid.ids.iter().enumerate() {
+        let (x, _) = cell_origin(0, c);
+        root.draw(&Text::new(
+            (*id).to_owned(),
+            ((x + CELL_PX / 2) as i32, (HEADER_H / 2) as i32),
+            anchored(LABEL_PX, HPos::Center, VPos::Center),
+        ))?;
+    }
+    for (r, row) in grid.rows.iter().enumerate() {
+        let (_, y) = cell_origin(r, 0);
+        let y_mid = (y + CELL_PX / 2) as i32;
+        let (title, color) = match row.kind {
+            RowKind::Prediction(a) => (a.paper_name(), ablation_color(a)),
+            RowKind::GroundTruth => ("ground truth", BLACK),
+        };
+        root.draw(&Text::new(
+            title.to_owned(),
+            (PAD as i32, y_mid - 12),
+            TextStyle {
+                color: color.to_backend_color(),
+                ..anchored(LABEL_PX, HPos::Left, VPos::Center)
+            },
+        ))?;
+        root.draw(&Text::new(
+            format!("run {}, epoch {}", row.run, row.epoch),
+            (PAD as i32, y_mid + 12),
+            anchored(TICK_PX, HPos::Left, VPos::Center),
+        ))?;
+        for (c, cell) in row.cells.iter().enumerate() {
+            let at = cell_origin(r, c);
+            let caption_at = (
+                (at.0 + CELL_PX / 2) as i32,
+                (at.1 + CELL_PX + CAPTION_H / 2) as i32,
+            );
+            let Some(vs) = cell else {
+                root.draw(&Text::new(
+                    "not logged".to_owned(),
+                    caption_at,
+                    anchored(TICK_PX, HPos::Center, VPos::Center),
+                ))?;
+                continue;
+            };
+            let (s, _, _) = cell_scale(vs.sample.width_px, vs.sample.height_px);
+            let dot = |x_px: f64, y_px: f64| {
+                (
+                    at.0 as i32 + (x_px * s).round() as i32,
+                    at.1 as i32 + (y_px * s).round() as i32,
+                )
+            };
+            let caption = match row.kind {
+                RowKind::Prediction(a) => {
+                    let p = &vs.sample.pred;
+                    root.draw(&Rectangle::new(
+                        box_corners(&p.box_px, s, at),
+                        ablation_color(a).stroke_width(2),
+                    ))?;
+                    for l in &p.landmarks {
+                        draw_dot(root, dot(l.x_px, l.y_px), &l.class)?;
+                    }
+                    let overlap = iou(box_array(&p.box_px), box_array(&vs.sample.gt.box_px));
+                    format!("{} {:.2}, box IoU {:.2}", p.class, p.score, overlap)
+                }
+                RowKind::GroundTruth => {
+                    let g = &vs.sample.gt;
+                    root.draw(&Rectangle::new(
+                        box_corners(&g.box_px, s, at),
+                        BLACK.stroke_width(2),
+                    ))?;
+                    for l in &g.landmarks {
+                        draw_dot(root, dot(l.x_px, l.y_px), &l.class)?;
+                    }
+                    let n = g.landmarks.len();
+                    format!("{}, {n} landmark{}", g.class, if n == 1 { "" } else { "s" })
+                }
+            };
+            root.draw(&Text::new(
+                caption,
+                caption_at,
+                anchored(TICK_PX, HPos::Center, VPos::Center),
+            ))?;
+        }
+    }
+    let (_, h) = grid.size();
+    let lines = [
+        "boxes: the prediction in the model's colour, the ground truth in black",
+        "dots: landmarks, coloured by landmark class; captions: class, its score, box IoU",
+    ];
+    for (i, line) in lines.into_iter().enumerate() {
+        root.draw(&Text::new(
+            line.to_owned(),
+            (PAD as i32, (h - FOOTER_H + 14 + 20 * i as u32) as i32),
+            anchored(TICK_PX, HPos::Left, VPos::Center),
+        ))?;
+    }
+    Ok(())
+}
+
+fn draw_dot<'b>(root: &Root<'b>, at: (i32, i32), class: &str) -> BitmapResult<'b> {
+    let color = landmark_id(class).map_or(RGBColor(128, 128, 128), |id| landmark_color(id - 1));
+    root.draw(&Circle::new(at, 4, color.filled()))?;
+    root.draw(&Circle::new(at, 4, BLACK.stroke_width(1)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use garm_runlog::{GroundTruth, Prediction, ValSample};
+
+    fn sample(id: &str, epoch: u32) -> VisualSample {
+        let b = BoxPx {
+            x_min: 1.0,
+            y_min: 2.0,
+            x_max: 10.0,
+            y_max: 12.0,
+        };
+        VisualSample {
+            sample: ValSample {
+                epoch,
+                id: id.to_owned(),
+                width_px: 16,
+                height_px: 8,
+                gt: GroundTruth {
+                    class: "pants".into(),
+                    box_px: b,
+                    landmarks: vec![],
+                },
+                pred: Prediction {
+                    class: "pants".into(),
+                    score: 0.5,
+                    box_px: b,
+                    landmarks: vec![],
+                },
+            },
+            png: None,
+        }
+    }
+
+    fn run(name: &str, a: Ablation, ids: &[&str]) -> RunSummary {
+        RunSummary {
+            samples: ids.iter().map(|id| sample(id, 3)).collect(),
+            ..RunSummary::empty(name, a, 1)
+        }
+    }
+
+    #[test]
+    fn sc_on_top_of_base_then_ground_truth() {
+        let runs = [
+            run("base", Ablation::Base, &["a", "b", "c"]),
+            run("sc", Ablation::Sc, &["a", "c"]),
+            run("ad", Ablation::Ad, &["a"]),
+        ];
+        let grid = ValGrid::choose(&runs, 5);
+        let kinds: Vec<RowKind> = grid.rows.iter().map(|r| r.kind).collect();
+        assert_eq!(
+            kinds,
+            [
+                RowKind::Prediction(Ablation::Sc),
+                RowKind::Prediction(Ablation::Base),
+                RowKind::GroundTruth
+            ]
+        );
+        // Columns from the top row's run (sc): a, c; base has both.
+        assert_eq!(grid.ids, ["a", "c"]);
+        assert!(grid.rows[1].cells.iter().all(Option::is_some));
+        assert_eq!(grid.rows[2].run, "sc");
+        assert_eq!(grid.rows[0].epoch, 3);
+    }
+
+    #[test]
+    fn falls_back_to_the_ablations_that_logged_samples() {
+        let runs = [
+            run("bridge", Ablation::Bridge, &["a", "b", "c"]),
+            run("base", Ablation::Base, &["b"]),
+        ];
+        let grid = ValGrid::choose(&runs, 2);
+        assert_eq!(grid.rows[0].kind, RowKind::Prediction(Ablation::Base));
+        assert_eq!(grid.rows[1].kind, RowKind::Prediction(Ablation::Bridge));
+        assert_eq!(grid.ids, ["b"]);
+        let empty = ValGrid::choose(&[], 2);
+        assert!(empty.rows.is_empty());
+    }
+
+    #[test]
+    fn scale_fits_the_longer_side() {
+        // 16 x 8 -> scale 220 / 16 = 13.75; 220 x 110.
+        assert_eq!(cell_scale(16, 8), (13.75, 220, 110));
+    }
+
+    #[test]
+    fn missing_images_are_grey_and_warned_about() {
+        let runs = [run("sc", Ablation::Sc, &["a"])];
+        let grid = ValGrid::choose(&runs, 2);
+        let mut warnings = Vec::new();
+        let png = render_val_grid(&grid, &mut warnings).unwrap();
+        assert_eq!(warnings, ["run sc: no /val/image for sample a of epoch 3"]);
+        let img = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), grid.size());
+        // Centre of the first cell's image area (220 x 110 from the cell origin), away from
+        // the box outline: the grey of a missing image.
+        let (x, y) = cell_origin(0, 0);
+        assert_eq!(img.get_pixel(x + 200, y + 100).0, [200, 200, 200]);
+    }
+}

@@ -1,0 +1,411 @@
+//! Assembling the whole report in memory from run summaries: tables, plots, `index.md` and
+//! `index.html`, as a map from file name to bytes. Nothing here touches the file system, so
+//! the same summaries always give the same bytes.
+
+use std::collections::BTreeMap;
+
+use crate::ablation::Ablation;
+use crate::appendix::{Appendix, Interpolation, appendix, appendix_markdown};
+use crate::document::{Block, to_html, to_markdown};
+use crate::error::ReportError;
+use crate::plot::balance::ClassBalancePlot;
+use crate::plot::bars::{LandmarkApPlot, Table1Plot};
+use crate::plot::curves::{EpochMetric, EpochPlot, LossPlot};
+use crate::plot::grid::{ValGrid, render_val_grid};
+use crate::plot::{Plot, render_png, render_svg};
+use crate::runs::{RunSummary, runs_of};
+use crate::stats::pct1;
+use crate::table::{Align, TextTable};
+use crate::table1::{TABLE1_NOTE, Table1, table1};
+
+/// Options of a report.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportOptions {
+    /// Write into an existing, non-empty output folder, overwriting the report's files.
+    pub force: bool,
+    /// Most validation samples (columns) in `val_grid.png`.
+    pub grid_samples: usize,
+}
+
+impl Default for ReportOptions {
+    /// No overwriting; six grid columns.
+    fn default() -> Self {
+        Self {
+            force: false,
+            grid_samples: 6,
+        }
+    }
+}
+
+/// Every file of a report, by name, plus the built tables and the warnings.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// File name (no folders) -> content.
+    pub files: BTreeMap<&'static str, Vec<u8>>,
+    /// Table 1.
+    pub table1: Table1,
+    /// The appendix table, 11-point AP.
+    pub appendix: Appendix,
+    /// The appendix table, all-point AP.
+    pub appendix_all_point: Appendix,
+    /// Problems that degraded the report, each naming its run.
+    pub warnings: Vec<String>,
+}
+
+/// The names of every file a report consists of, sorted.
+pub const REPORT_FILES: [&str; 20] = [
+    "appendix.csv",
+    "appendix.md",
+    "appendix_all_point.csv",
+    "class_balance.png",
+    "class_balance.svg",
+    "index.html",
+    "index.md",
+    "landmark_ap.png",
+    "landmark_ap.svg",
+    "loss.png",
+    "loss.svg",
+    "table1.csv",
+    "table1.md",
+    "table1.png",
+    "table1.svg",
+    "val_clsloc.png",
+    "val_clsloc.svg",
+    "val_grid.png",
+    "val_map.png",
+    "val_map.svg",
+];
+
+fn add_plot<P: Plot>(
+    files: &mut BTreeMap<&'static str, Vec<u8>>,
+    plot: &P,
+    png: &'static str,
+    svg: &'static str,
+) -> Result<(), ReportError> {
+    files.insert(png, render_png(plot)?);
+    files.insert(svg, render_svg(plot)?.into_bytes());
+    Ok(())
+}
+
+/// Builds the report of `runs` (sorted as [`crate::runs::sort_runs`] does);
+/// `warnings` are the loader's, to which the report adds its own.
+pub fn build_report(
+    runs: &[RunSummary],
+    mut warnings: Vec<String>,
+    options: &ReportOptions,
+) -> Result<Report, ReportError> {
+    for a in Ablation::ALL {
+        if runs_of(runs, a).next().is_none() {
+            warnings.push(format!(
+                "no run of {} ({}) in the logs",
+                a.paper_name(),
+                a.id()
+            ));
+        }
+    }
+    let t1 = table1(runs);
+    let ap11 = appendix(runs, Interpolation::ElevenPoint);
+    let ap_all = appendix(runs, Interpolation::AllPoint);
+    let mut files: BTreeMap<&'static str, Vec<u8>> = BTreeMap::new();
+    files.insert("table1.md", t1.markdown().into_bytes());
+    files.insert("table1.csv", t1.csv()?);
+    files.insert(
+        "appendix.md",
+        appendix_markdown(&ap11, &ap_all).into_bytes(),
+    );
+    files.insert("appendix.csv", ap11.csv()?);
+    files.insert("appendix_all_point.csv", ap_all.csv()?);
+
+    add_plot(
+        &mut files,
+        &LossPlot::from_runs(runs),
+        "loss.png",
+        "loss.svg",
+    )?;
+    add_plot(
+        &mut files,
+        &EpochPlot::from_runs(runs, EpochMetric::Map11pt),
+        "val_map.png",
+        "val_map.svg",
+    )?;
+    add_plot(
+        &mut files,
+        &EpochPlot::from_runs(runs, EpochMetric::ClsLocError),
+        "val_clsloc.png",
+        "val_clsloc.svg",
+    )?;
+    add_plot(
+        &mut files,
+        &Table1Plot::from_table(&t1),
+        "table1.png",
+        "table1.svg",
+    )?;
+    add_plot(
+        &mut files,
+        &LandmarkApPlot::from_appendix(&ap11),
+        "landmark_ap.png",
+        "landmark_ap.svg",
+    )?;
+    add_plot(
+        &mut files,
+        &ClassBalancePlot::from_runs(runs),
+        "class_balance.png",
+        "class_balance.svg",
+    )?;
+    let grid = ValGrid::choose(runs, options.grid_samples);
+    files.insert("val_grid.png", render_val_grid(&grid, &mut warnings)?);
+
+    let blocks = index_blocks(runs, &t1, &ap11, &ap_all, &grid, &warnings);
+    files.insert("index.md", to_markdown(&blocks).into_bytes());
+    let pngs: BTreeMap<&'static str, Vec<u8>> = files
+        .iter()
+        .filter(|(k, _)| k.ends_with(".png"))
+        .map(|(k, v)| (*k, v.clone()))
+        .collect();
+    files.insert("index.html", to_html(TITLE, &blocks, &pngs).into_bytes());
+    debug_assert!(files.keys().copied().eq(REPORT_FILES));
+    Ok(Report {
+        files,
+        table1: t1,
+        appendix: ap11,
+        appendix_all_point: ap_all,
+        warnings,
+    })
+}
+
+const TITLE: &str = "GarmNet reproduction report";
+
+fn runs_table(runs: &[RunSummary]) -> TextTable {
+    TextTable {
+        header: [
+            "run",
+            "model",
+            "seed",
+            "epochs",
+            "val images",
+            "loss messages",
+            "classif. error (%)",
+            "classif.+local. error (%)",
+            "mAP 11-pt (%)",
+            "log",
+        ]
+        .map(String::from)
+        .to_vec(),
+        align: vec![
+            Align::Left,
+            Align::Left,
+            Align::Right,
+            Align::Right,
+            Align::Right,
+            Align::Right,
+            Align::Right,
+            Align::Right,
+            Align::Right,
+            Align::Left,
+        ],
+        rows: runs
+            .iter()
+            .map(|r| {
+                let m = r.final_metrics();
+                let or_dash = |f: &dyn Fn(&garm_runlog::ValMetrics) -> String| {
+                    m.map_or_else(|| "-".to_owned(), f)
+                };
+                vec![
+                    format!("`{}`", r.name),
+                    r.ablation.paper_name().to_owned(),
+                    r.seed.to_string(),
+                    r.epochs_done().to_string(),
+                    or_dash(&|m| m.images.to_string()),
+                    r.train_loss.len().to_string(),
+                    or_dash(&|m| pct1(m.classification_error)),
+                    or_dash(&|m| pct1(m.cls_loc_error)),
+                    or_dash(&|m| pct1(m.map_11pt)),
+                    if r.truncated { "cut short" } else { "complete" }.to_owned(),
+                ]
+            })
+            .collect(),
+    }
+}
+
+fn grid_caption(grid: &ValGrid<'_>) -> String {
+    let names: Vec<String> = grid
+        .rows
+        .iter()
+        .map(|r| match r.kind {
+            crate::plot::grid::RowKind::Prediction(a) => {
+                format!("{} (run `{}`, epoch {})", a.paper_name(), r.run, r.epoch)
+            }
+            crate::plot::grid::RowKind::GroundTruth => "the ground truth".to_owned(),
+        })
+        .collect();
+    if names.is_empty() {
+        "Validation images: none were logged".to_owned()
+    } else {
+        format!(
+            "Validation images of the last logged epoch, top to bottom: {}",
+            names.join(", ")
+        )
+    }
+}
+
+fn index_blocks(
+    runs: &[RunSummary],
+    t1: &Table1,
+    ap11: &Appendix,
+    ap_all: &Appendix,
+    grid: &ValGrid<'_>,
+    warnings: &[String],
+) -> Vec<Block> {
+    use Block::*;
+    let img = |file: &'static str, caption: &str, svg: bool| Image {
+        file,
+        caption: caption.to_owned(),
+        svg,
+    };
+    let mut blocks = vec![
+        Heading(1, TITLE.to_owned()),
+        Para(format!(
+            "Generated by `garm-report` from {} run logs (`run.mcap`, one per training run); \
+             it reads nothing else. The paper is Gomes, Luo and Teixeira, \"GarmNet: Improving \
+             Global with Local Perception for Robotic Laundry Folding\" (TAROS 2019); its \
+             numbers come from the CTU Color and Depth Image Dataset of Spread Garments \
+             (300 validation images).",
+            runs.len()
+        )),
+        Para(
+            "Data: unless the runs' configuration says otherwise, these runs were trained \
+             and validated on the synthetic CTU-like dataset that `garm-data synth` makes, with \
+             a model and schedule much smaller than the paper's: compare the trends between \
+             ablations with the paper's, not the values."
+                .to_owned(),
+        ),
+        Heading(2, "Runs".to_owned()),
+        Table(runs_table(runs)),
+        Heading(
+            2,
+            "Table 1: garment classification and localization".to_owned(),
+        ),
+        Table(t1.text_table()),
+        Para(TABLE1_NOTE.to_owned()),
+        img(
+            "table1.png",
+            "Table 1 as bars: ours (solid) beside the paper (pale)",
+            true,
+        ),
+        Heading(2, "Appendix: landmark AP per class".to_owned()),
+        Heading(3, ap11.interpolation.describe().to_owned()),
+        Table(ap11.text_table()),
+        Para(ap11.note()),
+        img(
+            "landmark_ap.png",
+            "Per-landmark AP (11-point) of the four models, ours and the paper's",
+            true,
+        ),
+        Heading(3, ap_all.interpolation.describe().to_owned()),
+        Table(ap_all.text_table()),
+        Para(ap_all.note()),
+        Heading(2, "Training and validation curves".to_owned()),
+        img(
+            "loss.png",
+            "Training loss (total, weighted sum of the terms) per global step",
+            true,
+        ),
+        img(
+            "val_map.png",
+            "Validation landmark mAP (11-point) per epoch; dashed: the paper's final value",
+            true,
+        ),
+        img(
+            "val_clsloc.png",
+            "Validation classification+localization error per epoch; dashed: the paper's final value",
+            true,
+        ),
+        Heading(2, "Class balance".to_owned()),
+        img(
+            "class_balance.png",
+            "Training images per garment class before and after the balancing of the A.D. run",
+            true,
+        ),
+        Heading(2, "Validation images".to_owned()),
+        img("val_grid.png", &grid_caption(grid), false),
+        Heading(2, "Definitions and frames".to_owned()),
+        List(vec![
+            "Every number is taken from the `/val/metrics` message of a run's last finished \
+             epoch, as the training loop computed it with `garm-eval`; the report recomputes \
+             no metric. Rates and AP are printed in percent with one decimal."
+                .to_owned(),
+            "Classification error: share of validation images whose predicted garment class \
+             is wrong."
+                .to_owned(),
+            "Classification+localization error: share of validation images with the wrong \
+             class or a predicted garment box whose IoU with the ground-truth box is below 0.5."
+                .to_owned(),
+            "Landmark AP (Pascal VOC style): every landmark is a fixed-size square (the anchor \
+             size) centred on its point; predictions of a class, sorted by score, are true \
+             positives when their square has IoU >= 0.5 with a not yet matched ground-truth \
+             square of the class in the same image. 11-point AP (VOC 2007) and all-point AP \
+             (VOC 2010) are both given. mAP: mean over the landmark classes with ground truth \
+             in the validation set; classes without are shown as `-`."
+                .to_owned(),
+            "Several runs (seeds) of one model: mean ± sample standard deviation (divisor \
+             n - 1) over the runs."
+                .to_owned(),
+            "Frames: boxes and landmarks of `/val/sample` are in pixels of the logged \
+             validation PNG, origin at the top-left corner of the top-left pixel, x right, \
+             y down; the image grid scales image and points by one factor."
+                .to_owned(),
+            "Ablations: `base` GarmNet; `sc` GarmNet (S.C.), with the spatial one-landmark-\
+             per-class loss; `bridge` GarmNet-B, the landmark class map fed into the garment \
+             localizer; `ad` GarmNet-B (A.D.), GarmNet-B trained on the class-balanced, \
+             noise-augmented training set."
+                .to_owned(),
+        ]),
+        Heading(2, "Files".to_owned()),
+        List(vec![
+            "`table1.md`, `table1.csv`: Table 1 (percent; CSV with std and paper columns)."
+                .to_owned(),
+            "`appendix.md`, `appendix.csv`, `appendix_all_point.csv`: per-landmark AP, \
+             11-point and all-point."
+                .to_owned(),
+            "`*.png`, `*.svg`: the plots (`val_grid` as PNG only); text drawn with the \
+             embedded DejaVu Sans font."
+                .to_owned(),
+            "`index.md`, `index.html`: this page; the HTML embeds the PNG plots.".to_owned(),
+        ]),
+    ];
+    if !warnings.is_empty() {
+        blocks.push(Heading(2, "Warnings".to_owned()));
+        blocks.push(List(warnings.to_vec()));
+    }
+    blocks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_data::{metrics, run_with_epochs};
+
+    #[test]
+    fn report_of_hand_made_runs_has_every_file_and_is_deterministic() {
+        let runs = vec![
+            run_with_epochs("base-1", Ablation::Base, 1, &[metrics(1, 0.1, 0.5, 0.2)]),
+            run_with_epochs("ad-1", Ablation::Ad, 1, &[metrics(1, 0.0, 0.25, 0.3)]),
+        ];
+        let a = build_report(&runs, vec![], &ReportOptions::default()).unwrap();
+        let names: Vec<&str> = a.files.keys().copied().collect();
+        assert_eq!(names, REPORT_FILES);
+        assert!(
+            a.warnings
+                .contains(&"no run of GarmNet (S.C.) (sc) in the logs".to_owned())
+        );
+        let index = String::from_utf8(a.files["index.md"].clone()).unwrap();
+        assert!(
+            index.contains(
+                "| `base-1` | GarmNet | 1 | 1 | 10 | 0 | 10.0 | 50.0 | 20.0 | complete |"
+            )
+        );
+        assert!(index.contains("## Warnings"));
+        let b = build_report(&runs, vec![], &ReportOptions::default()).unwrap();
+        assert_eq!(a.files, b.files);
+    }
+}

@@ -1,0 +1,184 @@
+//! Finding the run logs under the runs folder and boiling each one down to what the report
+//! uses ([`RunSummary`]); every later stage works on these in-memory summaries only.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use garm_runlog::{ClassCounts, RunLog, TrainLoss, ValMetrics, ValSample};
+
+use crate::ablation::Ablation;
+use crate::error::ReportError;
+
+/// The file name of a run log inside its run folder.
+pub const RUN_LOG_FILE: &str = "run.mcap";
+
+/// One validation sample of the last logged epoch: its ground truth and prediction, with the
+/// PNG it refers to when the log has it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VisualSample {
+    /// Ground truth and prediction, in pixels of the PNG.
+    pub sample: ValSample,
+    /// The `/val/image` PNG of the same epoch and id.
+    pub png: Option<Vec<u8>>,
+}
+
+/// Everything the report takes from one run log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// The run folder's name relative to the runs folder (e.g. `base-s1`); identifies the run
+    /// in the report, which never prints absolute paths.
+    pub name: String,
+    /// The ablation of the `run` record.
+    pub ablation: Ablation,
+    /// The seed of the `run` record.
+    pub seed: u64,
+    /// The log was cut short (the run was killed); everything before the cut is used.
+    pub truncated: bool,
+    /// `/train/loss`, sorted by global step.
+    pub train_loss: Vec<TrainLoss>,
+    /// `/val/metrics`, one per epoch (the last message of an epoch wins), sorted by epoch.
+    pub val_metrics: Vec<ValMetrics>,
+    /// `/data/class_counts`, in log order.
+    pub class_counts: Vec<ClassCounts>,
+    /// The validation samples of the highest epoch that has any, sorted by sample id.
+    pub samples: Vec<VisualSample>,
+}
+
+impl RunSummary {
+    /// A summary with no messages, for building test data by hand.
+    pub fn empty(name: &str, ablation: Ablation, seed: u64) -> Self {
+        Self {
+            name: name.to_owned(),
+            ablation,
+            seed,
+            truncated: false,
+            train_loss: Vec::new(),
+            val_metrics: Vec::new(),
+            class_counts: Vec::new(),
+            samples: Vec::new(),
+        }
+    }
+
+    /// Boils a run log down; `name` is the run's folder name, `path` the log (for errors).
+    pub fn from_log(name: &str, path: &Path, log: &RunLog) -> Result<Self, ReportError> {
+        let meta = log.run_meta().map_err(|source| ReportError::RunLog {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let ablation =
+            Ablation::from_id(&meta.ablation).ok_or_else(|| ReportError::UnknownAblation {
+                ablation: meta.ablation.clone(),
+                path: path.to_path_buf(),
+            })?;
+        let mut train_loss = log.train_loss.clone();
+        train_loss.sort_by_key(|l| l.step);
+        let by_epoch: BTreeMap<u32, &ValMetrics> =
+            log.val_metrics.iter().map(|m| (m.epoch, m)).collect();
+        let samples = match log.val_samples.iter().map(|s| s.epoch).max() {
+            None => Vec::new(),
+            Some(epoch) => {
+                let mut by_id: BTreeMap<&str, VisualSample> = BTreeMap::new();
+                for s in log.val_samples.iter().filter(|s| s.epoch == epoch) {
+                    let png = log
+                        .val_images
+                        .iter()
+                        .rev()
+                        .find(|i| i.epoch == epoch && i.id == s.id)
+                        .map(|i| i.data.clone());
+                    by_id.insert(
+                        &s.id,
+                        VisualSample {
+                            sample: s.clone(),
+                            png,
+                        },
+                    );
+                }
+                by_id.into_values().collect()
+            }
+        };
+        Ok(Self {
+            name: name.to_owned(),
+            ablation,
+            seed: meta.seed,
+            truncated: log.truncated,
+            train_loss,
+            val_metrics: by_epoch.into_values().cloned().collect(),
+            class_counts: log.class_counts.clone(),
+            samples,
+        })
+    }
+
+    /// The metrics of the last finished epoch.
+    pub fn final_metrics(&self) -> Option<&ValMetrics> {
+        self.val_metrics.last()
+    }
+
+    /// The last finished epoch (0 when none).
+    pub fn epochs_done(&self) -> u32 {
+        self.final_metrics().map_or(0, |m| m.epoch)
+    }
+}
+
+/// The run logs found under `runs_dir`: `runs_dir/NAME/run.mcap` for every sub-folder
+/// `NAME`, sorted by name. Only one level is searched.
+pub fn find_run_logs(runs_dir: &Path) -> Result<Vec<(String, PathBuf)>, ReportError> {
+    let entries = std::fs::read_dir(runs_dir)
+        .map_err(|e| ReportError::io("list run folders in", runs_dir, e))?;
+    let mut found = Vec::new();
+    for entry in entries {
+        let entry = entry.map_err(|e| ReportError::io("list run folders in", runs_dir, e))?;
+        let log = entry.path().join(RUN_LOG_FILE);
+        if log.is_file() {
+            found.push((entry.file_name().to_string_lossy().into_owned(), log));
+        }
+    }
+    found.sort();
+    if found.is_empty() {
+        return Err(ReportError::NoRuns {
+            path: runs_dir.to_path_buf(),
+        });
+    }
+    Ok(found)
+}
+
+/// Reads every run log under `runs_dir` ([`find_run_logs`]), sorted by ablation, seed and
+/// name, and the warnings about them (truncated logs, reader warnings, runs without a
+/// finished epoch), each naming the run.
+pub fn load_runs(runs_dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>), ReportError> {
+    let mut runs = Vec::new();
+    let mut warnings = Vec::new();
+    for (name, path) in find_run_logs(runs_dir)? {
+        let log = RunLog::read(&path).map_err(|source| ReportError::RunLog {
+            path: path.clone(),
+            source,
+        })?;
+        let run = RunSummary::from_log(&name, &path, &log)?;
+        if log.truncated {
+            warnings.push(format!(
+                "run {name}: the log is cut short ({}); its complete part is used",
+                log.stop_reason.as_deref().unwrap_or("no reason given")
+            ));
+        }
+        for w in &log.warnings {
+            warnings.push(format!("run {name}: {w}"));
+        }
+        if run.val_metrics.is_empty() {
+            warnings.push(format!(
+                "run {name}: no finished epoch (/val/metrics); left out of the tables"
+            ));
+        }
+        runs.push(run);
+    }
+    sort_runs(&mut runs);
+    Ok((runs, warnings))
+}
+
+/// The order every table and plot iterates runs in: ablation, then seed, then name.
+pub fn sort_runs(runs: &mut [RunSummary]) {
+    runs.sort_by(|a, b| (a.ablation, a.seed, &a.name).cmp(&(b.ablation, b.seed, &b.name)));
+}
+
+/// The runs of `ablation`, in the order of `runs`.
+pub fn runs_of(runs: &[RunSummary], ablation: Ablation) -> impl Iterator<Item = &RunSummary> {
+    runs.iter().filter(move |r| r.ablation == ablation)
+}

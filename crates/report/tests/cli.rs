@@ -1,0 +1,469 @@
+//! End-to-end tests of `garm-report`: small synthetic run logs written with
+//! `garm_runlog::RunLogWriter` into a temporary folder, the binary run on them, and its files
+//! checked against the numbers in the logs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use garm_report::REPORT_FILES;
+use garm_runlog::{
+    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, Prediction,
+    RunLogWriter, RunMeta, TrainLoss, ValMetrics, ValSample,
+};
+
+mod fixtures {
+    use super::*;
+
+    pub const EPOCHS: u32 = 3;
+    pub const STEPS_PER_EPOCH: u64 = 4;
+    pub const IDS: [&str; 2] = ["cloA00001", "cloF00002"];
+    /// Landmarks with ground truth in the synthetic validation set; all others are absent.
+    pub const LANDMARKS: [&str; 3] = ["crotch", "left-leg-outer", "top-left"];
+
+    /// (folder, ablation, seed) of every synthetic run: two seeds of base, one of the others.
+    pub const RUNS: [(&str, &str, u64); 5] = [
+        ("base-s1", "base", 1),
+        ("base-s2", "base", 2),
+        ("sc-s1", "sc", 1),
+        ("bridge-s1", "bridge", 1),
+        ("ad-s1", "ad", 1),
+    ];
+
+    fn ablation_index(ablation: &str) -> f64 {
+        ["base", "sc", "bridge", "ad"]
+            .iter()
+            .position(|a| *a == ablation)
+            .unwrap_or(4) as f64
+    }
+
+    /// The metrics every synthetic run logs after `epoch`: distinct per ablation, seed, epoch.
+    pub fn metrics(ablation: &str, seed: u64, epoch: u32) -> ValMetrics {
+        let a = ablation_index(ablation);
+        let s = seed as f64;
+        let e = f64::from(epoch);
+        let ap = |k: f64| 0.05 * a + 0.01 * s + 0.1 * e + 0.02 * k;
+        ValMetrics {
+            epoch,
+            classification_error: 0.2 / e + 0.01 * s,
+            cls_loc_error: 0.9 - 0.1 * a - 0.1 * e + 0.03 * s,
+            map_11pt: ap(0.0),
+            map_all: ap(0.0) + 0.005,
+            ap_11pt: LANDMARKS
+                .iter()
+                .enumerate()
+                .map(|(k, l)| ((*l).to_owned(), ap(k as f64)))
+                .collect(),
+            ap_all: LANDMARKS
+                .iter()
+                .enumerate()
+                .map(|(k, l)| ((*l).to_owned(), ap(k as f64) + 0.005))
+                .collect(),
+            pck: BTreeMap::from([("0.1".to_owned(), 0.5)]),
+            images: 2,
+        }
+    }
+
+    fn png(salt: u8) -> Vec<u8> {
+        let img = image::RgbImage::from_fn(16, 16, |x, y| {
+            image::Rgb([(x * 16) as u8, (y * 16) as u8, salt])
+        });
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+        out.into_inner()
+    }
+
+    fn sample(epoch: u32, id: &str, shift: f64) -> ValSample {
+        ValSample {
+            epoch,
+            id: id.to_owned(),
+            width_px: 16,
+            height_px: 16,
+            gt: GroundTruth {
+                class: "pants".into(),
+                box_px: BoxPx {
+                    x_min: 2.0,
+                    y_min: 2.0,
+                    x_max: 14.0,
+                    y_max: 14.0,
+                },
+                landmarks: vec![GtLandmark {
+                    class: "crotch".into(),
+                    x_px: 8.0,
+                    y_px: 8.0,
+                }],
+            },
+            pred: Prediction {
+                class: "pants".into(),
+                score: 0.75,
+                box_px: BoxPx {
+                    x_min: 2.0 + shift,
+                    y_min: 2.0,
+                    x_max: 14.0,
+                    y_max: 13.0,
+                },
+                landmarks: vec![PredLandmark {
+                    class: "crotch".into(),
+                    x_px: 8.0 + shift,
+                    y_px: 7.0,
+                    score: 0.9,
+                }],
+            },
+        }
+    }
+
+    /// Writes one run log into `runs/folder/run.mcap`.
+    pub fn write_run(runs: &Path, folder: &str, ablation: &str, seed: u64) {
+        let dir = runs.join(folder);
+        std::fs::create_dir_all(&dir).unwrap();
+        let meta = RunMeta {
+            ablation: ablation.to_owned(),
+            seed,
+            git_commit: None,
+            start_time_unix_ns: 1_700_000_000_000_000_000,
+            backend: "flex".into(),
+            threads: 1,
+            extra: BTreeMap::new(),
+        };
+        let config = BTreeMap::from([("epochs".to_owned(), EPOCHS.to_string())]);
+        let mut w = RunLogWriter::create(&dir.join("run.mcap"), &meta, r#"{"epochs": 3}"#, &config)
+            .unwrap();
+        let train = BTreeMap::from([("pants".to_owned(), 6), ("towel".to_owned(), 2)]);
+        if ablation == "ad" {
+            w.log_class_counts(&ClassCounts {
+                stage: CountStage::BeforeBalance,
+                counts: train.clone(),
+            })
+            .unwrap();
+            w.log_class_counts(&ClassCounts {
+                stage: CountStage::AfterBalance,
+                counts: BTreeMap::from([("pants".to_owned(), 6), ("towel".to_owned(), 6)]),
+            })
+            .unwrap();
+        } else {
+            w.log_class_counts(&ClassCounts {
+                stage: CountStage::Train,
+                counts: train,
+            })
+            .unwrap();
+        }
+        for epoch in 1..=EPOCHS {
+            for i in 0..STEPS_PER_EPOCH {
+                let step = u64::from(epoch - 1) * STEPS_PER_EPOCH + i;
+                w.log_train_loss(&TrainLoss {
+                    epoch,
+                    step,
+                    total: 4.0 / (step as f64 + 1.0) + seed as f64 * 0.1,
+                    terms: BTreeMap::from([("landmark_cls".to_owned(), 1.0)]),
+                    learning_rate: 1.0,
+                    images_per_sec: 10.0,
+                })
+                .unwrap();
+            }
+            w.log_val_metrics(&metrics(ablation, seed, epoch)).unwrap();
+            for (k, id) in IDS.iter().enumerate() {
+                let shift = ablation_index(ablation) + f64::from(epoch) * 0.5;
+                w.log_val_image(&sample(epoch, id, shift), &png(epoch as u8 * 40 + k as u8))
+                    .unwrap();
+            }
+            w.flush().unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    /// A temporary runs folder with every run of [`RUNS`].
+    pub fn runs_dir() -> tempfile::TempDir {
+        let tmp = tempfile::tempdir().unwrap();
+        for (folder, ablation, seed) in RUNS {
+            write_run(tmp.path(), folder, ablation, seed);
+        }
+        tmp
+    }
+
+    /// Mean and sample std of `values`.
+    pub fn mean_std(values: &[f64]) -> (f64, Option<f64>) {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let std = (values.len() > 1)
+            .then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+        (mean, std)
+    }
+
+    /// The final-epoch values of `pick` for every seed of `ablation`.
+    pub fn finals(ablation: &str, pick: impl Fn(&ValMetrics) -> f64) -> Vec<f64> {
+        RUNS.iter()
+            .filter(|r| r.1 == ablation)
+            .map(|r| pick(&metrics(ablation, r.2, EPOCHS)))
+            .collect()
+    }
+}
+
+use fixtures::*;
+
+fn report_bin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garm-report"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn generate_into(runs: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "--runs",
+        runs.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    report_bin(&args)
+}
+
+fn assert_success(out: &Output) {
+    assert!(
+        out.status.success(),
+        "garm-report failed: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A CSV file as rows of header -> field.
+fn read_csv(path: &Path) -> Vec<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|line| {
+            // The report's CSV fields contain no commas except inside quoted model names,
+            // which hold none either.
+            let fields: Vec<&str> = line.split(',').collect();
+            assert_eq!(fields.len(), header.len(), "{line}");
+            header
+                .iter()
+                .cloned()
+                .zip(fields.into_iter().map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn assert_close(field: &str, expected: f64) {
+    let got: f64 = field
+        .parse()
+        .unwrap_or_else(|_| panic!("not a number: {field:?}"));
+    // CSV values are percent rounded to 3 decimals.
+    assert!((got - expected).abs() <= 5e-4 + 1e-9, "{got} != {expected}");
+}
+
+fn report_of_fixture() -> (tempfile::TempDir, PathBuf) {
+    let runs = runs_dir();
+    let out = runs.path().join("report");
+    assert_success(&generate_into(runs.path(), &out, &[]));
+    (runs, out)
+}
+
+#[test]
+fn every_file_is_written_and_every_plot_decodes() {
+    let (_runs, out) = report_of_fixture();
+    for name in REPORT_FILES {
+        let path = out.join(name);
+        let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        if name.ends_with(".png") {
+            let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(img.width() >= 600 && img.height() >= 300, "{name} is tiny");
+        }
+        if name.ends_with(".svg") {
+            let text = String::from_utf8(bytes).unwrap();
+            assert!(text.starts_with("<svg"), "{name}");
+            assert!(text.trim_end().ends_with("</svg>"), "{name}");
+        }
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 7);
+    assert!(
+        !html.contains("src=\"data:image/png;base64,\""),
+        "an image was not embedded"
+    );
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    for name in REPORT_FILES.iter().filter(|n| n.ends_with(".png")) {
+        assert!(
+            index.contains(&format!("]({name})")),
+            "index.md does not link {name}"
+        );
+    }
+    assert!(index.contains("synthetic"));
+}
+
+#[test]
+fn table1_holds_the_logged_final_epoch_values_and_the_paper_columns() {
+    let (_runs, out) = report_of_fixture();
+    let rows = read_csv(&out.join("table1.csv"));
+    let ids: Vec<&str> = rows.iter().map(|r| r["ablation"].as_str()).collect();
+    assert_eq!(ids, ["base", "sc", "bridge", "ad"]);
+    for row in &rows {
+        let ablation = row["ablation"].as_str();
+        let (cls, cls_std) = mean_std(&finals(ablation, |m| m.classification_error));
+        let (cl, cl_std) = mean_std(&finals(ablation, |m| m.cls_loc_error));
+        assert_close(&row["classification_error_pct"], 100.0 * cls);
+        assert_close(&row["cls_loc_error_pct"], 100.0 * cl);
+        match cl_std {
+            Some(std) => {
+                assert_close(&row["cls_loc_error_std_pct"], 100.0 * std);
+                assert_close(
+                    &row["classification_error_std_pct"],
+                    100.0 * cls_std.unwrap(),
+                );
+                assert_eq!(row["runs"], "2");
+            }
+            None => {
+                assert_eq!(row["cls_loc_error_std_pct"], "");
+                assert_eq!(row["runs"], "1");
+            }
+        }
+    }
+    let paper: Vec<&str> = rows
+        .iter()
+        .map(|r| r["paper_cls_loc_error_pct"].as_str())
+        .collect();
+    assert_eq!(paper, ["56.700", "", "32.000", "17.800"]);
+    // Hand-computed for base (ablation index 0, epoch 3): cls_loc = 0.9 - 0.3 + 0.03 * seed,
+    // i.e. 0.63 and 0.66: mean 64.5 %, sample std sqrt(2 * 0.015^2) = 2.12 %.
+    assert_eq!(rows[0]["cls_loc_error_pct"], "64.500");
+    assert_eq!(rows[0]["cls_loc_error_std_pct"], "2.121");
+    let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    assert!(md.contains("| GarmNet | 2 |"), "{md}");
+    assert!(md.contains("64.5 ± 2.1"), "{md}");
+    assert!(md.contains("| GarmNet-B (A.D.) | 1 |"), "{md}");
+    assert!(md.contains("classif.+local. error, paper (%)"));
+}
+
+#[test]
+fn appendix_holds_the_logged_ap_in_paper_row_order() {
+    let (_runs, out) = report_of_fixture();
+    for (file, pick_all) in [("appendix.csv", false), ("appendix_all_point.csv", true)] {
+        let rows = read_csv(&out.join(file));
+        assert_eq!(rows.len(), 28, "{file}");
+        assert_eq!(rows[0]["landmark"], "mean");
+        let order: Vec<&str> = rows[1..].iter().map(|r| r["landmark"].as_str()).collect();
+        let expected: Vec<&str> = garm_taxonomy::PAPER_LANDMARK_ROWS
+            .iter()
+            .map(|r| r.0)
+            .collect();
+        assert_eq!(order, expected);
+        for ablation in ["base", "sc", "bridge", "ad"] {
+            assert!(rows[0].contains_key(&format!("{ablation}_paper_ap_pct")));
+            let (map, _) = mean_std(&finals(ablation, |m| {
+                if pick_all { m.map_all } else { m.map_11pt }
+            }));
+            assert_close(&rows[0][&format!("{ablation}_ap_pct")], 100.0 * map);
+            for row in &rows[1..] {
+                let landmark = row["landmark"].clone();
+                let cell = &row[&format!("{ablation}_ap_pct")];
+                if LANDMARKS.contains(&landmark.as_str()) {
+                    let (ap, _) = mean_std(&finals(ablation, |m| {
+                        let map = if pick_all { &m.ap_all } else { &m.ap_11pt };
+                        map[&landmark]
+                    }));
+                    assert_close(cell, 100.0 * ap);
+                } else {
+                    assert_eq!(cell, "", "{file} {ablation} {landmark}");
+                }
+            }
+        }
+        // Paper values alongside: crotch row, paper order base, sc, bridge, ad.
+        let crotch = rows.iter().find(|r| r["landmark"] == "crotch").unwrap();
+        let paper: Vec<&str> = ["base", "sc", "bridge", "ad"]
+            .iter()
+            .map(|a| crotch[&format!("{a}_paper_ap_pct")].as_str())
+            .collect();
+        assert_eq!(paper, ["46.400", "42.500", "43.700", "34.300"]);
+    }
+    let md = std::fs::read_to_string(out.join("appendix.md")).unwrap();
+    for model in [
+        "GarmNet, ours",
+        "GarmNet (S.C.), ours",
+        "GarmNet-B, ours",
+        "GarmNet-B (A.D.), paper",
+    ] {
+        assert!(md.contains(model), "{model}");
+    }
+    // Hood top has no ground truth in the synthetic set: dashes for ours, paper beside.
+    assert!(
+        md.contains("| Hood top | - | 0.0 | - | 0.0 | - | 42.5 | - | 40.9 |"),
+        "{md}"
+    );
+}
+
+#[test]
+fn a_second_report_is_byte_identical_and_overwriting_needs_force() {
+    let (runs, out) = report_of_fixture();
+    let again = runs.path().join("report-again");
+    assert_success(&generate_into(runs.path(), &again, &[]));
+    for name in REPORT_FILES {
+        let a = std::fs::read(out.join(name)).unwrap();
+        let b = std::fs::read(again.join(name)).unwrap();
+        assert!(
+            a == b,
+            "{name} differs between two reports of the same logs"
+        );
+    }
+    let refused = generate_into(runs.path(), &out, &[]);
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("--force"), "{stderr}");
+    assert!(
+        stderr.trim_end().ends_with(out.to_str().unwrap()),
+        "{stderr}"
+    );
+    std::fs::write(out.join("index.md"), "stale").unwrap();
+    assert_success(&generate_into(runs.path(), &out, &["--force"]));
+    assert_eq!(
+        std::fs::read(out.join("index.md")).unwrap(),
+        std::fs::read(again.join("index.md")).unwrap()
+    );
+}
+
+#[test]
+fn a_cut_log_is_used_up_to_its_cut_and_reported() {
+    let runs = runs_dir();
+    let log = runs.path().join("sc-s1").join("run.mcap");
+    let bytes = std::fs::read(&log).unwrap();
+    // Drop the summary and footer and part of the last chunk: a SIGKILLed run.
+    std::fs::write(&log, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let out = runs.path().join("report");
+    let result = generate_into(runs.path(), &out, &[]);
+    assert_success(&result);
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        stderr.contains("warning: run sc-s1: the log is cut short"),
+        "{stderr}"
+    );
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    assert!(index.contains("cut short |"), "{index}");
+    let rows = read_csv(&out.join("table1.csv"));
+    assert_eq!(rows[1]["ablation"], "sc");
+    assert_eq!(rows[1]["runs"], "1");
+}
+
+#[test]
+fn errors_name_the_path_and_exit_non_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    let result = generate_into(tmp.path(), &tmp.path().join("report"), &[]);
+    assert!(!result.status.success());
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        stderr.contains("no run logs (*/run.mcap) found in"),
+        "{stderr}"
+    );
+
+    write_run(tmp.path(), "odd", "dropout", 1);
+    let result = generate_into(tmp.path(), &tmp.path().join("report"), &[]);
+    assert!(!result.status.success());
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(stderr.contains("unknown ablation \"dropout\""), "{stderr}");
+    assert!(
+        !tmp.path().join("report").exists(),
+        "a failed report wrote files"
+    );
+}
