@@ -1,0 +1,170 @@
+//! `garm bench`: training throughput and inference speed of GarmNet on random data, with
+//! the same architecture, batch and optimizer as the PyTorch reference
+//! (`torch_garmnet.py`, which prints the same keys).
+//!
+//! Output: one `key=value` per line: `backend`, `threads`, `trunk`, `size`, `batch`,
+//! `params`, `train_img_per_s`, `train_step_ms`, `forward_ms_bN`, `infer_fps_b1`,
+//! `infer_img_per_s_bN`.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use image::RgbImage;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::anchors::AnchorGrid;
+use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
+use crate::config::GarmNetConfig;
+use crate::input::images_to_tensor;
+use crate::loss::{self, LossWeights};
+use crate::model::GarmNet;
+use crate::optim::adadelta::AdadeltaConfig;
+
+/// What to measure.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// The network.
+    pub model: GarmNetConfig,
+    /// Training batch size (and the batched inference size).
+    pub batch: usize,
+    /// Timed training steps (after one warm-up step).
+    pub steps: usize,
+    /// Timed batch-1 forward passes (after one warm-up pass).
+    pub infer_iters: usize,
+}
+
+/// Parameters that training updates: everything but the batch-norm running statistics
+/// (which burn's `num_params` also counts), so the figure compares with PyTorch's
+/// `sum(p.numel() for p in m.parameters())`.
+pub fn trainable_params(model: &GarmNet) -> usize {
+    let mut running = 0;
+    let mut bn = |features: usize| running += 2 * features;
+    let t = &model.trunk;
+    bn(t.bn1.gamma.dims()[0]);
+    for block in t.layer1.iter().chain(&t.layer2).chain(&t.layer3).chain(&t.layer4) {
+        bn(block.bn1.gamma.dims()[0]);
+        bn(block.bn2.gamma.dims()[0]);
+        if let Some(b3) = &block.bn3 {
+            bn(b3.gamma.dims()[0]);
+        }
+        if let Some(d) = &block.downsample {
+            bn(d.bn.gamma.dims()[0]);
+        }
+    }
+    bn(model.localizer.bn.gamma.dims()[0]);
+    model.num_params() - running
+}
+
+fn random_samples(n: usize, grid: &AnchorGrid, rng: &mut ChaCha8Rng) -> Vec<InputSample> {
+    let s = grid.image_size_px as u32;
+    (0..n)
+        .map(|i| {
+            let mut image = RgbImage::new(s, s);
+            for p in image.pixels_mut() {
+                p.0 = [rng.random(), rng.random(), rng.random()];
+            }
+            let landmarks = (0..8)
+                .map(|_| crate::targets::InputLandmark {
+                    class_id: rng.random_range(1..=27),
+                    x_px: rng.random_range(0.0..s as f32),
+                    y_px: rng.random_range(0.0..s as f32),
+                })
+                .collect();
+            InputSample {
+                id: format!("bench{i}"),
+                image,
+                landmarks,
+                garment_id: rng.random_range(0..9),
+                box_px: [10.0, 10.0, s as f32 - 10.0, s as f32 - 10.0],
+            }
+        })
+        .collect()
+}
+
+/// Runs the training benchmark; returns `key=value` lines.
+pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, String)> {
+    let ad = device.clone().autodiff();
+    ad.seed(0);
+    let mut model = options.model.init(&ad);
+    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px).expect("valid size");
+    let layout = BatchLayout {
+        grid,
+        n_landmarks: options.model.n_landmarks,
+        n_garments: options.model.n_garments,
+        spatial_constraint: options.model.spatial_constraint,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let samples = random_samples(options.batch, &grid, &mut rng);
+    let refs: Vec<&InputSample> = samples.iter().collect();
+    let mut optim = AdadeltaConfig::new().init();
+    let weights = LossWeights::new();
+    let mut step = |model: GarmNet, i: u64| {
+        let mut rngs: Vec<_> = (0..refs.len()).map(|k| sample_rng(0, i, k as u64)).collect();
+        let b = build_batch(&refs, &layout, &mut rngs, &ad);
+        let out = model.forward(b.images.clone());
+        let terms = loss::compute(&out, &b, &weights);
+        let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+        let model = optim.step(1.0, model, grads);
+        // Read a weight back so that the step has really been computed.
+        let _ = model.localizer.reg.weight.val().sum().into_scalar::<f32>();
+        model
+    };
+    model = step(model, 0);
+    let t = Instant::now();
+    for i in 0..options.steps {
+        model = step(model, i as u64 + 1);
+    }
+    let secs = t.elapsed().as_secs_f64();
+    vec![
+        ("params".into(), trainable_params(&model).to_string()),
+        (
+            "train_img_per_s".into(),
+            format!("{:.2}", (options.batch * options.steps) as f64 / secs),
+        ),
+        (
+            "train_step_ms".into(),
+            format!("{:.1}", secs * 1000.0 / options.steps as f64),
+        ),
+    ]
+}
+
+/// Runs the inference benchmark (batch 1 and batch N); returns `key=value` lines.
+pub fn bench_infer(options: &BenchOptions, device: &Device) -> Vec<(String, String)> {
+    device.seed(0);
+    let model = options.model.init(device);
+    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px).expect("valid size");
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let samples = random_samples(options.batch, &grid, &mut rng);
+    let size = options.model.image_size as u32;
+    let run = |images: &[&RgbImage]| {
+        let out = model.forward(images_to_tensor(images, size, device));
+        out.garment_logits.sum().into_scalar::<f32>()
+    };
+    let one = [&samples[0].image];
+    run(&one);
+    let t = Instant::now();
+    for _ in 0..options.infer_iters {
+        run(&one);
+    }
+    let fps1 = options.infer_iters as f64 / t.elapsed().as_secs_f64();
+    let all: Vec<&RgbImage> = samples.iter().map(|s| &s.image).collect();
+    run(&all);
+    let t = Instant::now();
+    run(&all);
+    let secs_n = t.elapsed().as_secs_f64();
+    vec![
+        ("params".into(), trainable_params(&model).to_string()),
+        ("infer_fps_b1".into(), format!("{fps1:.2}")),
+        (
+            format!("infer_img_per_s_b{}", options.batch),
+            format!("{:.2}", options.batch as f64 / secs_n),
+        ),
+        (
+            format!("forward_ms_b{}", options.batch),
+            format!("{:.1}", secs_n * 1000.0),
+        ),
+    ]
+}

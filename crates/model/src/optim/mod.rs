@@ -1,0 +1,3 @@
+//! Optimizers that burn does not ship.
+
+pub mod adadelta;

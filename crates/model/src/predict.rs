@@ -1,0 +1,108 @@
+//! Inference with a trained run: `RUN/config.json` + `RUN/model.bpk` (or the last
+//! checkpoint) to predictions in source-image pixels.
+
+use std::path::{Path, PathBuf};
+
+use burn::prelude::*;
+use image::RgbImage;
+
+use crate::anchors::AnchorGrid;
+use crate::decode::{DecodeOptions, Prediction, decode};
+use crate::input::images_to_tensor;
+use crate::model::GarmNet;
+use crate::train::TrainConfig;
+use crate::train::checkpoint;
+
+/// Error of loading a run for inference.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictError {
+    /// The run's config is missing or invalid.
+    #[error(transparent)]
+    Config(#[from] crate::train::config::ConfigError),
+    /// No weights in the run.
+    #[error("run has no weights (neither model.bpk nor checkpoint/model.bpk): {}", run.display())]
+    NoWeights {
+        /// The run folder.
+        run: PathBuf,
+    },
+    /// Weights unreadable.
+    #[error(transparent)]
+    Checkpoint(#[from] checkpoint::CheckpointError),
+    /// An image could not be read.
+    #[error("cannot read image ({message}): {}", path.display())]
+    Image {
+        /// The decoder's message.
+        message: String,
+        /// The image.
+        path: PathBuf,
+    },
+}
+
+/// A trained model ready for inference.
+#[derive(Debug)]
+pub struct Predictor {
+    /// The network in inference mode.
+    pub model: GarmNet,
+    /// Its configuration.
+    pub config: TrainConfig,
+    /// The anchor grid.
+    pub grid: AnchorGrid,
+    /// The device.
+    pub device: Device,
+}
+
+impl Predictor {
+    /// Loads the run's final weights, or its last checkpoint when training is unfinished.
+    pub fn load(run: &Path, device: &Device) -> Result<Self, PredictError> {
+        let config = TrainConfig::from_file(&run.join("config.json"))?;
+        let weights = [run.join("model.bpk"), checkpoint::dir(run).join("model.bpk")]
+            .into_iter()
+            .find(|p| p.exists())
+            .ok_or_else(|| PredictError::NoWeights { run: run.to_path_buf() })?;
+        let mut model = config.model.init(device);
+        checkpoint::load_model(&mut model, &weights)?;
+        let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
+            .expect("a trained config has a valid grid");
+        Ok(Self {
+            model,
+            config,
+            grid,
+            device: device.clone(),
+        })
+    }
+
+    /// Decoding options of the run.
+    pub fn decode_options(&self) -> DecodeOptions {
+        DecodeOptions {
+            spatial_constraint: self.config.model.spatial_constraint,
+            score_threshold: self.config.score_threshold,
+        }
+    }
+
+    /// Predicts on images of any size; coordinates come back in each image's own pixels.
+    pub fn predict(&self, images: &[&RgbImage]) -> Vec<Prediction> {
+        let size = self.config.model.image_size as u32;
+        let output = self.model.forward(images_to_tensor(images, size, &self.device));
+        let mut predictions = decode(&output, &self.grid, self.decode_options());
+        for (p, img) in predictions.iter_mut().zip(images) {
+            let sx = img.width() as f32 / size as f32;
+            let sy = img.height() as f32 / size as f32;
+            p.box_px = [p.box_px[0] * sx, p.box_px[1] * sy, p.box_px[2] * sx, p.box_px[3] * sy];
+            for l in &mut p.landmarks {
+                l.x_px *= sx;
+                l.y_px *= sy;
+            }
+        }
+        predictions
+    }
+}
+
+/// Reads an image file as RGB.
+pub fn read_image(path: &Path) -> Result<RgbImage, PredictError> {
+    image::open(path)
+        .map(|i| i.to_rgb8())
+        .map_err(|e| PredictError::Image {
+            message: e.to_string(),
+            path: path.to_path_buf(),
+        })
+}

@@ -1,0 +1,44 @@
+//! `garm runs list`: the runs under a folder, read from their logs.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use garm_runlog::RunLog;
+
+/// Prints one line per run folder that holds a `run.mcap`.
+pub fn list(dir: &Path) -> Result<()> {
+    let mut entries: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.join("run.mcap").exists())
+        .collect();
+    entries.sort();
+    println!(
+        "{:<28} {:<8} {:>6} {:>9} {:>9} {:>9} note",
+        "run", "ablation", "epochs", "cls_err", "clsloc", "mAP11"
+    );
+    for path in entries {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        match RunLog::read(&path.join("run.mcap")) {
+            Ok(log) => {
+                let ablation = log.run_meta().map(|m| m.ablation).unwrap_or_else(|_| "?".into());
+                let epochs = log.epochs_done().unwrap_or(0);
+                let (c, cl, m) = log
+                    .final_metrics()
+                    .map(|m| {
+                        (
+                            format!("{:.3}", m.classification_error),
+                            format!("{:.3}", m.cls_loc_error),
+                            format!("{:.3}", m.map_11pt),
+                        )
+                    })
+                    .unwrap_or_else(|| ("-".into(), "-".into(), "-".into()));
+                let note = if log.truncated { "truncated log" } else { "" };
+                println!("{name:<28} {ablation:<8} {epochs:>6} {c:>9} {cl:>9} {m:>9} {note}");
+            }
+            Err(e) => println!("{name:<28} unreadable log: {e}"),
+        }
+    }
+    Ok(())
+}

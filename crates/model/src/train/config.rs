@@ -1,0 +1,296 @@
+//! The training configuration (`configs/*.json`) and the four ablations of the paper.
+
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::GarmNetConfig;
+use crate::loss::LossWeights;
+use crate::optim::adadelta::AdadeltaConfig;
+
+/// The paper's ablations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Ablation {
+    /// GarmNet: trunk + landmark detector + garment localizer, joint training.
+    Base,
+    /// GarmNet (S.C.): base + the spatial one-landmark-per-class loss.
+    Sc,
+    /// GarmNet-B: base + the bridge from landmark probabilities to the localizer.
+    Bridge,
+    /// GarmNet-B (A.D.): bridge trained on the balanced, noise-augmented bundle.
+    Ad,
+}
+
+impl Ablation {
+    /// All four, in the paper's order.
+    pub const ALL: [Ablation; 4] = [Ablation::Base, Ablation::Sc, Ablation::Bridge, Ablation::Ad];
+
+    /// The id used in run names and logs (`base`, `sc`, `bridge`, `ad`).
+    pub fn id(self) -> &'static str {
+        match self {
+            Ablation::Base => "base",
+            Ablation::Sc => "sc",
+            Ablation::Bridge => "bridge",
+            Ablation::Ad => "ad",
+        }
+    }
+
+    /// The paper's name of the model.
+    pub fn paper_name(self) -> &'static str {
+        match self {
+            Ablation::Base => "GarmNet",
+            Ablation::Sc => "GarmNet (S.C.)",
+            Ablation::Bridge => "GarmNet-B",
+            Ablation::Ad => "GarmNet-B (A.D.)",
+        }
+    }
+
+    /// Sets the model switches of this ablation on `model`.
+    pub fn apply(self, model: GarmNetConfig) -> GarmNetConfig {
+        let bridge = matches!(self, Ablation::Bridge | Ablation::Ad);
+        let sc = matches!(self, Ablation::Sc);
+        model.with_bridge(bridge).with_spatial_constraint(sc)
+    }
+
+    /// Whether the ablation trains on an augmented bundle.
+    pub fn needs_augmented_data(self) -> bool {
+        matches!(self, Ablation::Ad)
+    }
+}
+
+/// The optimizer and its learning rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum OptimizerConfig {
+    /// Adadelta (the paper: learning rate 1.0).
+    Adadelta {
+        /// Learning rate.
+        learning_rate: f64,
+        /// Decay of the running averages.
+        rho: f64,
+        /// Added inside the square roots.
+        epsilon: f64,
+    },
+}
+
+impl OptimizerConfig {
+    /// The learning rate.
+    pub fn learning_rate(&self) -> f64 {
+        match self {
+            OptimizerConfig::Adadelta { learning_rate, .. } => *learning_rate,
+        }
+    }
+
+    /// The whole-module optimizer.
+    pub fn init(&self) -> burn::optim::ModuleOptimizer {
+        match self {
+            OptimizerConfig::Adadelta { rho, epsilon, .. } => {
+                AdadeltaConfig::new().with_rho(*rho).with_epsilon(*epsilon).init()
+            }
+        }
+    }
+}
+
+/// Everything a training run needs besides the data; saved as `config.json` in every run.
+#[derive(Config, Debug, PartialEq)]
+pub struct TrainConfig {
+    /// The network (the ablation switches `bridge` and `spatial_constraint` are set from
+    /// the ablation when the run starts).
+    pub model: GarmNetConfig,
+    /// Images per step (the paper: 30).
+    pub batch_size: usize,
+    /// Passes over the training split (the paper: 40).
+    pub epochs: usize,
+    /// Optimizer and learning rate.
+    pub optimizer: OptimizerConfig,
+    /// Weights of the loss terms.
+    pub loss: LossWeights,
+    /// Seed of initialisation, shuffling and background anchor draws.
+    #[config(default = 0)]
+    pub seed: u64,
+    /// Optional torchvision ResNet state dict for the trunk (`.pth` or `.safetensors`).
+    #[config(default = "None")]
+    pub pretrained: Option<String>,
+    /// Minimum landmark probability kept at decoding (the paper: 0.5).
+    #[config(default = 0.5)]
+    pub score_threshold: f32,
+    /// Validation images logged with overlays each epoch.
+    #[config(default = 4)]
+    pub logged_val_images: usize,
+    /// Log the training loss every this many steps (1 = every step).
+    #[config(default = 1)]
+    pub log_every_steps: usize,
+}
+
+/// Error of [`TrainConfig::from_file`].
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// Not readable.
+    #[error("cannot read config {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not a valid config.
+    #[error("invalid config ({source}) in {}", path.display())]
+    Parse {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        source: serde_json::Error,
+    },
+    /// Parsed but inconsistent.
+    #[error("invalid config: {message} in {}", path.display())]
+    Invalid {
+        /// What is wrong.
+        message: String,
+        /// The file.
+        path: std::path::PathBuf,
+    },
+}
+
+impl TrainConfig {
+    /// Reads and checks a JSON config file.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let config: TrainConfig = serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let raw: serde_json::Value = serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let known = serde_json::to_value(&config).expect("config serialises");
+        if let Some(key) = unknown_key("", &raw, &known) {
+            return Err(ConfigError::Invalid {
+                message: format!("unknown key `{key}`"),
+                path: path.to_path_buf(),
+            });
+        }
+        config.check().map_err(|message| ConfigError::Invalid {
+            message,
+            path: path.to_path_buf(),
+        })?;
+        Ok(config)
+    }
+
+    /// Consistency checks that serde cannot express.
+    pub fn check(&self) -> Result<(), String> {
+        let s = self.model.image_size;
+        if s % 16 != 0 || s < 64 {
+            return Err(format!("model.image_size {s} must be a multiple of 16 and at least 64"));
+        }
+        if self.batch_size < 2 {
+            return Err("batch_size must be at least 2 (batch norm needs two samples)".into());
+        }
+        if self.epochs == 0 {
+            return Err("epochs must be at least 1".into());
+        }
+        if self.log_every_steps == 0 {
+            return Err("log_every_steps must be at least 1".into());
+        }
+        if self.model.trunk.blocks.contains(&0) {
+            return Err("every trunk stage needs at least one block".into());
+        }
+        Ok(())
+    }
+
+    /// Every hyperparameter as `dotted.key -> value` strings (the run log's `config` record).
+    pub fn flatten(&self) -> std::collections::BTreeMap<String, String> {
+        fn walk(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTreeMap<String, String>) {
+            match v {
+                serde_json::Value::Object(map) => {
+                    for (k, v) in map {
+                        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                        walk(&key, v, out);
+                    }
+                }
+                serde_json::Value::String(s) => {
+                    out.insert(prefix.to_string(), s.clone());
+                }
+                other => {
+                    out.insert(prefix.to_string(), other.to_string());
+                }
+            }
+        }
+        let mut out = std::collections::BTreeMap::new();
+        walk("", &serde_json::to_value(self).expect("config serialises"), &mut out);
+        out
+    }
+}
+
+/// The first key of `raw` (dotted path) that `known` does not have: a typo in a config
+/// file fails loudly instead of being ignored.
+fn unknown_key(prefix: &str, raw: &serde_json::Value, known: &serde_json::Value) -> Option<String> {
+    let (serde_json::Value::Object(r), serde_json::Value::Object(k)) = (raw, known) else {
+        return None;
+    };
+    r.iter().find_map(|(key, value)| {
+        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        match k.get(key) {
+            None => Some(path),
+            Some(inner) => unknown_key(&path, value, inner),
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &std::path::Path, text: &str) -> std::path::PathBuf {
+        let p = dir.join("c.json");
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    /// The committed tiny profile: every key spelled out (burn configs have no implicit
+    /// defaults when read from a file, so a preset always states every value).
+    const TINY: &str = include_str!("../../../../configs/tiny.json");
+
+    #[test]
+    fn the_tiny_preset_parses_and_flattens() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = TrainConfig::from_file(&write(dir.path(), TINY)).unwrap();
+        assert_eq!(c.model.landmark_box_px, 26.0);
+        assert_eq!(c.model.grid_size(), 2); // 64/16 - 2
+        assert_eq!(c.score_threshold, 0.5);
+        assert_eq!(c.loss.garment_box, 1.0);
+        assert_eq!(c.flatten()["model.trunk.base_width"], "4");
+        assert_eq!(c.flatten()["optimizer.kind"], "adadelta");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let typo = TINY.replace("\"epochs\"", "\"epoch\": 3, \"epochs\"");
+        let err = TrainConfig::from_file(&write(dir.path(), &typo)).unwrap_err().to_string();
+        assert!(err.contains("unknown key `epoch`") && err.ends_with("c.json"), "{err}");
+        let nested = TINY.replace("\"image_size\"", "\"imagesize\": 1, \"image_size\"");
+        let err = TrainConfig::from_file(&write(dir.path(), &nested)).unwrap_err().to_string();
+        assert!(err.contains("model.imagesize"), "{err}");
+        let missing = TINY.replace("\"seed\": 0,", "");
+        let err = TrainConfig::from_file(&write(dir.path(), &missing)).unwrap_err().to_string();
+        assert!(err.contains("missing field `seed`"), "{err}");
+        let odd = TINY.replace("\"image_size\": 64", "\"image_size\": 70");
+        let err = TrainConfig::from_file(&write(dir.path(), &odd)).unwrap_err().to_string();
+        assert!(err.contains("multiple of 16"), "{err}");
+    }
+
+    #[test]
+    fn ablations_set_the_switches() {
+        let m = GarmNetConfig::new(crate::config::TrunkConfig::resnet18());
+        assert!(Ablation::Bridge.apply(m.clone()).bridge);
+        assert!(!Ablation::Bridge.apply(m.clone()).spatial_constraint);
+        assert!(Ablation::Sc.apply(m.clone()).spatial_constraint);
+        assert!(Ablation::Ad.apply(m.clone()).bridge);
+        let b = Ablation::Base.apply(m.with_bridge(true).with_spatial_constraint(true));
+        assert!(!b.bridge && !b.spatial_constraint);
+    }
+}

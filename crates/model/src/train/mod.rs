@@ -1,0 +1,11 @@
+//! Training: the run configuration, the in-memory data, checkpoints, validation and the
+//! loop that writes the MCAP run log.
+
+pub mod checkpoint;
+pub mod config;
+pub mod data;
+pub mod trainer;
+pub mod validate;
+
+pub use config::{Ablation, OptimizerConfig, TrainConfig};
+pub use trainer::{TrainOptions, TrainSummary, train};

@@ -1,0 +1,443 @@
+//! The training loop: epochs of shuffled batches, validation, checkpoint and a flushed
+//! run log after every epoch, and resumption from the last checkpoint.
+//!
+//! A run folder holds:
+//!
+//! ```text
+//! RUN/config.json        the exact configuration (ablation switches applied, seed set)
+//! RUN/run.mcap           the run log (topics in the garm-runlog crate)
+//! RUN/checkpoint/        model, optimizer and loop state after the last epoch
+//! RUN/model.bpk          final weights, for `garm predict`
+//! ```
+//!
+//! Determinism: initialisation is seeded on the device; the shuffle of epoch `e` and the
+//! background anchors of the sample at position `p` come from generators seeded by
+//! `(seed, e)` and `(seed, e, p)`. A run resumed after epoch `e` therefore takes the same
+//! steps as an uninterrupted one.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use garm_data::bundle::Bundle;
+use garm_data::sample::Split;
+use garm_runlog::{
+    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, RunLogWriter, RunMeta,
+    TrainLoss, ValMetrics, ValSample,
+};
+use garm_taxonomy::{GARMENT_NAMES, landmark_name};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+use super::checkpoint::{self, LoopState};
+use super::config::{Ablation, TrainConfig};
+use super::data::{DataLoadError, load_split};
+use super::validate::{predict_samples, score};
+use crate::anchors::AnchorGrid;
+use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
+use crate::decode::{DecodeOptions, Prediction};
+use crate::loss;
+
+/// Error of [`train`].
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The data could not be loaded.
+    #[error(transparent)]
+    Data(#[from] DataLoadError),
+    /// The bundle could not be opened.
+    #[error(transparent)]
+    Bundle(#[from] garm_data::DataError),
+    /// The run log failed.
+    #[error(transparent)]
+    RunLog(#[from] garm_runlog::RunLogError),
+    /// A checkpoint failed.
+    #[error(transparent)]
+    Checkpoint(#[from] checkpoint::CheckpointError),
+    /// Pretrained weights failed.
+    #[error(transparent)]
+    Weights(#[from] crate::weights::WeightsError),
+    /// Validation scoring failed.
+    #[error(transparent)]
+    Eval(#[from] garm_eval::EvalError),
+    /// A request that cannot be carried out.
+    #[error("{message}: {}", path.display())]
+    Refused {
+        /// Why.
+        message: String,
+        /// The path concerned.
+        path: PathBuf,
+    },
+    /// File system error.
+    #[error("{source}: {}", path.display())]
+    Io {
+        /// The cause.
+        source: std::io::Error,
+        /// The path.
+        path: PathBuf,
+    },
+}
+
+/// What [`train`] needs.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    /// The dataset bundle (with a split).
+    pub data: PathBuf,
+    /// Which ablation.
+    pub ablation: Ablation,
+    /// The configuration (the ablation switches are applied by [`train`]).
+    pub config: TrainConfig,
+    /// The run folder.
+    pub out: PathBuf,
+    /// Continue the run in `out` from its last checkpoint.
+    pub resume: bool,
+    /// Stop after this many epochs in this invocation (for tests of resumption).
+    pub stop_after_epochs: Option<usize>,
+    /// The (non-autodiff) device.
+    pub device: Device,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// What a finished run reached.
+#[derive(Debug, Clone)]
+pub struct TrainSummary {
+    /// Epochs completed.
+    pub epochs_done: usize,
+    /// Metrics after the last epoch.
+    pub final_metrics: Option<ValMetrics>,
+    /// Wall time of this invocation.
+    pub elapsed_secs: f64,
+    /// Training throughput of this invocation.
+    pub train_images_per_sec: f64,
+}
+
+fn refused(message: impl Into<String>, path: &Path) -> TrainError {
+    TrainError::Refused {
+        message: message.into(),
+        path: path.to_path_buf(),
+    }
+}
+
+/// The configuration a run actually uses: the ablation's switches applied.
+pub fn effective_config(config: &TrainConfig, ablation: Ablation) -> TrainConfig {
+    let mut c = config.clone();
+    c.model = ablation.apply(c.model.clone());
+    c
+}
+
+fn git_commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+}
+
+fn class_counts(samples: &[InputSample], stage: CountStage) -> ClassCounts {
+    let mut counts: BTreeMap<String, u32> = GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+    for s in samples {
+        *counts.get_mut(GARMENT_NAMES[s.garment_id]).expect("known class") += 1;
+    }
+    ClassCounts { stage, counts }
+}
+
+/// Converts eval metrics into the run-log message of an epoch.
+pub fn val_metrics_message(epoch: u32, m: &garm_eval::Metrics) -> ValMetrics {
+    ValMetrics {
+        epoch,
+        classification_error: m.classification_error,
+        cls_loc_error: m.cls_loc_error,
+        map_11pt: m.map_11pt.unwrap_or(0.0),
+        map_all: m.map_all.unwrap_or(0.0),
+        ap_11pt: m.ap_11pt.clone(),
+        ap_all: m.ap_all.clone(),
+        pck: m
+            .pck
+            .iter()
+            .map(|(k, v)| (k.clone(), v.unwrap_or(0.0)))
+            .collect(),
+        images: m.images as u32,
+    }
+}
+
+fn box_px(b: [f32; 4]) -> BoxPx {
+    BoxPx {
+        x_min: b[0] as f64,
+        y_min: b[1] as f64,
+        x_max: b[2] as f64,
+        y_max: b[3] as f64,
+    }
+}
+
+/// The logged view of one validation sample (input-frame pixels).
+pub fn val_sample_message(epoch: u32, s: &InputSample, p: &Prediction) -> ValSample {
+    let name = |id: usize| landmark_name(id).unwrap_or("?").to_string();
+    ValSample {
+        epoch,
+        id: s.id.clone(),
+        width_px: s.image.width(),
+        height_px: s.image.height(),
+        gt: GroundTruth {
+            class: GARMENT_NAMES[s.garment_id].to_string(),
+            box_px: box_px(s.box_px),
+            landmarks: s
+                .landmarks
+                .iter()
+                .map(|l| GtLandmark {
+                    class: name(l.class_id),
+                    x_px: l.x_px as f64,
+                    y_px: l.y_px as f64,
+                })
+                .collect(),
+        },
+        pred: garm_runlog::Prediction {
+            class: GARMENT_NAMES[p.garment_id].to_string(),
+            score: p.garment_score as f64,
+            box_px: box_px(p.box_px),
+            landmarks: p
+                .landmarks
+                .iter()
+                .map(|l| PredLandmark {
+                    class: name(l.class_id),
+                    x_px: l.x_px as f64,
+                    y_px: l.y_px as f64,
+                    score: l.score as f64,
+                })
+                .collect(),
+        },
+    }
+}
+
+fn encode_png(image: &image::RgbImage) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    image
+        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .expect("png encoding to memory cannot fail");
+    bytes
+}
+
+/// Trains one run; see the module docs.
+pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
+    let started = Instant::now();
+    let config = effective_config(&options.config, options.ablation);
+    config
+        .check()
+        .map_err(|m| refused(format!("invalid config: {m}"), &options.out))?;
+    let bundle = Bundle::open(&options.data)?;
+    if options.ablation.needs_augmented_data() && !bundle.is_augmented() {
+        return Err(refused(
+            "ablation `ad` trains on an augmented bundle (make one with `garm-data augment`), this bundle is not augmented",
+            &options.data,
+        ));
+    }
+    let out = &options.out;
+    let log_path = out.join("run.mcap");
+    let resume_state = if options.resume {
+        let state = checkpoint::read_state(out)?
+            .ok_or_else(|| refused("nothing to resume: the run has no checkpoint", out))?;
+        Some(state)
+    } else {
+        if out.exists() {
+            return Err(refused(
+                "run folder already exists (pass --resume to continue it, or choose another --out)",
+                out,
+            ));
+        }
+        None
+    };
+
+    let size = config.model.image_size as u32;
+    let train_samples = load_split(&bundle, Split::Train, size)?;
+    let val_samples = load_split(&bundle, Split::Val, size)?;
+    if train_samples.len() < 2 || val_samples.is_empty() {
+        return Err(refused(
+            format!(
+                "need at least 2 training and 1 validation sample, found {} and {}",
+                train_samples.len(),
+                val_samples.len()
+            ),
+            &options.data,
+        ));
+    }
+
+    let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
+        .ok_or_else(|| refused("image size too small for an anchor grid", &options.data))?;
+    let layout = BatchLayout {
+        grid,
+        n_landmarks: config.model.n_landmarks,
+        n_garments: config.model.n_garments,
+        spatial_constraint: config.model.spatial_constraint,
+    };
+    let decode_options = DecodeOptions {
+        spatial_constraint: config.model.spatial_constraint,
+        score_threshold: config.score_threshold,
+    };
+
+    let device = options.device.clone();
+    let ad_device = device.clone().autodiff();
+    ad_device.seed(config.seed);
+    let mut model = config.model.init(&ad_device);
+    if let Some(path) = &config.pretrained {
+        crate::weights::load_torchvision_trunk(&mut model.trunk, Path::new(path))?;
+    }
+    let mut optim = config.optimizer.init();
+
+    let config_json = serde_json::to_string_pretty(&config).expect("config serialises");
+    let meta = RunMeta {
+        ablation: options.ablation.id().to_string(),
+        seed: config.seed,
+        git_commit: git_commit(),
+        start_time_unix_ns: garm_runlog::now_unix_ns(),
+        backend: crate::backend::describe(&device),
+        threads: rayon::current_num_threads() as u32,
+        extra: BTreeMap::from([("data".to_string(), options.data.display().to_string())]),
+    };
+    let (mut writer, mut state) = match resume_state {
+        Some(state) => {
+            optim = checkpoint::restore(out, &mut model, optim)?;
+            let (writer, _) =
+                RunLogWriter::append_resume(&log_path, state.epochs_done as u32, &meta, &config_json, &config.flatten())?;
+            (writer, state)
+        }
+        None => {
+            std::fs::create_dir_all(out).map_err(|source| TrainError::Io {
+                source,
+                path: out.clone(),
+            })?;
+            let path = out.join("config.json");
+            std::fs::write(&path, &config_json).map_err(|source| TrainError::Io { source, path })?;
+            let mut writer = RunLogWriter::create(&log_path, &meta, &config_json, &config.flatten())?;
+            writer.log_class_counts(&class_counts(&train_samples, CountStage::Train))?;
+            writer.log_class_counts(&class_counts(&val_samples, CountStage::Val))?;
+            if bundle.is_augmented() {
+                let mut before: BTreeMap<String, u32> = GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+                let mut seen = std::collections::BTreeSet::new();
+                for r in bundle.samples_in(Split::Train)? {
+                    if seen.insert(r.source_id.clone().unwrap_or_else(|| r.id.clone())) {
+                        *before.get_mut(r.garment_name()).expect("known class") += 1;
+                    }
+                }
+                writer.log_class_counts(&ClassCounts {
+                    stage: CountStage::BeforeBalance,
+                    counts: before,
+                })?;
+                let mut after = class_counts(&train_samples, CountStage::AfterBalance);
+                after.stage = CountStage::AfterBalance;
+                writer.log_class_counts(&after)?;
+            }
+            writer.flush()?;
+            (writer, LoopState { epochs_done: 0, global_step: 0 })
+        }
+    };
+
+    let batch = config.batch_size;
+    let steps_per_epoch = {
+        let full = train_samples.len() / batch;
+        let rest = train_samples.len() % batch;
+        full + usize::from(rest >= 2)
+    };
+    let last_epoch = match options.stop_after_epochs {
+        Some(n) => (state.epochs_done + n).min(config.epochs),
+        None => config.epochs,
+    };
+    let bar = if options.progress {
+        let bar = ProgressBar::new(((last_epoch - state.epochs_done) * steps_per_epoch) as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps {msg} (eta {eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_prefix(format!("{} ", options.ablation.id()));
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let lr = config.optimizer.learning_rate();
+    let mut images_seen = 0usize;
+    let train_started = Instant::now();
+    let mut final_metrics = None;
+
+    for epoch in state.epochs_done..last_epoch {
+        let mut order: Vec<usize> = (0..train_samples.len()).collect();
+        let mut shuffle_rng = ChaCha8Rng::seed_from_u64(config.seed);
+        shuffle_rng.set_stream(epoch as u64);
+        order.shuffle(&mut shuffle_rng);
+        for (step_in_epoch, chunk) in order.chunks(batch).enumerate() {
+            if chunk.len() < 2 {
+                continue; // batch norm needs two samples; the remainder is dropped
+            }
+            let samples: Vec<&InputSample> = chunk.iter().map(|&i| &train_samples[i]).collect();
+            let mut rngs: Vec<ChaCha8Rng> = (0..chunk.len())
+                .map(|k| sample_rng(config.seed, epoch as u64, (step_in_epoch * batch + k) as u64))
+                .collect();
+            let b = build_batch(&samples, &layout, &mut rngs, &ad_device);
+            let output = model.forward(b.images.clone());
+            let terms = loss::compute(&output, &b, &config.loss);
+            let grads = terms.total.backward();
+            let grads = GradientsParams::from_grads(grads, &model);
+            model = optim.step(lr, model, grads);
+            state.global_step += 1;
+            images_seen += chunk.len();
+            let ips = images_seen as f64 / train_started.elapsed().as_secs_f64().max(1e-9);
+            if state.global_step % config.log_every_steps as u64 == 0 {
+                let values = terms.values();
+                bar.set_message(format!(
+                    "epoch {}/{} loss {:.4} {:.1} img/s",
+                    epoch + 1,
+                    config.epochs,
+                    values.total,
+                    ips
+                ));
+                writer.log_train_loss(&TrainLoss {
+                    epoch: epoch as u32,
+                    step: state.global_step,
+                    total: values.total,
+                    terms: values.terms,
+                    learning_rate: lr,
+                    images_per_sec: ips,
+                })?;
+            }
+            bar.inc(1);
+        }
+
+        let valid = model.valid();
+        let predictions = predict_samples(&valid, &val_samples, &grid, decode_options, batch, &device);
+        let metrics = score(&val_samples, &predictions, size as f32)?;
+        let message = val_metrics_message(epoch as u32 + 1, &metrics);
+        writer.log_val_metrics(&message)?;
+        for (s, p) in val_samples.iter().zip(&predictions).take(config.logged_val_images) {
+            writer.log_val_image(&val_sample_message(epoch as u32 + 1, s, p), &encode_png(&s.image))?;
+        }
+        bar.println(format!(
+            "{} epoch {}/{}: cls err {:.3}, cls+loc err {:.3}, mAP(11pt) {:.3}",
+            options.ablation.id(),
+            epoch + 1,
+            config.epochs,
+            message.classification_error,
+            message.cls_loc_error,
+            message.map_11pt
+        ));
+        final_metrics = Some(message);
+        state.epochs_done = epoch + 1;
+        checkpoint::save(out, &model, &optim, state)?;
+        writer.flush()?;
+    }
+    bar.finish_and_clear();
+    if state.epochs_done == config.epochs {
+        checkpoint::save_model(&model, &out.join("model.bpk"))?;
+    }
+    writer.finish()?;
+    Ok(TrainSummary {
+        epochs_done: state.epochs_done,
+        final_metrics,
+        elapsed_secs: started.elapsed().as_secs_f64(),
+        train_images_per_sec: images_seen as f64 / train_started.elapsed().as_secs_f64().max(1e-9),
+    })
+}

@@ -1,0 +1,110 @@
+//! Validation: the model on every validation sample, decoded, scored with `garm-eval`.
+//!
+//! Ground truth and predictions are compared in the **paper frame**: the network input
+//! scaled to 224 x 224 pixels, where the paper's 26 x 26 landmark box applies whatever
+//! input size the model uses. `garm export` writes the same two sets to JSON.
+
+use burn::prelude::*;
+use garm_eval::{EvalConfig, EvalSet, GarmentRecord, ImageRecord, LandmarkRecord, Metrics};
+use garm_taxonomy::{GARMENT_NAMES, landmark_name};
+
+use crate::anchors::AnchorGrid;
+use crate::batch::InputSample;
+use crate::decode::{DecodeOptions, Prediction, decode};
+use crate::input::images_to_tensor;
+use crate::model::GarmNet;
+
+/// Side of the frame in which metrics are computed.
+pub const PAPER_FRAME_PX: f32 = 224.0;
+
+/// Runs the model (in inference mode) on `samples` in batches of `batch_size`.
+pub fn predict_samples(
+    model: &GarmNet,
+    samples: &[InputSample],
+    grid: &AnchorGrid,
+    options: DecodeOptions,
+    batch_size: usize,
+    device: &Device,
+) -> Vec<Prediction> {
+    let size = grid.image_size_px as u32;
+    samples
+        .chunks(batch_size.max(1))
+        .flat_map(|chunk| {
+            let images: Vec<_> = chunk.iter().map(|s| &s.image).collect();
+            let output = model.forward(images_to_tensor(&images, size, device));
+            decode(&output, grid, options)
+        })
+        .collect()
+}
+
+fn to_paper_frame(v: f32, size_px: f32) -> f64 {
+    (v * PAPER_FRAME_PX / size_px) as f64
+}
+
+/// The ground truth of `samples` in the paper frame.
+pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
+    EvalSet {
+        images: samples
+            .iter()
+            .map(|s| ImageRecord {
+                id: s.id.clone(),
+                garment: Some(GarmentRecord {
+                    class: GARMENT_NAMES[s.garment_id].to_string(),
+                    r#box: s.box_px.map(|v| to_paper_frame(v, size_px)),
+                    score: None,
+                }),
+                landmarks: s
+                    .landmarks
+                    .iter()
+                    .map(|l| LandmarkRecord {
+                        class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                        x: to_paper_frame(l.x_px, size_px),
+                        y: to_paper_frame(l.y_px, size_px),
+                        score: None,
+                    })
+                    .collect(),
+            })
+            .collect(),
+    }
+}
+
+/// Predictions as an eval set in the paper frame (ids from `samples`).
+pub fn prediction_set(samples: &[InputSample], predictions: &[Prediction], size_px: f32) -> EvalSet {
+    EvalSet {
+        images: samples
+            .iter()
+            .zip(predictions)
+            .map(|(s, p)| prediction_record(&s.id, p, PAPER_FRAME_PX / size_px))
+            .collect(),
+    }
+}
+
+/// One prediction as an eval record, coordinates multiplied by `scale`.
+pub fn prediction_record(id: &str, p: &Prediction, scale: f32) -> ImageRecord {
+    let s = |v: f32| (v * scale) as f64;
+    ImageRecord {
+        id: id.to_string(),
+        garment: Some(GarmentRecord {
+            class: GARMENT_NAMES[p.garment_id].to_string(),
+            r#box: p.box_px.map(s),
+            score: Some(p.garment_score as f64),
+        }),
+        landmarks: p
+            .landmarks
+            .iter()
+            .map(|l| LandmarkRecord {
+                class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                x: s(l.x_px),
+                y: s(l.y_px),
+                score: Some(l.score as f64),
+            })
+            .collect(),
+    }
+}
+
+/// Scores predictions against the ground truth with the paper's settings.
+pub fn score(samples: &[InputSample], predictions: &[Prediction], size_px: f32) -> Result<Metrics, garm_eval::EvalError> {
+    let gt = ground_truth_set(samples, size_px);
+    let pred = prediction_set(samples, predictions, size_px);
+    garm_eval::evaluate(&gt, &pred, &EvalConfig::paper())
+}

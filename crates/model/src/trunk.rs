@@ -1,0 +1,196 @@
+//! The ResNet trunk (basic-block ResNet-18/34, bottleneck ResNet-50, any width and depth).
+//!
+//! Field names follow torchvision (`conv1`, `bn1`, `layer1.0.conv1`, `downsample`), so that
+//! [`crate::weights`] maps a torchvision state dict with few rules.
+//!
+//! # Shapes
+//!
+//! - input: `[batch, 3, S, S]`
+//! - `conv4_x` (the landmark branch's input): `[batch, 4*w*e, S/16, S/16]`
+//! - pooled `conv5_x` (the garment branch's input): `[batch, 8*w*e]`
+//!
+//! with `w` the base width and `e` the block expansion (1 basic, 4 bottleneck).
+
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d};
+use burn::prelude::*;
+use burn::tensor::activation::relu;
+
+use crate::config::{BlockKind, TrunkConfig};
+
+fn conv(c_in: usize, c_out: usize, k: usize, stride: usize, device: &Device) -> Conv2d {
+    let pad = k / 2;
+    Conv2dConfig::new([c_in, c_out], [k, k])
+        .with_stride([stride, stride])
+        .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
+        .with_bias(false)
+        // torchvision: kaiming_normal_(mode="fan_out", nonlinearity="relu").
+        .with_initializer(Initializer::KaimingNormal {
+            gain: 2f64.sqrt(),
+            fan_out_only: true,
+        })
+        .init(device)
+}
+
+fn bn(c: usize, device: &Device) -> BatchNorm {
+    BatchNormConfig::new(c).init(device)
+}
+
+/// The 1x1 projection of a block whose shape changes.
+#[derive(Module, Debug)]
+pub struct Downsample {
+    /// 1x1 strided convolution (torchvision `downsample.0`).
+    pub conv: Conv2d,
+    /// Its batch norm (torchvision `downsample.1`).
+    pub bn: BatchNorm,
+}
+
+/// A residual block: basic (conv1, conv2) or bottleneck (conv1, conv2, conv3).
+#[derive(Module, Debug)]
+pub struct ResidualBlock {
+    /// First convolution (3x3 basic, 1x1 bottleneck).
+    pub conv1: Conv2d,
+    /// Batch norm after `conv1`.
+    pub bn1: BatchNorm,
+    /// Second convolution (3x3, carries the stride).
+    pub conv2: Conv2d,
+    /// Batch norm after `conv2`.
+    pub bn2: BatchNorm,
+    /// Bottleneck only: the expanding 1x1 convolution.
+    pub conv3: Option<Conv2d>,
+    /// Bottleneck only: batch norm after `conv3`.
+    pub bn3: Option<BatchNorm>,
+    /// Projection of the identity when the shape changes.
+    pub downsample: Option<Downsample>,
+}
+
+impl ResidualBlock {
+    fn new(kind: BlockKind, c_in: usize, width: usize, stride: usize, device: &Device) -> Self {
+        let c_out = width * kind.expansion();
+        let downsample = (stride != 1 || c_in != c_out).then(|| Downsample {
+            conv: conv(c_in, c_out, 1, stride, device),
+            bn: bn(c_out, device),
+        });
+        match kind {
+            BlockKind::Basic => Self {
+                conv1: conv(c_in, width, 3, stride, device),
+                bn1: bn(width, device),
+                conv2: conv(width, width, 3, 1, device),
+                bn2: bn(width, device),
+                conv3: None,
+                bn3: None,
+                downsample,
+            },
+            BlockKind::Bottleneck => Self {
+                conv1: conv(c_in, width, 1, 1, device),
+                bn1: bn(width, device),
+                conv2: conv(width, width, 3, stride, device),
+                bn2: bn(width, device),
+                conv3: Some(conv(width, c_out, 1, 1, device)),
+                bn3: Some(bn(c_out, device)),
+                downsample,
+            },
+        }
+    }
+
+    /// `[batch, c_in, h, w]` -> `[batch, c_out, h/stride, w/stride]`.
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let identity = match &self.downsample {
+            Some(d) => d.bn.forward(d.conv.forward(x.clone())),
+            None => x.clone(),
+        };
+        let y = relu(self.bn1.forward(self.conv1.forward(x)));
+        let y = self.bn2.forward(self.conv2.forward(y));
+        let y = match (&self.conv3, &self.bn3) {
+            (Some(c3), Some(b3)) => b3.forward(c3.forward(relu(y))),
+            _ => y,
+        };
+        relu(y + identity)
+    }
+}
+
+/// The trunk's two outputs.
+#[derive(Debug, Clone)]
+pub struct TrunkFeatures {
+    /// `conv4_x` map, `[batch, c4, S/16, S/16]`.
+    pub conv4: Tensor<4>,
+    /// Global-average-pooled `conv5_x`, `[batch, c5]`.
+    pub pooled5: Tensor<2>,
+}
+
+/// ResNet without its classifier.
+#[derive(Module, Debug)]
+pub struct ResNetTrunk {
+    /// Stem 7x7 stride-2 convolution.
+    pub conv1: Conv2d,
+    /// Stem batch norm.
+    pub bn1: BatchNorm,
+    /// Stem 3x3 stride-2 max pool.
+    pub maxpool: MaxPool2d,
+    /// `conv2_x`.
+    pub layer1: Vec<ResidualBlock>,
+    /// `conv3_x`.
+    pub layer2: Vec<ResidualBlock>,
+    /// `conv4_x`.
+    pub layer3: Vec<ResidualBlock>,
+    /// `conv5_x`.
+    pub layer4: Vec<ResidualBlock>,
+}
+
+impl TrunkConfig {
+    /// Builds the trunk with freshly initialised weights.
+    pub fn init(&self, device: &Device) -> ResNetTrunk {
+        let w = self.base_width;
+        let mut c_in = w;
+        let mut stage = |blocks: usize, width: usize, stride: usize| {
+            (0..blocks)
+                .map(|i| {
+                    let block = ResidualBlock::new(
+                        self.block,
+                        c_in,
+                        width,
+                        if i == 0 { stride } else { 1 },
+                        device,
+                    );
+                    c_in = width * self.block.expansion();
+                    block
+                })
+                .collect::<Vec<_>>()
+        };
+        let layer1 = stage(self.blocks[0], w, 1);
+        let layer2 = stage(self.blocks[1], 2 * w, 2);
+        let layer3 = stage(self.blocks[2], 4 * w, 2);
+        let layer4 = stage(self.blocks[3], 8 * w, 2);
+        ResNetTrunk {
+            conv1: conv(3, w, 7, 2, device),
+            bn1: bn(w, device),
+            maxpool: MaxPool2dConfig::new([3, 3])
+                .with_strides([2, 2])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .init(),
+            layer1,
+            layer2,
+            layer3,
+            layer4,
+        }
+    }
+}
+
+impl ResNetTrunk {
+    /// `[batch, 3, S, S]` -> `conv4_x` map and pooled `conv5_x` feature.
+    pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
+        let mut x = self.maxpool.forward(relu(self.bn1.forward(self.conv1.forward(x))));
+        for block in self.layer1.iter().chain(&self.layer2).chain(&self.layer3) {
+            x = block.forward(x);
+        }
+        let conv4 = x.clone();
+        for block in &self.layer4 {
+            x = block.forward(x);
+        }
+        // Global average pool: mean over the two spatial dims.
+        let [b, c, _, _] = x.dims();
+        let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
+        TrunkFeatures { conv4, pooled5 }
+    }
+}

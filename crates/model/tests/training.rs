@@ -1,0 +1,159 @@
+//! A tiny training run end to end: the run log, resumption, refusals, loss decrease.
+
+use std::path::Path;
+
+use burn::prelude::*;
+use garm_model::train::{Ablation, TrainOptions, train};
+use garm_runlog::RunLog;
+
+use crate::common::{tiny_augmented, tiny_bundle, tiny_config};
+
+fn options(data: &Path, out: &Path, ablation: Ablation, epochs: usize) -> TrainOptions {
+    TrainOptions {
+        data: data.to_path_buf(),
+        ablation,
+        config: tiny_config(epochs),
+        out: out.to_path_buf(),
+        resume: false,
+        stop_after_epochs: None,
+        device: Device::default(),
+        progress: false,
+    }
+}
+
+/// Every tensor of a run's final weights, by name (the file itself also holds random
+/// parameter ids, so bytes differ between runs even when the values agree).
+fn weights_of(run: &Path) -> Vec<(String, Vec<u8>)> {
+    use burn::store::ModuleSnapshot;
+    let mut model = tiny_config(2).model.init(&Device::default());
+    garm_model::train::checkpoint::load_model(&mut model, &run.join("model.bpk")).unwrap();
+    let mut tensors: Vec<(String, Vec<u8>)> = model
+        .collect(None, None, false)
+        .into_iter()
+        .map(|t| {
+            let (name, _, _, _, bytes) = t.into_parts().unwrap();
+            (name, bytes.to_vec())
+        })
+        .collect();
+    tensors.sort();
+    tensors
+}
+
+#[test]
+fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 20);
+
+    // Uninterrupted: 2 epochs.
+    let full = dir.path().join("full");
+    let summary = train(&options(&bundle, &full, Ablation::Sc, 2)).unwrap();
+    assert_eq!(summary.epochs_done, 2);
+
+    let log = RunLog::read(&full.join("run.mcap")).unwrap();
+    assert!(!log.truncated);
+    assert_eq!(log.val_metrics.iter().map(|m| m.epoch).collect::<Vec<_>>(), vec![1, 2]);
+    // 15 training samples, batch 4: 4 steps per epoch (the last has 3 samples).
+    assert_eq!(log.train_loss.len(), 8);
+    assert!(log.train_loss.iter().all(|l| l.total.is_finite() && l.terms.contains_key("spatial")));
+    assert_eq!(log.run_meta().unwrap().ablation, "sc");
+    let config = log.config().unwrap();
+    assert_eq!(config["model.spatial_constraint"], "true");
+    assert_eq!(config["batch_size"], "4");
+    let attached: serde_json::Value = serde_json::from_str(log.config_json().unwrap()).unwrap();
+    assert_eq!(attached["epochs"], 2);
+    // Two logged validation images per epoch (tiny.json), each a decodable 64x64 PNG.
+    assert_eq!(log.val_images.len(), 4);
+    let png = image::load_from_memory(&log.val_images[0].data).unwrap();
+    assert_eq!((png.width(), png.height()), (64, 64));
+    assert_eq!(log.val_samples.len(), 4);
+    assert!(!log.class_counts.is_empty());
+    // The metrics are those of garm-eval on 5 validation images.
+    assert_eq!(log.val_metrics[1].images, 5);
+
+    // Interrupted after epoch 1, then resumed.
+    let split = dir.path().join("split");
+    let mut first = options(&bundle, &split, Ablation::Sc, 2);
+    first.stop_after_epochs = Some(1);
+    assert_eq!(train(&first).unwrap().epochs_done, 1);
+    assert!(!split.join("model.bpk").exists());
+    let mut second = options(&bundle, &split, Ablation::Sc, 2);
+    second.resume = true;
+    assert_eq!(train(&second).unwrap().epochs_done, 2);
+
+    let resumed = RunLog::read(&split.join("run.mcap")).unwrap();
+    let losses = |l: &RunLog| l.train_loss.iter().map(|t| (t.step, t.total)).collect::<Vec<_>>();
+    assert_eq!(losses(&resumed), losses(&log));
+    assert_eq!(resumed.val_metrics, log.val_metrics);
+    let (a, b) = (weights_of(&full), weights_of(&split));
+    assert!(a.len() > 20);
+    assert!(a == b, "resumed weights differ");
+
+    // A log cut at arbitrary bytes still yields every epoch flushed before the cut.
+    let bytes = std::fs::read(full.join("run.mcap")).unwrap();
+    for cut in [bytes.len() / 3, bytes.len() / 2, bytes.len() - 100] {
+        let partial = RunLog::from_bytes(&bytes[..cut]).unwrap();
+        assert!(partial.truncated);
+        let epochs: Vec<u32> = partial.val_metrics.iter().map(|m| m.epoch).collect();
+        assert!(epochs.iter().all(|e| *e <= 2));
+        assert_eq!(partial.val_metrics[..], log.val_metrics[..epochs.len()]);
+    }
+
+    // The run folder is never silently overwritten.
+    let err = train(&options(&bundle, &full, Ablation::Sc, 2)).unwrap_err().to_string();
+    assert!(err.contains("already exists"), "{err}");
+}
+
+#[test]
+fn ad_needs_an_augmented_bundle_and_trains_on_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 16);
+    let err = train(&options(&bundle, &dir.path().join("ad"), Ablation::Ad, 1))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("augmented"), "{err}");
+    assert!(!dir.path().join("ad").exists(), "a refused run leaves nothing behind");
+
+    let aug = tiny_augmented(dir.path(), &bundle);
+    let run = dir.path().join("ad-ok");
+    train(&options(&aug, &run, Ablation::Ad, 1)).unwrap();
+    let log = RunLog::read(&run.join("run.mcap")).unwrap();
+    let stages: Vec<_> = log.class_counts.iter().map(|c| c.stage.as_str()).collect();
+    assert!(stages.contains(&"before_balance") && stages.contains(&"after_balance"), "{stages:?}");
+}
+
+#[test]
+fn a_few_steps_reduce_the_loss() {
+    use burn::optim::GradientsParams;
+    use garm_model::anchors::AnchorGrid;
+    use garm_model::batch::{BatchLayout, build_batch, sample_rng};
+    use garm_model::train::data::load_split;
+
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 12);
+    let b = garm_data::bundle::Bundle::open(&bundle).unwrap();
+    let samples = load_split(&b, garm_data::sample::Split::Train, 64).unwrap();
+    let refs: Vec<_> = samples.iter().collect();
+    let config = tiny_config(1);
+    let device = Device::default().autodiff();
+    device.seed(0);
+    let mut model = config.model.init(&device);
+    let mut optim = config.optimizer.init();
+    let layout = BatchLayout {
+        grid: AnchorGrid::new(64, 26.0).unwrap(),
+        n_landmarks: 27,
+        n_garments: 9,
+        spatial_constraint: false,
+    };
+    // The same batch (same background draw) every step: the loss must go down.
+    let mut losses = Vec::new();
+    for _ in 0..8 {
+        let mut rngs: Vec<_> = (0..refs.len()).map(|k| sample_rng(0, 0, k as u64)).collect();
+        let batch = build_batch(&refs, &layout, &mut rngs, &device);
+        let out = model.forward(batch.images.clone());
+        let terms = garm_model::loss::compute(&out, &batch, &config.loss);
+        losses.push(terms.values().total);
+        let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+        model = optim.step(1.0, model, grads);
+    }
+    assert!(losses[7] < 0.8 * losses[0], "{losses:?}");
+}
