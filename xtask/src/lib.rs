@@ -111,7 +111,7 @@ pub fn build_binaries(ctx: &Ctx) -> Result<()> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(cargo)
         .current_dir(&ctx.root)
-        .args(["build", "--release", "--quiet", "-p", "garm-data", "-p", "garm-model", "-p", "garm-report", "--bins"])
+        .args(["build", "--release", "--workspace", "--bins"])
         .status()
         .context("cannot run cargo build")?;
     if !status.success() {

@@ -467,3 +467,27 @@ fn errors_name_the_path_and_exit_non_zero() {
         "a failed report wrote files"
     );
 }
+
+/// The committed quick reproduction (`runs/quick/`): its report must be exactly what the
+/// report code makes of its logs, so that a change to either is noticed.
+#[test]
+fn committed_quick_report_is_up_to_date() {
+    let runs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../runs/quick");
+    let committed = runs.join("report");
+    assert!(
+        committed.join("index.md").exists(),
+        "no committed report in {}; make one with `cargo xtask reproduce`",
+        committed.display()
+    );
+    let (summaries, warnings) = garm_report::load_runs(&runs).unwrap();
+    let report = garm_report::build_report(&summaries, warnings, &garm_report::ReportOptions::default()).unwrap();
+    for (name, bytes) in &report.files {
+        let on_disk = std::fs::read(committed.join(name)).unwrap_or_default();
+        assert!(
+            &on_disk == bytes,
+            "{name} in {} differs from what the logs give; refresh it with \
+             `cargo run --release -p garm-report -- --runs runs/quick --out runs/quick/report --force`",
+            committed.display()
+        );
+    }
+}
