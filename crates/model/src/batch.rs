@@ -132,11 +132,18 @@ pub fn build_batch(
         garment[i * k + sample.garment_id] = 1.0;
         let [x1, y1, x2, y2] = sample.box_px;
         let sf = s as f32;
-        boxes[i * 4..i * 4 + 4].copy_from_slice(&[x1 / sf, y1 / sf, (x2 - x1) / sf, (y2 - y1) / sf]);
+        boxes[i * 4..i * 4 + 4].copy_from_slice(&[
+            x1 / sf,
+            y1 / sf,
+            (x2 - x1) / sf,
+            (y2 - y1) / sf,
+        ]);
     }
 
-    let t4 = |v: Vec<f32>, shape: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, shape), device);
-    let t2 = |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
+    let t4 =
+        |v: Vec<f32>, shape: [usize; 4]| Tensor::<4>::from_data(TensorData::new(v, shape), device);
+    let t2 =
+        |v: Vec<f32>, shape: [usize; 2]| Tensor::<2>::from_data(TensorData::new(v, shape), device);
     Batch {
         images: t4(images, [b, 3, s, s]),
         landmark_onehot: t4(onehot, [b, c, g, g]),

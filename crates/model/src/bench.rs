@@ -44,7 +44,13 @@ pub fn trainable_params(model: &GarmNet) -> usize {
     let mut bn = |features: usize| running += 2 * features;
     let t = &model.trunk;
     bn(t.bn1.gamma.dims()[0]);
-    for block in t.layer1.iter().chain(&t.layer2).chain(&t.layer3).chain(&t.layer4) {
+    for block in t
+        .layer1
+        .iter()
+        .chain(&t.layer2)
+        .chain(&t.layer3)
+        .chain(&t.layer4)
+    {
         bn(block.bn1.gamma.dims()[0]);
         bn(block.bn2.gamma.dims()[0]);
         if let Some(b3) = &block.bn3 {
@@ -89,7 +95,8 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let ad = device.clone().autodiff();
     ad.seed(0);
     let mut model = options.model.init(&ad);
-    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px).expect("valid size");
+    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px)
+        .expect("valid size");
     let layout = BatchLayout {
         grid,
         n_landmarks: options.model.n_landmarks,
@@ -102,7 +109,9 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let mut optim = AdadeltaConfig::new().init();
     let weights = LossWeights::new();
     let mut step = |model: GarmNet, i: u64| {
-        let mut rngs: Vec<_> = (0..refs.len()).map(|k| sample_rng(0, i, k as u64)).collect();
+        let mut rngs: Vec<_> = (0..refs.len())
+            .map(|k| sample_rng(0, i, k as u64))
+            .collect();
         let b = build_batch(&refs, &layout, &mut rngs, &ad);
         let out = model.forward(b.images.clone());
         let terms = loss::compute(&out, &b, &weights);
@@ -135,7 +144,8 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
 pub fn bench_infer(options: &BenchOptions, device: &Device) -> Vec<(String, String)> {
     device.seed(0);
     let model = options.model.init(device);
-    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px).expect("valid size");
+    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px)
+        .expect("valid size");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let samples = random_samples(options.batch, &grid, &mut rng);
     let size = options.model.image_size as u32;

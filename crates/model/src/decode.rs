@@ -68,10 +68,17 @@ pub fn landmark_probabilities(logits: Tensor<4>, spatial_constraint: bool) -> Te
 }
 
 /// Decodes a batch. Reads the outputs back to the host once.
-pub fn decode(output: &GarmNetOutput, grid: &AnchorGrid, options: DecodeOptions) -> Vec<Prediction> {
+pub fn decode(
+    output: &GarmNetOutput,
+    grid: &AnchorGrid,
+    options: DecodeOptions,
+) -> Vec<Prediction> {
     let probs = landmark_probabilities(output.landmark_logits.clone(), options.spatial_constraint);
     let [b, c, g, _] = probs.dims();
-    let probs: Vec<f32> = probs.into_data().try_to_vec::<f32>().expect("f32 landmark probabilities");
+    let probs: Vec<f32> = probs
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32 landmark probabilities");
     let offsets: Vec<f32> = output
         .landmark_offsets
         .clone()
@@ -80,7 +87,10 @@ pub fn decode(output: &GarmNetOutput, grid: &AnchorGrid, options: DecodeOptions)
         .expect("f32 offsets");
     let garment = softmax(output.garment_logits.clone(), 1);
     let k = garment.dims()[1];
-    let garment: Vec<f32> = garment.into_data().try_to_vec::<f32>().expect("f32 garment probabilities");
+    let garment: Vec<f32> = garment
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32 garment probabilities");
     let boxes: Vec<f32> = output
         .garment_box
         .clone()
@@ -116,11 +126,14 @@ pub fn decode(output: &GarmNetOutput, grid: &AnchorGrid, options: DecodeOptions)
                 });
             }
             let row = &garment[i * k..(i + 1) * k];
-            let (garment_id, garment_score) = row
-                .iter()
-                .copied()
-                .enumerate()
-                .fold((0, f32::NEG_INFINITY), |acc, (j, p)| if p > acc.1 { (j, p) } else { acc });
+            let (garment_id, garment_score) =
+                row.iter()
+                    .copied()
+                    .enumerate()
+                    .fold(
+                        (0, f32::NEG_INFINITY),
+                        |acc, (j, p)| if p > acc.1 { (j, p) } else { acc },
+                    );
             let s = grid.image_size_px;
             let bx = &boxes[i * 4..i * 4 + 4];
             // A negative width or height (possible early in training) becomes an empty box.
@@ -178,7 +191,10 @@ mod tests {
         let preds = decode(
             &out,
             &grid,
-            DecodeOptions { spatial_constraint: false, score_threshold: 0.5 },
+            DecodeOptions {
+                spatial_constraint: false,
+                score_threshold: 0.5,
+            },
         );
         let p = &preds[0];
         assert_eq!(p.landmarks.len(), 2);

@@ -18,7 +18,12 @@ pub fn resize_to(image: &RgbImage, size: u32) -> std::borrow::Cow<'_, RgbImage> 
     if image.width() == size && image.height() == size {
         std::borrow::Cow::Borrowed(image)
     } else {
-        std::borrow::Cow::Owned(image::imageops::resize(image, size, size, FilterType::Triangle))
+        std::borrow::Cow::Owned(image::imageops::resize(
+            image,
+            size,
+            size,
+            FilterType::Triangle,
+        ))
     }
 }
 

@@ -11,7 +11,9 @@ mod runs;
 use garm_model::backend;
 use garm_model::bench::{BenchOptions, bench_infer, bench_train};
 use garm_model::predict::{Predictor, read_image};
-use garm_model::train::validate::{ground_truth_set, predict_samples, prediction_set, prediction_record};
+use garm_model::train::validate::{
+    ground_truth_set, predict_samples, prediction_record, prediction_set,
+};
 use garm_model::train::{Ablation, TrainConfig, TrainOptions, train};
 use garm_model::{GarmNetConfig, TrunkConfig};
 
@@ -240,7 +242,8 @@ fn run(cli: Cli) -> Result<()> {
                 .with_context(|| format!("cannot load run {}", run.display()))?;
             let mut set = EvalSet { images: Vec::new() };
             if let Some(dir) = &overlay {
-                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create {}", dir.display()))?;
             }
             for path in &images {
                 let image = read_image(path)?;
@@ -290,13 +293,26 @@ fn run(cli: Cli) -> Result<()> {
                 predictor.config.batch_size,
                 &device,
             );
-            write_new(&gt, &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?, force)?;
             write_new(
-                &pred,
-                &serde_json::to_string_pretty(&prediction_set(&samples, &predictions, size as f32))?,
+                &gt,
+                &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?,
                 force,
             )?;
-            println!("{} images -> {} and {}", samples.len(), gt.display(), pred.display());
+            write_new(
+                &pred,
+                &serde_json::to_string_pretty(&prediction_set(
+                    &samples,
+                    &predictions,
+                    size as f32,
+                ))?,
+                force,
+            )?;
+            println!(
+                "{} images -> {} and {}",
+                samples.len(),
+                gt.display(),
+                pred.display()
+            );
             Ok(())
         }
         Command::Runs { command } => match command {
@@ -328,9 +344,13 @@ fn run(cli: Cli) -> Result<()> {
                 Some(path) => TrainConfig::from_file(&path)?.model.with_bridge(bridge),
                 None => {
                     let trunk = TrunkConfig::by_name(&trunk)
-                        .with_context(|| format!("unknown trunk {trunk} (resnet18, resnet34, resnet50)"))?
+                        .with_context(|| {
+                            format!("unknown trunk {trunk} (resnet18, resnet34, resnet50)")
+                        })?
                         .with_base_width(width);
-                    GarmNetConfig::new(trunk).with_image_size(size).with_bridge(bridge)
+                    GarmNetConfig::new(trunk)
+                        .with_image_size(size)
+                        .with_bridge(bridge)
                 }
             };
             let options = BenchOptions {
@@ -343,7 +363,12 @@ fn run(cli: Cli) -> Result<()> {
             println!("threads={}", rayon::current_num_threads());
             println!(
                 "trunk={:?}{:?}x{} size={} batch={} bridge={}",
-                model.trunk.block, model.trunk.blocks, model.trunk.base_width, model.image_size, batch, model.bridge
+                model.trunk.block,
+                model.trunk.blocks,
+                model.trunk.base_width,
+                model.image_size,
+                batch,
+                model.bridge
             );
             let lines = match what {
                 BenchWhat::Train => bench_train(&options, &device),

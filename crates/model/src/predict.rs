@@ -55,10 +55,15 @@ impl Predictor {
     /// Loads the run's final weights, or its last checkpoint when training is unfinished.
     pub fn load(run: &Path, device: &Device) -> Result<Self, PredictError> {
         let config = TrainConfig::from_file(&run.join("config.json"))?;
-        let weights = [run.join("model.bpk"), checkpoint::dir(run).join("model.bpk")]
-            .into_iter()
-            .find(|p| p.exists())
-            .ok_or_else(|| PredictError::NoWeights { run: run.to_path_buf() })?;
+        let weights = [
+            run.join("model.bpk"),
+            checkpoint::dir(run).join("model.bpk"),
+        ]
+        .into_iter()
+        .find(|p| p.exists())
+        .ok_or_else(|| PredictError::NoWeights {
+            run: run.to_path_buf(),
+        })?;
         let mut model = config.model.init(device);
         checkpoint::load_model(&mut model, &weights)?;
         let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
@@ -82,12 +87,19 @@ impl Predictor {
     /// Predicts on images of any size; coordinates come back in each image's own pixels.
     pub fn predict(&self, images: &[&RgbImage]) -> Vec<Prediction> {
         let size = self.config.model.image_size as u32;
-        let output = self.model.forward(images_to_tensor(images, size, &self.device));
+        let output = self
+            .model
+            .forward(images_to_tensor(images, size, &self.device));
         let mut predictions = decode(&output, &self.grid, self.decode_options());
         for (p, img) in predictions.iter_mut().zip(images) {
             let sx = img.width() as f32 / size as f32;
             let sy = img.height() as f32 / size as f32;
-            p.box_px = [p.box_px[0] * sx, p.box_px[1] * sy, p.box_px[2] * sx, p.box_px[3] * sy];
+            p.box_px = [
+                p.box_px[0] * sx,
+                p.box_px[1] * sy,
+                p.box_px[2] * sx,
+                p.box_px[3] * sy,
+            ];
             for l in &mut p.landmarks {
                 l.x_px *= sx;
                 l.y_px *= sy;

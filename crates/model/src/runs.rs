@@ -19,10 +19,16 @@ pub fn list(dir: &Path) -> Result<()> {
         "run", "ablation", "epochs", "cls_err", "clsloc", "mAP11"
     );
     for path in entries {
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         match RunLog::read(&path.join("run.mcap")) {
             Ok(log) => {
-                let ablation = log.run_meta().map(|m| m.ablation).unwrap_or_else(|_| "?".into());
+                let ablation = log
+                    .run_meta()
+                    .map(|m| m.ablation)
+                    .unwrap_or_else(|_| "?".into());
                 let epochs = log.epochs_done().unwrap_or(0);
                 let (c, cl, m) = log
                     .final_metrics()

@@ -89,13 +89,13 @@ pub fn assign(
     let mut labels: Vec<AnchorLabel> = ious
         .iter()
         .map(|row| {
-            let best = row
-                .iter()
-                .enumerate()
-                .fold(None::<(usize, f32)>, |acc, (k, &v)| match acc {
-                    Some((_, bv)) if bv >= v => acc,
-                    _ => Some((k, v)),
-                });
+            let best =
+                row.iter()
+                    .enumerate()
+                    .fold(None::<(usize, f32)>, |acc, (k, &v)| match acc {
+                        Some((_, bv)) if bv >= v => acc,
+                        _ => Some((k, v)),
+                    });
             match best {
                 Some((k, v)) if v >= POSITIVE_IOU => AnchorLabel::Positive(k),
                 Some((_, v)) if v >= BACKGROUND_IOU => AnchorLabel::Ignored,
@@ -114,11 +114,7 @@ pub fn assign(
             }
         }
     }
-    claims.sort_by(|a, b| {
-        b.2.total_cmp(&a.2)
-            .then(a.0.cmp(&b.0))
-            .then(a.1.cmp(&b.1))
-    });
+    claims.sort_by(|a, b| b.2.total_cmp(&a.2).then(a.0.cmp(&b.0)).then(a.1.cmp(&b.1)));
     let mut forced_cell = vec![false; n];
     let mut landmark_done = vec![false; landmarks.len()];
     for (k, cell, _) in claims {
@@ -177,7 +173,11 @@ mod tests {
         // Landmark at the centre of cell (2, 3): (67, 49). Its box equals the anchor: IoU 1.
         // The neighbouring anchor (2, 4) is shifted by 18 px: inter 8*26 = 208,
         // union 1352 - 208 = 1144, IoU 0.18 < 0.3 -> background.
-        let lm = [InputLandmark { class_id: 5, x_px: 67.0, y_px: 49.0 }];
+        let lm = [InputLandmark {
+            class_id: 5,
+            x_px: 67.0,
+            y_px: 49.0,
+        }];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let t = assign(&grid(), &lm, 10, &mut rng);
         let cell = 2 * 12 + 3;
@@ -196,7 +196,11 @@ mod tests {
         // cell (2, 4)'s centre (85, 49). Both anchors: inter 17*26 = 442,
         // union 1352 - 442 = 910, IoU 0.486: in the ignored band [0.3, 0.7).
         // The tie goes to the lower cell index, (2, 3), forced positive.
-        let lm = [InputLandmark { class_id: 3, x_px: 76.0, y_px: 49.0 }];
+        let lm = [InputLandmark {
+            class_id: 3,
+            x_px: 76.0,
+            y_px: 49.0,
+        }];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let t = assign(&grid(), &lm, 0, &mut rng);
         let c = 2 * 12 + 3;
@@ -214,8 +218,16 @@ mod tests {
         // (IoU (24*26)/(1352-624) = 0.857), the second exactly on it (IoU 1): the second
         // wins the cell, the first falls back to its next best anchor.
         let lm = [
-            InputLandmark { class_id: 1, x_px: 105.0, y_px: 103.0 },
-            InputLandmark { class_id: 2, x_px: 103.0, y_px: 103.0 },
+            InputLandmark {
+                class_id: 1,
+                x_px: 105.0,
+                y_px: 103.0,
+            },
+            InputLandmark {
+                class_id: 2,
+                x_px: 103.0,
+                y_px: 103.0,
+            },
         ];
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let t = assign(&grid(), &lm, 0, &mut rng);
@@ -228,7 +240,11 @@ mod tests {
 
     #[test]
     fn background_sample_is_seeded() {
-        let lm = [InputLandmark { class_id: 1, x_px: 50.0, y_px: 50.0 }];
+        let lm = [InputLandmark {
+            class_id: 1,
+            x_px: 50.0,
+            y_px: 50.0,
+        }];
         let a = assign(&grid(), &lm, 10, &mut ChaCha8Rng::seed_from_u64(7));
         let b = assign(&grid(), &lm, 10, &mut ChaCha8Rng::seed_from_u64(7));
         let c = assign(&grid(), &lm, 10, &mut ChaCha8Rng::seed_from_u64(8));

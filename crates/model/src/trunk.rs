@@ -180,7 +180,9 @@ impl TrunkConfig {
 impl ResNetTrunk {
     /// `[batch, 3, S, S]` -> `conv4_x` map and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self.maxpool.forward(relu(self.bn1.forward(self.conv1.forward(x))));
+        let mut x = self
+            .maxpool
+            .forward(relu(self.bn1.forward(self.conv1.forward(x))));
         for block in self.layer1.iter().chain(&self.layer2).chain(&self.layer3) {
             x = block.forward(x);
         }

@@ -67,9 +67,14 @@ const REMAP: [(&str, &str); 2] = [
 
 /// Loads a torchvision ResNet state dict into `trunk`. Every trunk tensor must be present
 /// with the right shape; extra file tensors (the classifier) are ignored.
-pub fn load_torchvision_trunk(trunk: &mut ResNetTrunk, path: &Path) -> Result<LoadReport, WeightsError> {
+pub fn load_torchvision_trunk(
+    trunk: &mut ResNetTrunk,
+    path: &Path,
+) -> Result<LoadReport, WeightsError> {
     if !path.exists() {
-        return Err(WeightsError::NotFound { path: path.to_path_buf() });
+        return Err(WeightsError::NotFound {
+            path: path.to_path_buf(),
+        });
     }
     let read_err = |message: String| WeightsError::Read {
         message,
@@ -83,13 +88,17 @@ pub fn load_torchvision_trunk(trunk: &mut ResNetTrunk, path: &Path) -> Result<Lo
         for (from, to) in REMAP {
             store = store.with_key_remapping(from, to);
         }
-        trunk.load_from(&mut store).map_err(|e| read_err(e.to_string()))?
+        trunk
+            .load_from(&mut store)
+            .map_err(|e| read_err(e.to_string()))?
     } else {
         let mut store = PytorchStore::from_file(path).allow_partial(true);
         for (from, to) in REMAP {
             store = store.with_key_remapping(from, to);
         }
-        trunk.load_from(&mut store).map_err(|e| read_err(e.to_string()))?
+        trunk
+            .load_from(&mut store)
+            .map_err(|e| read_err(e.to_string()))?
     };
     if !result.missing.is_empty() || !result.errors.is_empty() {
         let missing: Vec<String> = result.missing.iter().map(|(k, _)| k.clone()).collect();

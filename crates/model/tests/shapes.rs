@@ -58,7 +58,19 @@ fn head_biases_start_at_one_and_are_trained() {
     let device = Device::default().autodiff();
     let model = tiny(false).init(&device);
     let bias = model.landmarks.cls.bias.as_ref().unwrap().val();
-    assert_eq!(bias.clone().into_data().try_to_vec::<f32>().unwrap(), vec![1.0; 28]);
+    assert_eq!(
+        bias.clone().into_data().try_to_vec::<f32>().unwrap(),
+        vec![1.0; 28]
+    );
     assert!(bias.is_require_grad());
-    assert!(model.localizer.reg.bias.as_ref().unwrap().val().is_require_grad());
+    assert!(
+        model
+            .localizer
+            .reg
+            .bias
+            .as_ref()
+            .unwrap()
+            .val()
+            .is_require_grad()
+    );
 }

@@ -51,10 +51,17 @@ fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
 
     let log = RunLog::read(&full.join("run.mcap")).unwrap();
     assert!(!log.truncated);
-    assert_eq!(log.val_metrics.iter().map(|m| m.epoch).collect::<Vec<_>>(), vec![1, 2]);
+    assert_eq!(
+        log.val_metrics.iter().map(|m| m.epoch).collect::<Vec<_>>(),
+        vec![1, 2]
+    );
     // 15 training samples, batch 4: 4 steps per epoch (the last has 3 samples).
     assert_eq!(log.train_loss.len(), 8);
-    assert!(log.train_loss.iter().all(|l| l.total.is_finite() && l.terms.contains_key("spatial")));
+    assert!(
+        log.train_loss
+            .iter()
+            .all(|l| l.total.is_finite() && l.terms.contains_key("spatial"))
+    );
     assert_eq!(log.run_meta().unwrap().ablation, "sc");
     let config = log.config().unwrap();
     assert_eq!(config["model.spatial_constraint"], "true");
@@ -81,7 +88,12 @@ fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
     assert_eq!(train(&second).unwrap().epochs_done, 2);
 
     let resumed = RunLog::read(&split.join("run.mcap")).unwrap();
-    let losses = |l: &RunLog| l.train_loss.iter().map(|t| (t.step, t.total)).collect::<Vec<_>>();
+    let losses = |l: &RunLog| {
+        l.train_loss
+            .iter()
+            .map(|t| (t.step, t.total))
+            .collect::<Vec<_>>()
+    };
     assert_eq!(losses(&resumed), losses(&log));
     assert_eq!(resumed.val_metrics, log.val_metrics);
     let (a, b) = (weights_of(&full), weights_of(&split));
@@ -99,7 +111,9 @@ fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
     }
 
     // The run folder is never silently overwritten.
-    let err = train(&options(&bundle, &full, Ablation::Sc, 2)).unwrap_err().to_string();
+    let err = train(&options(&bundle, &full, Ablation::Sc, 2))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("already exists"), "{err}");
 }
 
@@ -111,14 +125,20 @@ fn ad_needs_an_augmented_bundle_and_trains_on_one() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("augmented"), "{err}");
-    assert!(!dir.path().join("ad").exists(), "a refused run leaves nothing behind");
+    assert!(
+        !dir.path().join("ad").exists(),
+        "a refused run leaves nothing behind"
+    );
 
     let aug = tiny_augmented(dir.path(), &bundle);
     let run = dir.path().join("ad-ok");
     train(&options(&aug, &run, Ablation::Ad, 1)).unwrap();
     let log = RunLog::read(&run.join("run.mcap")).unwrap();
     let stages: Vec<_> = log.class_counts.iter().map(|c| c.stage.as_str()).collect();
-    assert!(stages.contains(&"before_balance") && stages.contains(&"after_balance"), "{stages:?}");
+    assert!(
+        stages.contains(&"before_balance") && stages.contains(&"after_balance"),
+        "{stages:?}"
+    );
 }
 
 #[test]
@@ -147,7 +167,9 @@ fn a_few_steps_reduce_the_loss() {
     // The same batch (same background draw) every step: the loss must go down.
     let mut losses = Vec::new();
     for _ in 0..8 {
-        let mut rngs: Vec<_> = (0..refs.len()).map(|k| sample_rng(0, 0, k as u64)).collect();
+        let mut rngs: Vec<_> = (0..refs.len())
+            .map(|k| sample_rng(0, 0, k as u64))
+            .collect();
         let batch = build_batch(&refs, &layout, &mut rngs, &device);
         let out = model.forward(batch.images.clone());
         let terms = garm_model::loss::compute(&out, &batch, &config.loss);

@@ -9,19 +9,29 @@ use garm_model::{BlockKind, TrunkConfig};
 use serde_json::Value;
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 fn expected() -> Value {
-    serde_json::from_str(&std::fs::read_to_string(data("tiny_resnet_expected.json")).unwrap()).unwrap()
+    serde_json::from_str(&std::fs::read_to_string(data("tiny_resnet_expected.json")).unwrap())
+        .unwrap()
 }
 
 fn values(v: &Value) -> Vec<f32> {
-    v["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect()
+    v["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32)
+        .collect()
 }
 
 fn tiny_trunk(device: &Device) -> garm_model::trunk::ResNetTrunk {
-    TrunkConfig::new(BlockKind::Basic, [1, 1, 1, 1]).with_base_width(4).init(device)
+    TrunkConfig::new(BlockKind::Basic, [1, 1, 1, 1])
+        .with_base_width(4)
+        .init(device)
 }
 
 fn assert_close(got: &[f32], want: &[f32], tol: f32, what: &str) {
@@ -36,20 +46,64 @@ fn check_loaded(file: &str) {
     let mut trunk = tiny_trunk(&device);
     let report = load_torchvision_trunk(&mut trunk, &data(file)).unwrap();
     // fc.weight and fc.bias have no counterpart in the trunk.
-    assert!(report.unused.iter().any(|k| k.starts_with("fc.")), "{:?}", report.unused);
+    assert!(
+        report.unused.iter().any(|k| k.starts_with("fc.")),
+        "{:?}",
+        report.unused
+    );
     let e = expected();
     let t = &e["tensors"];
     let v = |x: Tensor<1>| x.into_data().try_to_vec::<f32>().unwrap();
     let v4 = |x: Tensor<4>| x.into_data().try_to_vec::<f32>().unwrap();
-    assert_close(&v4(trunk.conv1.weight.val()), &values(&t["conv1.weight"]), 0.0, "conv1.weight");
-    assert_close(&v(trunk.bn1.gamma.val()), &values(&t["bn1.weight"]), 0.0, "bn1.weight");
-    assert_close(&v(trunk.bn1.beta.val()), &values(&t["bn1.bias"]), 0.0, "bn1.bias");
-    assert_close(&v(trunk.bn1.running_mean.value()), &values(&t["bn1.running_mean"]), 0.0, "bn1.running_mean");
-    assert_close(&v(trunk.bn1.running_var.value()), &values(&t["bn1.running_var"]), 0.0, "bn1.running_var");
+    assert_close(
+        &v4(trunk.conv1.weight.val()),
+        &values(&t["conv1.weight"]),
+        0.0,
+        "conv1.weight",
+    );
+    assert_close(
+        &v(trunk.bn1.gamma.val()),
+        &values(&t["bn1.weight"]),
+        0.0,
+        "bn1.weight",
+    );
+    assert_close(
+        &v(trunk.bn1.beta.val()),
+        &values(&t["bn1.bias"]),
+        0.0,
+        "bn1.bias",
+    );
+    assert_close(
+        &v(trunk.bn1.running_mean.value()),
+        &values(&t["bn1.running_mean"]),
+        0.0,
+        "bn1.running_mean",
+    );
+    assert_close(
+        &v(trunk.bn1.running_var.value()),
+        &values(&t["bn1.running_var"]),
+        0.0,
+        "bn1.running_var",
+    );
     let d = trunk.layer2[0].downsample.as_ref().unwrap();
-    assert_close(&v4(d.conv.weight.val()), &values(&t["layer2.0.downsample.0.weight"]), 0.0, "downsample conv");
-    assert_close(&v(d.bn.running_var.value()), &values(&t["layer2.0.downsample.1.running_var"]), 0.0, "downsample bn");
-    assert_close(&v(trunk.layer4[0].bn2.gamma.val()), &values(&t["layer4.0.bn2.weight"]), 0.0, "layer4 bn2");
+    assert_close(
+        &v4(d.conv.weight.val()),
+        &values(&t["layer2.0.downsample.0.weight"]),
+        0.0,
+        "downsample conv",
+    );
+    assert_close(
+        &v(d.bn.running_var.value()),
+        &values(&t["layer2.0.downsample.1.running_var"]),
+        0.0,
+        "downsample bn",
+    );
+    assert_close(
+        &v(trunk.layer4[0].bn2.gamma.val()),
+        &values(&t["layer4.0.bn2.weight"]),
+        0.0,
+        "layer4 bn2",
+    );
 
     // The forward pass in eval mode equals torch's on the fixture's input formula.
     let input: Vec<f32> = (0..3 * 32 * 32)
@@ -63,7 +117,12 @@ fn check_loaded(file: &str) {
     let fw = &e["forward"];
     assert_close(&v4(f.conv4), &values(&fw["layer3"]), 1e-4, "layer3 output");
     let pooled = f.pooled5.into_data().try_to_vec::<f32>().unwrap();
-    assert_close(&pooled, &values(&fw["layer4"]), 1e-4, "layer4 output (1x1, so pooling is the identity)");
+    assert_close(
+        &pooled,
+        &values(&fw["layer4"]),
+        1e-4,
+        "layer4 output (1x1, so pooling is the identity)",
+    );
 }
 
 #[test]
@@ -79,7 +138,9 @@ fn loads_a_torchvision_safetensors() {
 #[test]
 fn a_trunk_of_another_shape_is_refused_with_the_path() {
     let device = Device::default();
-    let mut trunk = TrunkConfig::new(BlockKind::Basic, [2, 1, 1, 1]).with_base_width(4).init(&device);
+    let mut trunk = TrunkConfig::new(BlockKind::Basic, [2, 1, 1, 1])
+        .with_base_width(4)
+        .init(&device);
     let err = load_torchvision_trunk(&mut trunk, &data("tiny_resnet.pth")).unwrap_err();
     assert!(matches!(err, WeightsError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("tiny_resnet.pth"), "{err}");

@@ -50,7 +50,13 @@ fn head_conv(c_in: usize, c_out: usize, k: usize, init: HeadInit, device: &Devic
 
 impl LandmarkDetector {
     /// A detector on `c4` input channels with `filters` intermediate filters.
-    pub fn new(c4: usize, filters: usize, n_landmarks: usize, init: HeadInit, device: &Device) -> Self {
+    pub fn new(
+        c4: usize,
+        filters: usize,
+        n_landmarks: usize,
+        init: HeadInit,
+        device: &Device,
+    ) -> Self {
         Self {
             inter: head_conv(c4, filters, 3, init, device),
             cls: head_conv(filters, n_landmarks + 1, 1, init, device),

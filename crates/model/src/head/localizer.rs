@@ -44,7 +44,13 @@ fn head_linear(d_in: usize, d_out: usize, init: HeadInit, device: &Device) -> Li
 
 impl GarmentLocalizer {
     /// A localizer on `d_in` input features.
-    pub fn new(d_in: usize, hidden: usize, n_garments: usize, init: HeadInit, device: &Device) -> Self {
+    pub fn new(
+        d_in: usize,
+        hidden: usize,
+        n_garments: usize,
+        init: HeadInit,
+        device: &Device,
+    ) -> Self {
         Self {
             inter: head_linear(d_in, hidden, init, device),
             bn: BatchNormConfig::new(hidden).init(device),

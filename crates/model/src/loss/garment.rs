@@ -6,7 +6,10 @@ use burn::tensor::activation::log_softmax;
 
 /// `logits`, `onehot`: `[batch, K]`. Mean over the batch, `[1]`.
 pub fn cross_entropy(logits: Tensor<2>, onehot: Tensor<2>) -> Tensor<1> {
-    -(log_softmax(logits, 1) * onehot).sum_dim(1).mean().reshape([1])
+    -(log_softmax(logits, 1) * onehot)
+        .sum_dim(1)
+        .mean()
+        .reshape([1])
 }
 
 /// `pred`, `target`: `[batch, 4]`. Mean over batch and coordinates, `[1]`.
@@ -35,7 +38,8 @@ mod tests {
         let device = Device::default();
         // Differences 0.1, -0.2, 0, 0.3 and 0, 0, 0, 0: (0.01 + 0.04 + 0.09) / 8 = 0.0175.
         let pred = Tensor::<2>::from_floats([[0.6, 0.3, 0.5, 0.9], [0.1, 0.1, 0.1, 0.1]], &device);
-        let target = Tensor::<2>::from_floats([[0.5, 0.5, 0.5, 0.6], [0.1, 0.1, 0.1, 0.1]], &device);
+        let target =
+            Tensor::<2>::from_floats([[0.5, 0.5, 0.5, 0.6], [0.1, 0.1, 0.1, 0.1]], &device);
         let l = box_mse(pred, target).into_scalar::<f32>();
         assert!((l - 0.0175).abs() < 1e-6, "{l}");
     }

@@ -93,7 +93,11 @@ pub fn compute(
         batch.cls_mask.clone(),
     );
     let spatial = batch.spatial.as_ref().map(|(target, present)| {
-        spatial::spatial_cross_entropy(output.landmark_logits.clone(), target.clone(), present.clone())
+        spatial::spatial_cross_entropy(
+            output.landmark_logits.clone(),
+            target.clone(),
+            present.clone(),
+        )
     });
     let cls_term = match &spatial {
         Some(s) => (channel.clone() + s.clone()).mul_scalar(0.5),
@@ -104,7 +108,8 @@ pub fn compute(
         batch.offsets_box.clone(),
         batch.offset_mask.clone(),
     );
-    let garment_cls = garment::cross_entropy(output.garment_logits.clone(), batch.garment_onehot.clone());
+    let garment_cls =
+        garment::cross_entropy(output.garment_logits.clone(), batch.garment_onehot.clone());
     let garment_box = garment::box_mse(output.garment_box.clone(), batch.box_norm.clone());
     let total = cls_term.mul_scalar(weights.landmark_cls)
         + landmark_offset.clone().mul_scalar(weights.landmark_offset)

@@ -12,7 +12,11 @@ use burn::tensor::activation::log_softmax;
 
 /// `logits`: `[batch, C, G, G]`; `target`: `[batch, C, G*G]` (rows sum to 1 where present,
 /// 0 elsewhere); `present`: `[batch, C]`. Returns `[1]`.
-pub fn spatial_cross_entropy(logits: Tensor<4>, target: Tensor<3>, present: Tensor<2>) -> Tensor<1> {
+pub fn spatial_cross_entropy(
+    logits: Tensor<4>,
+    target: Tensor<3>,
+    present: Tensor<2>,
+) -> Tensor<1> {
     let [b, c, g, _] = logits.dims();
     let log_p = log_softmax(logits.reshape([b, c, g * g]), 2);
     let nll = -(log_p * target).sum_dim(2).reshape([b, c]);

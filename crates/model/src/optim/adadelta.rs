@@ -76,11 +76,13 @@ impl Optimizer for Adadelta {
             None => (grad.zeros_like(), grad.zeros_like()),
         };
         let rho = self.rho;
-        let square_avg = square_avg.mul_scalar(rho) + grad.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
+        let square_avg =
+            square_avg.mul_scalar(rho) + grad.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
         let delta = acc_delta.clone().add_scalar(self.epsilon).sqrt()
             / square_avg.clone().add_scalar(self.epsilon).sqrt()
             * grad;
-        let acc_delta = acc_delta.mul_scalar(rho) + delta.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
+        let acc_delta =
+            acc_delta.mul_scalar(rho) + delta.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
         let tensor = tensor - delta.mul_scalar(lr);
         (
             tensor,

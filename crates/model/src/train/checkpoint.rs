@@ -70,7 +70,9 @@ pub fn dir(run: &Path) -> PathBuf {
 
 /// Saves model weights alone (what `garm predict` needs) to `path`.
 pub fn save_model(model: &GarmNet, path: &Path) -> Result<(), CheckpointError> {
-    let mut store = BurnpackStore::from_file(path).overwrite(true).auto_extension(false);
+    let mut store = BurnpackStore::from_file(path)
+        .overwrite(true)
+        .auto_extension(false);
     model.save_into(&mut store).map_err(|e| record(path, e))
 }
 
@@ -81,14 +83,23 @@ pub fn load_model(model: &mut GarmNet, path: &Path) -> Result<(), CheckpointErro
     if !result.missing.is_empty() || !result.errors.is_empty() {
         return Err(record(
             path,
-            format!("{} tensors missing, {} errors", result.missing.len(), result.errors.len()),
+            format!(
+                "{} tensors missing, {} errors",
+                result.missing.len(),
+                result.errors.len()
+            ),
         ));
     }
     Ok(())
 }
 
 /// Writes a whole checkpoint into a fresh folder, then swaps it in.
-pub fn save(run: &Path, model: &GarmNet, optim: &ModuleOptimizer, state: LoopState) -> Result<(), CheckpointError> {
+pub fn save(
+    run: &Path,
+    model: &GarmNet,
+    optim: &ModuleOptimizer,
+    state: LoopState,
+) -> Result<(), CheckpointError> {
     let final_dir = dir(run);
     let tmp = run.join("checkpoint.tmp");
     if tmp.exists() {
@@ -97,7 +108,9 @@ pub fn save(run: &Path, model: &GarmNet, optim: &ModuleOptimizer, state: LoopSta
     std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
     save_model(model, &tmp.join("model.bpk"))?;
     let optim_path = tmp.join("optimizer.bpk");
-    optim.save(&optim_path).map_err(|e| record(&optim_path, format!("{e:?}")))?;
+    optim
+        .save(&optim_path)
+        .map_err(|e| record(&optim_path, format!("{e:?}")))?;
     let state_path = tmp.join("state.json");
     let json = serde_json::to_string_pretty(&state).expect("loop state serialises");
     std::fs::write(&state_path, json).map_err(io(&state_path))?;
@@ -122,13 +135,21 @@ pub fn read_state(run: &Path) -> Result<Option<LoopState>, CheckpointError> {
         return Ok(None);
     }
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-    serde_json::from_str(&text).map(Some).map_err(|e| record(&path, e))
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| record(&path, e))
 }
 
 /// Restores model and optimizer from a run's checkpoint.
-pub fn restore(run: &Path, model: &mut GarmNet, optim: ModuleOptimizer) -> Result<ModuleOptimizer, CheckpointError> {
+pub fn restore(
+    run: &Path,
+    model: &mut GarmNet,
+    optim: ModuleOptimizer,
+) -> Result<ModuleOptimizer, CheckpointError> {
     let d = dir(run);
     load_model(model, &d.join("model.bpk"))?;
     let optim_path = d.join("optimizer.bpk");
-    optim.load(&optim_path).map_err(|e| record(&optim_path, format!("{e:?}")))
+    optim
+        .load(&optim_path)
+        .map_err(|e| record(&optim_path, format!("{e:?}")))
 }

@@ -71,22 +71,46 @@ pub enum OptimizerConfig {
         /// Added inside the square roots.
         epsilon: f64,
     },
+    /// Adam (burn's): converges in far fewer steps than Adadelta from random weights, which
+    /// is what a CPU-sized run without ImageNet weights needs.
+    Adam {
+        /// Learning rate.
+        learning_rate: f64,
+        /// Decay of the first moment.
+        beta_1: f32,
+        /// Decay of the second moment.
+        beta_2: f32,
+        /// Added to the denominator.
+        epsilon: f32,
+    },
 }
 
 impl OptimizerConfig {
     /// The learning rate.
     pub fn learning_rate(&self) -> f64 {
         match self {
-            OptimizerConfig::Adadelta { learning_rate, .. } => *learning_rate,
+            OptimizerConfig::Adadelta { learning_rate, .. }
+            | OptimizerConfig::Adam { learning_rate, .. } => *learning_rate,
         }
     }
 
     /// The whole-module optimizer.
     pub fn init(&self) -> burn::optim::ModuleOptimizer {
         match self {
-            OptimizerConfig::Adadelta { rho, epsilon, .. } => {
-                AdadeltaConfig::new().with_rho(*rho).with_epsilon(*epsilon).init()
-            }
+            OptimizerConfig::Adadelta { rho, epsilon, .. } => AdadeltaConfig::new()
+                .with_rho(*rho)
+                .with_epsilon(*epsilon)
+                .init(),
+            OptimizerConfig::Adam {
+                beta_1,
+                beta_2,
+                epsilon,
+                ..
+            } => burn::optim::AdamConfig::new()
+                .with_beta_1(*beta_1)
+                .with_beta_2(*beta_2)
+                .with_epsilon(*epsilon)
+                .init(),
         }
     }
 }
@@ -158,14 +182,16 @@ impl TrainConfig {
             path: path.to_path_buf(),
             source,
         })?;
-        let config: TrainConfig = serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let raw: serde_json::Value = serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let config: TrainConfig =
+            serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let raw: serde_json::Value =
+            serde_json::from_str(&text).map_err(|source| ConfigError::Parse {
+                path: path.to_path_buf(),
+                source,
+            })?;
         let known = serde_json::to_value(&config).expect("config serialises");
         if let Some(key) = unknown_key("", &raw, &known) {
             return Err(ConfigError::Invalid {
@@ -184,7 +210,9 @@ impl TrainConfig {
     pub fn check(&self) -> Result<(), String> {
         let s = self.model.image_size;
         if s % 16 != 0 || s < 64 {
-            return Err(format!("model.image_size {s} must be a multiple of 16 and at least 64"));
+            return Err(format!(
+                "model.image_size {s} must be a multiple of 16 and at least 64"
+            ));
         }
         if self.batch_size < 2 {
             return Err("batch_size must be at least 2 (batch norm needs two samples)".into());
@@ -203,11 +231,19 @@ impl TrainConfig {
 
     /// Every hyperparameter as `dotted.key -> value` strings (the run log's `config` record).
     pub fn flatten(&self) -> std::collections::BTreeMap<String, String> {
-        fn walk(prefix: &str, v: &serde_json::Value, out: &mut std::collections::BTreeMap<String, String>) {
+        fn walk(
+            prefix: &str,
+            v: &serde_json::Value,
+            out: &mut std::collections::BTreeMap<String, String>,
+        ) {
             match v {
                 serde_json::Value::Object(map) => {
                     for (k, v) in map {
-                        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                        let key = if prefix.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{prefix}.{k}")
+                        };
                         walk(&key, v, out);
                     }
                 }
@@ -220,7 +256,11 @@ impl TrainConfig {
             }
         }
         let mut out = std::collections::BTreeMap::new();
-        walk("", &serde_json::to_value(self).expect("config serialises"), &mut out);
+        walk(
+            "",
+            &serde_json::to_value(self).expect("config serialises"),
+            &mut out,
+        );
         out
     }
 }
@@ -232,7 +272,11 @@ fn unknown_key(prefix: &str, raw: &serde_json::Value, known: &serde_json::Value)
         return None;
     };
     r.iter().find_map(|(key, value)| {
-        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
         match k.get(key) {
             None => Some(path),
             Some(inner) => unknown_key(&path, value, inner),
@@ -270,16 +314,27 @@ mod tests {
     fn unknown_keys_and_bad_values_are_refused() {
         let dir = tempfile::tempdir().unwrap();
         let typo = TINY.replace("\"epochs\"", "\"epoch\": 3, \"epochs\"");
-        let err = TrainConfig::from_file(&write(dir.path(), &typo)).unwrap_err().to_string();
-        assert!(err.contains("unknown key `epoch`") && err.ends_with("c.json"), "{err}");
+        let err = TrainConfig::from_file(&write(dir.path(), &typo))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("unknown key `epoch`") && err.ends_with("c.json"),
+            "{err}"
+        );
         let nested = TINY.replace("\"image_size\"", "\"imagesize\": 1, \"image_size\"");
-        let err = TrainConfig::from_file(&write(dir.path(), &nested)).unwrap_err().to_string();
+        let err = TrainConfig::from_file(&write(dir.path(), &nested))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("model.imagesize"), "{err}");
         let missing = TINY.replace("\"seed\": 0,", "");
-        let err = TrainConfig::from_file(&write(dir.path(), &missing)).unwrap_err().to_string();
+        let err = TrainConfig::from_file(&write(dir.path(), &missing))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("missing field `seed`"), "{err}");
         let odd = TINY.replace("\"image_size\": 64", "\"image_size\": 70");
-        let err = TrainConfig::from_file(&write(dir.path(), &odd)).unwrap_err().to_string();
+        let err = TrainConfig::from_file(&write(dir.path(), &odd))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("multiple of 16"), "{err}");
     }
 

@@ -37,7 +37,11 @@ pub enum DataLoadError {
 }
 
 /// Converts one bundle sample into the `size x size` input frame.
-pub fn to_input(bundle: &Bundle, record: &SampleRecord, size: u32) -> Result<InputSample, garm_data::DataError> {
+pub fn to_input(
+    bundle: &Bundle,
+    record: &SampleRecord,
+    size: u32,
+) -> Result<InputSample, garm_data::DataError> {
     let image = bundle.load_image(record)?;
     let image: RgbImage = resize_to(&image, size).into_owned();
     let (points, box_px) = record.to_image_frame(size, size);
@@ -58,9 +62,15 @@ pub fn to_input(bundle: &Bundle, record: &SampleRecord, size: u32) -> Result<Inp
 }
 
 /// Loads every sample of `split`, in bundle (id) order.
-pub fn load_split(bundle: &Bundle, split: Split, size: u32) -> Result<Vec<InputSample>, DataLoadError> {
+pub fn load_split(
+    bundle: &Bundle,
+    split: Split,
+    size: u32,
+) -> Result<Vec<InputSample>, DataLoadError> {
     if bundle.split.is_none() {
-        return Err(DataLoadError::NoSplit { dir: bundle.dir.clone() });
+        return Err(DataLoadError::NoSplit {
+            dir: bundle.dir.clone(),
+        });
     }
     let records = bundle.samples_in(split)?;
     let samples = records

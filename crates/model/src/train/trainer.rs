@@ -141,9 +141,12 @@ fn git_commit() -> Option<String> {
 }
 
 fn class_counts(samples: &[InputSample], stage: CountStage) -> ClassCounts {
-    let mut counts: BTreeMap<String, u32> = GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+    let mut counts: BTreeMap<String, u32> =
+        GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
     for s in samples {
-        *counts.get_mut(GARMENT_NAMES[s.garment_id]).expect("known class") += 1;
+        *counts
+            .get_mut(GARMENT_NAMES[s.garment_id])
+            .expect("known class") += 1;
     }
     ClassCounts { stage, counts }
 }
@@ -218,7 +221,10 @@ pub fn val_sample_message(epoch: u32, s: &InputSample, p: &Prediction) -> ValSam
 fn encode_png(image: &image::RgbImage) -> Vec<u8> {
     let mut bytes = Vec::new();
     image
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .expect("png encoding to memory cannot fail");
     bytes
 }
@@ -302,8 +308,13 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     let (mut writer, mut state) = match resume_state {
         Some(state) => {
             optim = checkpoint::restore(out, &mut model, optim)?;
-            let (writer, _) =
-                RunLogWriter::append_resume(&log_path, state.epochs_done as u32, &meta, &config_json, &config.flatten())?;
+            let (writer, _) = RunLogWriter::append_resume(
+                &log_path,
+                state.epochs_done as u32,
+                &meta,
+                &config_json,
+                &config.flatten(),
+            )?;
             (writer, state)
         }
         None => {
@@ -312,12 +323,15 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
                 path: out.clone(),
             })?;
             let path = out.join("config.json");
-            std::fs::write(&path, &config_json).map_err(|source| TrainError::Io { source, path })?;
-            let mut writer = RunLogWriter::create(&log_path, &meta, &config_json, &config.flatten())?;
+            std::fs::write(&path, &config_json)
+                .map_err(|source| TrainError::Io { source, path })?;
+            let mut writer =
+                RunLogWriter::create(&log_path, &meta, &config_json, &config.flatten())?;
             writer.log_class_counts(&class_counts(&train_samples, CountStage::Train))?;
             writer.log_class_counts(&class_counts(&val_samples, CountStage::Val))?;
             if bundle.is_augmented() {
-                let mut before: BTreeMap<String, u32> = GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+                let mut before: BTreeMap<String, u32> =
+                    GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
                 let mut seen = std::collections::BTreeSet::new();
                 for r in bundle.samples_in(Split::Train)? {
                     if seen.insert(r.source_id.clone().unwrap_or_else(|| r.id.clone())) {
@@ -333,7 +347,13 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
                 writer.log_class_counts(&after)?;
             }
             writer.flush()?;
-            (writer, LoopState { epochs_done: 0, global_step: 0 })
+            (
+                writer,
+                LoopState {
+                    epochs_done: 0,
+                    global_step: 0,
+                },
+            )
         }
     };
 
@@ -375,7 +395,13 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             }
             let samples: Vec<&InputSample> = chunk.iter().map(|&i| &train_samples[i]).collect();
             let mut rngs: Vec<ChaCha8Rng> = (0..chunk.len())
-                .map(|k| sample_rng(config.seed, epoch as u64, (step_in_epoch * batch + k) as u64))
+                .map(|k| {
+                    sample_rng(
+                        config.seed,
+                        epoch as u64,
+                        (step_in_epoch * batch + k) as u64,
+                    )
+                })
                 .collect();
             let b = build_batch(&samples, &layout, &mut rngs, &ad_device);
             let output = model.forward(b.images.clone());
@@ -408,14 +434,22 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         }
 
         let valid = model.valid();
-        let predictions = predict_samples(&valid, &val_samples, &grid, decode_options, batch, &device);
+        let predictions =
+            predict_samples(&valid, &val_samples, &grid, decode_options, batch, &device);
         let metrics = score(&val_samples, &predictions, size as f32)?;
         let message = val_metrics_message(epoch as u32 + 1, &metrics);
         writer.log_val_metrics(&message)?;
-        for (s, p) in val_samples.iter().zip(&predictions).take(config.logged_val_images) {
-            writer.log_val_image(&val_sample_message(epoch as u32 + 1, s, p), &encode_png(&s.image))?;
+        for (s, p) in val_samples
+            .iter()
+            .zip(&predictions)
+            .take(config.logged_val_images)
+        {
+            writer.log_val_image(
+                &val_sample_message(epoch as u32 + 1, s, p),
+                &encode_png(&s.image),
+            )?;
         }
-        bar.println(format!(
+        let line = format!(
             "{} epoch {}/{}: cls err {:.3}, cls+loc err {:.3}, mAP(11pt) {:.3}",
             options.ablation.id(),
             epoch + 1,
@@ -423,7 +457,13 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             message.classification_error,
             message.cls_loc_error,
             message.map_11pt
-        ));
+        );
+        // A hidden bar (not a terminal, or --quiet) prints nothing: keep the epoch line.
+        if bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            bar.println(line);
+        }
         final_metrics = Some(message);
         state.epochs_done = epoch + 1;
         checkpoint::save(out, &model, &optim, state)?;

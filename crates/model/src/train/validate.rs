@@ -69,7 +69,11 @@ pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
 }
 
 /// Predictions as an eval set in the paper frame (ids from `samples`).
-pub fn prediction_set(samples: &[InputSample], predictions: &[Prediction], size_px: f32) -> EvalSet {
+pub fn prediction_set(
+    samples: &[InputSample],
+    predictions: &[Prediction],
+    size_px: f32,
+) -> EvalSet {
     EvalSet {
         images: samples
             .iter()
@@ -103,7 +107,11 @@ pub fn prediction_record(id: &str, p: &Prediction, scale: f32) -> ImageRecord {
 }
 
 /// Scores predictions against the ground truth with the paper's settings.
-pub fn score(samples: &[InputSample], predictions: &[Prediction], size_px: f32) -> Result<Metrics, garm_eval::EvalError> {
+pub fn score(
+    samples: &[InputSample],
+    predictions: &[Prediction],
+    size_px: f32,
+) -> Result<Metrics, garm_eval::EvalError> {
     let gt = ground_truth_set(samples, size_px);
     let pred = prediction_set(samples, predictions, size_px);
     garm_eval::evaluate(&gt, &pred, &EvalConfig::paper())
