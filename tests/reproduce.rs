@@ -48,17 +48,37 @@ fn tiny_reproduction_end_to_end() {
 
     // Table 1: the three models of the paper's Table 1 with the paper's values beside ours.
     let table1 = read(&report.join("table1.md"));
-    for name in ["GarmNet", "GarmNet-B", "GarmNet-B (A.D.)", "56.7", "32.0", "17.8"] {
+    for name in [
+        "GarmNet",
+        "GarmNet-B",
+        "GarmNet-B (A.D.)",
+        "56.7",
+        "32.0",
+        "17.8",
+    ] {
         assert!(table1.contains(name), "table1.md lacks {name}:\n{table1}");
     }
     // The appendix: all four ablations and the paper's mean APs.
     let appendix = read(&report.join("appendix.md"));
-    for name in ["GarmNet (S.C.)", "GarmNet-B (A.D.)", "37.8", "35.7", "34.5", "36.1", "Crotch", "Fold 2"] {
+    for name in [
+        "GarmNet (S.C.)",
+        "GarmNet-B (A.D.)",
+        "37.8",
+        "35.7",
+        "34.5",
+        "36.1",
+        "Crotch",
+        "Fold 2",
+    ] {
         assert!(appendix.contains(name), "appendix.md lacks {name}");
     }
 
     // The numbers in Table 1 are those of the logs' last epoch (percent, one decimal).
-    for (ablation, label) in [("base", "| GarmNet |"), ("bridge", "| GarmNet-B |"), ("ad", "| GarmNet-B (A.D.) |")] {
+    for (ablation, label) in [
+        ("base", "| GarmNet |"),
+        ("bridge", "| GarmNet-B |"),
+        ("ad", "| GarmNet-B (A.D.) |"),
+    ] {
         let log = RunLog::read(&out.join(format!("{ablation}-s0/run.mcap"))).unwrap();
         let m = log.final_metrics().expect("a finished run has metrics");
         let row = table1
@@ -66,7 +86,10 @@ fn tiny_reproduction_end_to_end() {
             .find(|l| l.starts_with(label))
             .unwrap_or_else(|| panic!("no row {label} in\n{table1}"));
         let want = format!("{:.1}", m.cls_loc_error * 100.0);
-        assert!(row.contains(&want), "row {row:?} lacks the logged cls+loc error {want}");
+        assert!(
+            row.contains(&want),
+            "row {row:?} lacks the logged cls+loc error {want}"
+        );
     }
 
     // Every plot exists and decodes.

@@ -81,8 +81,8 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
     }
     let text = std::fs::read_to_string(&pipeline_path)
         .with_context(|| format!("cannot read {}", pipeline_path.display()))?;
-    let pipeline: Value =
-        serde_json::from_str(&text).with_context(|| format!("invalid JSON in {}", pipeline_path.display()))?;
+    let pipeline: Value = serde_json::from_str(&text)
+        .with_context(|| format!("invalid JSON in {}", pipeline_path.display()))?;
     if p.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
@@ -90,7 +90,10 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("target"));
     Ok(Ctx {
-        out: p.out.clone().unwrap_or_else(|| root.join("runs").join(&p.profile)),
+        out: p
+            .out
+            .clone()
+            .unwrap_or_else(|| root.join("runs").join(&p.profile)),
         build: p.bin_dir.is_none(),
         bin: p.bin_dir.clone().unwrap_or_else(|| target.join("release")),
         root,
@@ -137,7 +140,13 @@ fn file_text(path: &Path) -> String {
 }
 
 /// Runs `stage` unless its stamp matches `inputs` and `output` exists.
-fn staged(ctx: &Ctx, stage: &str, output: &Path, inputs: &[String], work: impl FnOnce() -> Result<()>) -> Result<()> {
+fn staged(
+    ctx: &Ctx,
+    stage: &str,
+    output: &Path,
+    inputs: &[String],
+    work: impl FnOnce() -> Result<()>,
+) -> Result<()> {
     let stamps = ctx.out.join(".stamps");
     let stamp = stamps.join(format!("{stage}.stamp"));
     let fp = fingerprint(inputs);
@@ -148,7 +157,8 @@ fn staged(ctx: &Ctx, stage: &str, output: &Path, inputs: &[String], work: impl F
     println!("== {stage}");
     let t = Instant::now();
     work()?;
-    std::fs::create_dir_all(&stamps).with_context(|| format!("cannot create {}", stamps.display()))?;
+    std::fs::create_dir_all(&stamps)
+        .with_context(|| format!("cannot create {}", stamps.display()))?;
     std::fs::write(&stamp, fp).with_context(|| format!("cannot write {}", stamp.display()))?;
     println!("== {stage}: done in {:.1} s", t.elapsed().as_secs_f64());
     Ok(())
@@ -173,7 +183,9 @@ fn s(p: &Path) -> String {
 }
 
 fn ctu_dir(ctx: &Ctx) -> PathBuf {
-    ctx.data.clone().unwrap_or_else(|| ctx.out.join("data").join("ctu"))
+    ctx.data
+        .clone()
+        .unwrap_or_else(|| ctx.out.join("data").join("ctu"))
 }
 
 fn bundle_dir(ctx: &Ctx) -> PathBuf {
@@ -201,7 +213,9 @@ pub fn synth(ctx: &Ctx) -> Result<()> {
         get_u64(p, "synth_height_px")?.to_string(),
         "--force".into(),
     ];
-    staged(ctx, "synth", &ctu_dir(ctx), &args, || exec(ctx, "garm-data", &args))
+    staged(ctx, "synth", &ctu_dir(ctx), &args, || {
+        exec(ctx, "garm-data", &args)
+    })
 }
 
 /// Stage: CTU tree to bundle.
@@ -218,7 +232,9 @@ pub fn import(ctx: &Ctx) -> Result<()> {
     ];
     let mut inputs = args.clone();
     inputs.push(file_text(&ctx.out.join(".stamps/synth.stamp")));
-    staged(ctx, "import", &bundle_dir(ctx), &inputs, || exec(ctx, "garm-data", &args))
+    staged(ctx, "import", &bundle_dir(ctx), &inputs, || {
+        exec(ctx, "garm-data", &args)
+    })
 }
 
 /// Stage: train/validation split.
@@ -236,7 +252,9 @@ pub fn split(ctx: &Ctx) -> Result<()> {
     ];
     let mut inputs = args.clone();
     inputs.push(file_text(&ctx.out.join(".stamps/import.stamp")));
-    staged(ctx, "split", &bundle.join("split.parquet"), &inputs, || exec(ctx, "garm-data", &args))
+    staged(ctx, "split", &bundle.join("split.parquet"), &inputs, || {
+        exec(ctx, "garm-data", &args)
+    })
 }
 
 /// Stage: the augmented bundle of `ad`.
@@ -260,7 +278,9 @@ pub fn augment(ctx: &Ctx) -> Result<()> {
     }
     let mut inputs = args.clone();
     inputs.push(file_text(&ctx.out.join(".stamps/split.stamp")));
-    staged(ctx, "augment", &augmented_dir(ctx), &inputs, || exec(ctx, "garm-data", &args))
+    staged(ctx, "augment", &augmented_dir(ctx), &inputs, || {
+        exec(ctx, "garm-data", &args)
+    })
 }
 
 /// Stage: the four ablations x seeds.
@@ -269,7 +289,11 @@ pub fn train(ctx: &Ctx) -> Result<()> {
     for seed in 0..ctx.seeds {
         for ablation in ABLATIONS {
             let run = ctx.out.join(format!("{ablation}-s{seed}"));
-            let data = if ablation == "ad" { augmented_dir(ctx) } else { bundle_dir(ctx) };
+            let data = if ablation == "ad" {
+                augmented_dir(ctx)
+            } else {
+                bundle_dir(ctx)
+            };
             let upstream = if ablation == "ad" { "augment" } else { "split" };
             let inputs = vec![
                 config_text.clone(),
@@ -299,11 +323,15 @@ pub fn train(ctx: &Ctx) -> Result<()> {
                 continue;
             }
             if run.exists() {
-                if !ctx.force && run.join("checkpoint").exists() && (stamp_matches || !stamp.exists()) {
+                if !ctx.force
+                    && run.join("checkpoint").exists()
+                    && (stamp_matches || !stamp.exists())
+                {
                     println!("== {stage}: resuming the interrupted run");
                     args.push("--resume".into());
                 } else {
-                    std::fs::remove_dir_all(&run).with_context(|| format!("cannot clear {}", run.display()))?;
+                    std::fs::remove_dir_all(&run)
+                        .with_context(|| format!("cannot clear {}", run.display()))?;
                 }
             }
             // Record the stamp before training so that an interrupted run is recognised.
@@ -321,7 +349,13 @@ pub fn train(ctx: &Ctx) -> Result<()> {
 /// Stage: the report from the run logs.
 pub fn report(ctx: &Ctx) -> Result<()> {
     let out = ctx.out.join("report");
-    let args = vec!["--runs".into(), s(&ctx.out), "--out".into(), s(&out), "--force".into()];
+    let args = vec![
+        "--runs".into(),
+        s(&ctx.out),
+        "--out".into(),
+        s(&out),
+        "--force".into(),
+    ];
     println!("== report");
     exec(ctx, "garm-report", &args)
 }

@@ -2,7 +2,9 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use xtask::{Pipeline, augment, build_binaries, context, import, report, reproduce, split, synth, train};
+use xtask::{
+    Pipeline, augment, build_binaries, context, import, report, reproduce, split, synth, train,
+};
 
 /// Workspace automation for GarmNet.
 #[derive(Parser, Debug)]

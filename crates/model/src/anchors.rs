@@ -94,13 +94,10 @@ impl AnchorGrid {
     }
 }
 
-/// Intersection over union of two `[x1, y1, x2, y2]` boxes (continuous, no +1).
+/// Intersection over union of two `[x1, y1, x2, y2]` boxes (continuous, no +1): the
+/// metric crate's definition, so that targets and evaluation agree on what overlap means.
 pub fn iou(a: [f32; 4], b: [f32; 4]) -> f32 {
-    let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = w * h;
-    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
-    if union <= 0.0 { 0.0 } else { inter / union }
+    garm_eval::iou(a.map(f64::from), b.map(f64::from)) as f32
 }
 
 #[cfg(test)]

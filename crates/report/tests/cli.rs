@@ -480,7 +480,9 @@ fn committed_quick_report_is_up_to_date() {
         committed.display()
     );
     let (summaries, warnings) = garm_report::load_runs(&runs).unwrap();
-    let report = garm_report::build_report(&summaries, warnings, &garm_report::ReportOptions::default()).unwrap();
+    let report =
+        garm_report::build_report(&summaries, warnings, &garm_report::ReportOptions::default())
+            .unwrap();
     for (name, bytes) in &report.files {
         let on_disk = std::fs::read(committed.join(name)).unwrap_or_default();
         assert!(

@@ -183,12 +183,16 @@ pub fn garment_id(name: &str) -> Option<usize> {
 
 /// Landmark id (1..=27) of a canonical landmark name.
 pub fn landmark_id(name: &str) -> Option<usize> {
-    LANDMARK_NAMES.iter().position(|n| *n == name).map(|i| i + 1)
+    LANDMARK_NAMES
+        .iter()
+        .position(|n| *n == name)
+        .map(|i| i + 1)
 }
 
 /// Canonical name of a landmark id (1..=27); `None` for background or out of range.
 pub fn landmark_name(id: usize) -> Option<&'static str> {
-    id.checked_sub(1).and_then(|i| LANDMARK_NAMES.get(i).copied())
+    id.checked_sub(1)
+        .and_then(|i| LANDMARK_NAMES.get(i).copied())
 }
 
 /// Maps a landmark name as spelled in the CTU files onto its canonical name.
@@ -234,8 +238,14 @@ mod tests {
 
     #[test]
     fn typos_normalise_to_canonical_names() {
-        assert_eq!(normalise_landmark_name("rigth-leg-outer"), Some("right-leg-outer"));
-        assert_eq!(normalise_landmark_name("collar-rigth"), Some("collar-right"));
+        assert_eq!(
+            normalise_landmark_name("rigth-leg-outer"),
+            Some("right-leg-outer")
+        );
+        assert_eq!(
+            normalise_landmark_name("collar-rigth"),
+            Some("collar-right")
+        );
         assert_eq!(
             normalise_landmark_name("left-sleave-inner"),
             Some("left-sleeve-inner")
@@ -259,11 +269,16 @@ mod tests {
     fn landmark_counts_per_garment_match_the_dataset() {
         // DESIGN.md section 2: pants 7, polo 14, hoody 13, tshirt 12, tshirt-long 12,
         // polo-long 14, towel 4, skirt 4, bluse 11.
-        let counts: Vec<usize> = (0..N_GARMENTS).map(|g| garment_landmarks(g).len()).collect();
+        let counts: Vec<usize> = (0..N_GARMENTS)
+            .map(|g| garment_landmarks(g).len())
+            .collect();
         assert_eq!(counts, vec![7, 14, 13, 12, 12, 14, 4, 4, 11]);
         for g in 0..N_GARMENTS {
             for name in garment_landmarks(g) {
-                assert!(landmark_id(name).is_some(), "{name} is not a landmark class");
+                assert!(
+                    landmark_id(name).is_some(),
+                    "{name} is not a landmark class"
+                );
             }
         }
     }
@@ -271,7 +286,10 @@ mod tests {
     #[test]
     fn mirroring_swaps_sides_and_is_an_involution() {
         let id = |n| landmark_id(n).unwrap();
-        assert_eq!(mirrored_landmark_id(id("left-sleeve-outer")), id("right-sleeve-outer"));
+        assert_eq!(
+            mirrored_landmark_id(id("left-sleeve-outer")),
+            id("right-sleeve-outer")
+        );
         assert_eq!(mirrored_landmark_id(id("top-left")), id("top-right"));
         assert_eq!(mirrored_landmark_id(id("collar-right")), id("collar-left"));
         assert_eq!(mirrored_landmark_id(id("crotch")), id("crotch"));

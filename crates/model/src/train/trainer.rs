@@ -422,7 +422,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
                     ips
                 ));
                 writer.log_train_loss(&TrainLoss {
-                    epoch: epoch as u32,
+                    epoch: epoch as u32 + 1, // epochs are numbered from 1 in the log
                     step: state.global_step,
                     total: values.total,
                     terms: values.terms,
