@@ -209,7 +209,7 @@ impl TrainConfig {
     /// Consistency checks that serde cannot express.
     pub fn check(&self) -> Result<(), String> {
         let s = self.model.image_size;
-        if s % 16 != 0 || s < 64 {
+        if !s.is_multiple_of(16) || s < 64 {
             return Err(format!(
                 "model.image_size {s} must be a multiple of 16 and at least 64"
             ));
