@@ -85,20 +85,7 @@ pub fn landmark_colour(landmark_id: usize) -> Rgb<u8> {
     } else {
         0.85
     };
-    let s = 0.85f32;
-    let h6 = h * 6.0;
-    let c = v * s;
-    let x = c * (1.0 - (h6 % 2.0 - 1.0).abs());
-    let (r, g, b) = match h6 as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    let m = v - c;
-    Rgb([r + m, g + m, b + m].map(|u| (u * 255.0).round() as u8))
+    Rgb(crate::synth::look::hsv(h, 0.85, v).map(|u| u.round() as u8))
 }
 
 fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {

@@ -63,7 +63,8 @@ pub struct Look {
     pub grain: f32,
 }
 
-fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
+/// HSV (`h` in turns, `s`, `v` in 0-1) to RGB in 0-255 floats.
+pub(crate) fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     let h6 = (h - h.floor()) * 6.0;
     let c = v * s;
     let x = c * (1.0 - ((h6 % 2.0) - 1.0).abs());
