@@ -373,8 +373,9 @@ pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
     report(ctx)?;
     let index = ctx.out.join("report").join("index.md");
     println!(
-        "reproduce ({}) finished in {:.1} min: {}",
+        "reproduce ({}) finished in {:.0} s ({:.1} min): {}",
         ctx.profile,
+        started.elapsed().as_secs_f64(),
         started.elapsed().as_secs_f64() / 60.0,
         index.display()
     );
