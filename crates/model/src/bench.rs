@@ -4,7 +4,8 @@
 //!
 //! Output: one `key=value` per line: `backend`, `threads`, `trunk`, `size`, `batch`,
 //! `params`, `train_img_per_s`, `train_step_ms`, `forward_ms_bN`, `infer_fps_b1`,
-//! `infer_img_per_s_bN`.
+//! `infer_img_per_s_bN` (inference with folded batch norms, as `garm predict` runs it),
+//! and the same two with the `_unfused` suffix for the plain model.
 
 use std::time::Instant;
 
@@ -18,9 +19,10 @@ use rand_chacha::ChaCha8Rng;
 use crate::anchors::AnchorGrid;
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::config::GarmNetConfig;
+use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::loss::{self, LossWeights};
-use crate::model::GarmNet;
+use crate::model::{GarmNet, GarmNetOutput};
 use crate::optim::adadelta::AdadeltaConfig;
 
 /// What to measure.
@@ -149,25 +151,37 @@ pub fn bench_infer(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let samples = random_samples(options.batch, &grid, &mut rng);
     let size = options.model.image_size as u32;
-    let run = |images: &[&RgbImage]| {
-        let out = model.forward(images_to_tensor(images, size, device));
-        out.garment_logits.sum().into_scalar::<f32>()
-    };
-    let one = [&samples[0].image];
-    run(&one);
-    let t = Instant::now();
-    for _ in 0..options.infer_iters {
+    let params = trainable_params(&model);
+    let fused = FusedGarmNet::new(model.clone());
+    // (batch-1 images/s, batch-N seconds) of one forward function.
+    let time = |forward: &dyn Fn(Tensor<4>) -> GarmNetOutput| {
+        let run = |images: &[&RgbImage]| {
+            let out = forward(images_to_tensor(images, size, device));
+            out.garment_logits.sum().into_scalar::<f32>()
+        };
+        let one = [&samples[0].image];
         run(&one);
-    }
-    let fps1 = options.infer_iters as f64 / t.elapsed().as_secs_f64();
-    let all: Vec<&RgbImage> = samples.iter().map(|s| &s.image).collect();
-    run(&all);
-    let t = Instant::now();
-    run(&all);
-    let secs_n = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        for _ in 0..options.infer_iters {
+            run(&one);
+        }
+        let fps1 = options.infer_iters as f64 / t.elapsed().as_secs_f64();
+        let all: Vec<&RgbImage> = samples.iter().map(|s| &s.image).collect();
+        run(&all);
+        let t = Instant::now();
+        run(&all);
+        (fps1, t.elapsed().as_secs_f64())
+    };
+    let (plain_fps1, plain_secs_n) = time(&|x| model.forward(x));
+    let (fps1, secs_n) = time(&|x| fused.forward(x));
     vec![
-        ("params".into(), trainable_params(&model).to_string()),
+        ("params".into(), params.to_string()),
         ("infer_fps_b1".into(), format!("{fps1:.2}")),
+        ("infer_fps_b1_unfused".into(), format!("{plain_fps1:.2}")),
+        (
+            format!("infer_img_per_s_b{}_unfused", options.batch),
+            format!("{:.2}", options.batch as f64 / plain_secs_n),
+        ),
         (
             format!("infer_img_per_s_b{}", options.batch),
             format!("{:.2}", options.batch as f64 / secs_n),

@@ -27,6 +27,7 @@ pub mod batch;
 pub mod bench;
 pub mod config;
 pub mod decode;
+pub mod fuse;
 pub mod head;
 pub mod input;
 pub mod loss;

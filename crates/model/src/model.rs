@@ -85,7 +85,11 @@ impl GarmNetConfig {
 impl GarmNet {
     /// Forward pass; see the module docs for the shapes.
     pub fn forward(&self, images: Tensor<4>) -> GarmNetOutput {
-        let features = self.trunk.forward(images);
+        self.forward_from_features(self.trunk.forward(images))
+    }
+
+    /// The heads and the bridge on given trunk features (used by [`crate::fuse`]).
+    pub fn forward_from_features(&self, features: crate::trunk::TrunkFeatures) -> GarmNetOutput {
         let (landmark_logits, landmark_offsets) = self.landmarks.forward(features.conv4);
         let global = if self.bridge {
             let [b, c, g, _] = landmark_logits.dims();

@@ -8,6 +8,7 @@ use image::RgbImage;
 
 use crate::anchors::AnchorGrid;
 use crate::decode::{DecodeOptions, Prediction, decode};
+use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::model::GarmNet;
 use crate::train::TrainConfig;
@@ -43,6 +44,8 @@ pub enum PredictError {
 pub struct Predictor {
     /// The network in inference mode.
     pub model: GarmNet,
+    /// The same network with its batch norms folded (what [`Predictor::predict`] runs).
+    pub fused: FusedGarmNet,
     /// Its configuration.
     pub config: TrainConfig,
     /// The anchor grid.
@@ -69,6 +72,7 @@ impl Predictor {
         let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
             .expect("a trained config has a valid grid");
         Ok(Self {
+            fused: FusedGarmNet::new(model.clone()),
             model,
             config,
             grid,
