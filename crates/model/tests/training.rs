@@ -179,3 +179,25 @@ fn a_few_steps_reduce_the_loss() {
     }
     assert!(losses[7] < 0.8 * losses[0], "{losses:?}");
 }
+
+#[test]
+fn the_training_curve_does_not_depend_on_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 16);
+    let curve = |threads: usize| {
+        let out = dir.path().join(format!("t{threads}"));
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| train(&options(&bundle, &out, Ablation::Bridge, 2)).unwrap());
+        let log = RunLog::read(&out.join("run.mcap")).unwrap();
+        let losses: Vec<f64> = log.train_loss.iter().map(|l| l.total).collect();
+        (losses, log.val_metrics)
+    };
+    let (one, m1) = curve(1);
+    let (two, m2) = curve(2);
+    assert_eq!(one.len(), 6); // 12 training samples, batch 4, 2 epochs
+    assert_eq!(one, two, "1 and 2 threads give different losses");
+    assert_eq!(m1, m2);
+}
