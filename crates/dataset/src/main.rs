@@ -152,6 +152,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
@@ -386,4 +387,15 @@ fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<
     bundle::save_png(&picture, out)?;
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
+/// panicking in `println!`: Rust ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }

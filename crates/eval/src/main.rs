@@ -45,6 +45,7 @@ fn run(args: &Args) -> anyhow::Result<String> {
 }
 
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     let args = Args::parse();
     match run(&args) {
         Ok(text) => {
@@ -55,5 +56,16 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
+/// panicking in `println!`: Rust ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

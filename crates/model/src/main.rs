@@ -166,6 +166,7 @@ enum BenchWhat {
 }
 
 fn main() {
+    restore_default_sigpipe();
     if let Err(err) = run(Cli::parse()) {
         eprintln!("error: {err}");
         for cause in err.chain().skip(1) {
@@ -379,5 +380,16 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
+/// panicking in `println!`: Rust ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }

@@ -58,11 +58,23 @@ fn run() -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    restore_default_sigpipe();
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
+/// panicking in `println!`: Rust ignores SIGPIPE by default.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
