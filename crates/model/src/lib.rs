@@ -29,6 +29,7 @@ pub mod config;
 pub mod decode;
 pub mod fuse;
 pub mod head;
+pub mod init;
 pub mod input;
 pub mod loss;
 pub mod model;

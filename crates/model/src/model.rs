@@ -55,19 +55,27 @@ impl GarmNetConfig {
             }
     }
 
-    /// Builds the network with fresh weights (seed the device first for reproducibility).
+    /// Builds the network with weights from seed 0 (see [`GarmNetConfig::init_seeded`]).
     pub fn init(&self, device: &Device) -> GarmNet {
+        self.init_seeded(0, device)
+    }
+
+    /// Builds the network with weights drawn on the host from `seed` (independent of
+    /// burn's global generator, so reproducible whatever else runs in the process).
+    pub fn init_seeded(&self, seed: u64, device: &Device) -> GarmNet {
+        let mut rng = crate::init::InitRng::new(seed);
         let init = HeadInit {
             std: self.head_init_std,
             bias: self.head_bias_init,
         };
         GarmNet {
-            trunk: self.trunk.init(device),
+            trunk: self.trunk.init_with(&mut rng, device),
             landmarks: LandmarkDetector::new(
                 self.trunk.conv4_channels(),
                 self.detector_filters,
                 self.n_landmarks,
                 init,
+                &mut rng,
                 device,
             ),
             localizer: GarmentLocalizer::new(
@@ -75,6 +83,7 @@ impl GarmNetConfig {
                 self.localizer_hidden,
                 self.n_garments,
                 init,
+                &mut rng,
                 device,
             ),
             bridge: self.bridge,

@@ -18,19 +18,28 @@ use burn::prelude::*;
 use burn::tensor::activation::relu;
 
 use crate::config::{BlockKind, TrunkConfig};
+use crate::init::InitRng;
 
-fn conv(c_in: usize, c_out: usize, k: usize, stride: usize, device: &Device) -> Conv2d {
+fn conv(
+    c_in: usize,
+    c_out: usize,
+    k: usize,
+    stride: usize,
+    rng: &mut InitRng,
+    device: &Device,
+) -> Conv2d {
     let pad = k / 2;
-    Conv2dConfig::new([c_in, c_out], [k, k])
+    let mut conv = Conv2dConfig::new([c_in, c_out], [k, k])
         .with_stride([stride, stride])
         .with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad))
         .with_bias(false)
-        // torchvision: kaiming_normal_(mode="fan_out", nonlinearity="relu").
-        .with_initializer(Initializer::KaimingNormal {
-            gain: 2f64.sqrt(),
-            fan_out_only: true,
-        })
-        .init(device)
+        .with_initializer(Initializer::Zeros)
+        .init(device);
+    // torchvision: kaiming_normal_(mode="fan_out", nonlinearity="relu"):
+    // std = sqrt(2) / sqrt(c_out * k * k).
+    let std = 2f64.sqrt() / ((c_out * k * k) as f64).sqrt();
+    conv.weight = rng.normal([c_out, c_in, k, k], std, device);
+    conv
 }
 
 fn bn(c: usize, device: &Device) -> BatchNorm {
@@ -66,28 +75,35 @@ pub struct ResidualBlock {
 }
 
 impl ResidualBlock {
-    fn new(kind: BlockKind, c_in: usize, width: usize, stride: usize, device: &Device) -> Self {
+    fn new(
+        kind: BlockKind,
+        c_in: usize,
+        width: usize,
+        stride: usize,
+        rng: &mut InitRng,
+        device: &Device,
+    ) -> Self {
         let c_out = width * kind.expansion();
         let downsample = (stride != 1 || c_in != c_out).then(|| Downsample {
-            conv: conv(c_in, c_out, 1, stride, device),
+            conv: conv(c_in, c_out, 1, stride, rng, device),
             bn: bn(c_out, device),
         });
         match kind {
             BlockKind::Basic => Self {
-                conv1: conv(c_in, width, 3, stride, device),
+                conv1: conv(c_in, width, 3, stride, rng, device),
                 bn1: bn(width, device),
-                conv2: conv(width, width, 3, 1, device),
+                conv2: conv(width, width, 3, 1, rng, device),
                 bn2: bn(width, device),
                 conv3: None,
                 bn3: None,
                 downsample,
             },
             BlockKind::Bottleneck => Self {
-                conv1: conv(c_in, width, 1, 1, device),
+                conv1: conv(c_in, width, 1, 1, rng, device),
                 bn1: bn(width, device),
-                conv2: conv(width, width, 3, stride, device),
+                conv2: conv(width, width, 3, stride, rng, device),
                 bn2: bn(width, device),
-                conv3: Some(conv(width, c_out, 1, 1, device)),
+                conv3: Some(conv(width, c_out, 1, 1, rng, device)),
                 bn3: Some(bn(c_out, device)),
                 downsample,
             },
@@ -139,8 +155,8 @@ pub struct ResNetTrunk {
 }
 
 impl TrunkConfig {
-    /// Builds the trunk with freshly initialised weights.
-    pub fn init(&self, device: &Device) -> ResNetTrunk {
+    /// Builds the trunk with weights drawn from `rng`.
+    pub fn init_with(&self, rng: &mut InitRng, device: &Device) -> ResNetTrunk {
         let w = self.base_width;
         let mut c_in = w;
         let mut stage = |blocks: usize, width: usize, stride: usize| {
@@ -151,6 +167,7 @@ impl TrunkConfig {
                         c_in,
                         width,
                         if i == 0 { stride } else { 1 },
+                        rng,
                         device,
                     );
                     c_in = width * self.block.expansion();
@@ -163,7 +180,7 @@ impl TrunkConfig {
         let layer3 = stage(self.blocks[2], 4 * w, 2);
         let layer4 = stage(self.blocks[3], 8 * w, 2);
         ResNetTrunk {
-            conv1: conv(3, w, 7, 2, device),
+            conv1: conv(3, w, 7, 2, rng, device),
             bn1: bn(w, device),
             maxpool: MaxPool2dConfig::new([3, 3])
                 .with_strides([2, 2])
@@ -174,6 +191,13 @@ impl TrunkConfig {
             layer3,
             layer4,
         }
+    }
+}
+
+impl TrunkConfig {
+    /// Builds the trunk with weights from seed 0.
+    pub fn init(&self, device: &Device) -> ResNetTrunk {
+        self.init_with(&mut InitRng::new(0), device)
     }
 }
 

@@ -12,6 +12,8 @@ use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, PaddingConfig2d};
 use burn::prelude::*;
+
+use crate::init::InitRng;
 use burn::tensor::activation::relu;
 
 /// Initialiser pair of the paper's heads: normal kernels, constant biases.
@@ -34,14 +36,19 @@ pub struct LandmarkDetector {
     pub reg: Conv2d,
 }
 
-fn head_conv(c_in: usize, c_out: usize, k: usize, init: HeadInit, device: &Device) -> Conv2d {
+fn head_conv(
+    c_in: usize,
+    c_out: usize,
+    k: usize,
+    init: HeadInit,
+    rng: &mut InitRng,
+    device: &Device,
+) -> Conv2d {
     let mut conv = Conv2dConfig::new([c_in, c_out], [k, k])
         .with_padding(PaddingConfig2d::Valid)
-        .with_initializer(Initializer::Normal {
-            mean: 0.0,
-            std: init.std,
-        })
+        .with_initializer(Initializer::Zeros)
         .init(device);
+    conv.weight = rng.normal([c_out, c_in, k, k], init.std, device);
     // A new trainable parameter (mapping the old one's value would leave it without
     // `require_grad`, silently frozen).
     conv.bias = Some(Param::from_tensor(Tensor::full([c_out], init.bias, device)));
@@ -55,12 +62,13 @@ impl LandmarkDetector {
         filters: usize,
         n_landmarks: usize,
         init: HeadInit,
+        rng: &mut InitRng,
         device: &Device,
     ) -> Self {
         Self {
-            inter: head_conv(c4, filters, 3, init, device),
-            cls: head_conv(filters, n_landmarks + 1, 1, init, device),
-            reg: head_conv(filters, 2, 1, init, device),
+            inter: head_conv(c4, filters, 3, init, rng, device),
+            cls: head_conv(filters, n_landmarks + 1, 1, init, rng, device),
+            reg: head_conv(filters, 2, 1, init, rng, device),
         }
     }
 

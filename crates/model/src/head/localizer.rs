@@ -16,6 +16,7 @@ use burn::prelude::*;
 use burn::tensor::activation::relu;
 
 use super::landmarks::HeadInit;
+use crate::init::InitRng;
 
 /// Garment localizer head.
 #[derive(Module, Debug)]
@@ -30,13 +31,18 @@ pub struct GarmentLocalizer {
     pub reg: Linear,
 }
 
-fn head_linear(d_in: usize, d_out: usize, init: HeadInit, device: &Device) -> Linear {
+fn head_linear(
+    d_in: usize,
+    d_out: usize,
+    init: HeadInit,
+    rng: &mut InitRng,
+    device: &Device,
+) -> Linear {
     let mut linear = LinearConfig::new(d_in, d_out)
-        .with_initializer(Initializer::Normal {
-            mean: 0.0,
-            std: init.std,
-        })
+        .with_initializer(Initializer::Zeros)
         .init(device);
+    // burn's Linear stores its weight as [d_in, d_out].
+    linear.weight = rng.normal([d_in, d_out], init.std, device);
     // A new trainable parameter (see `landmarks::head_conv`).
     linear.bias = Some(Param::from_tensor(Tensor::full([d_out], init.bias, device)));
     linear
@@ -49,13 +55,14 @@ impl GarmentLocalizer {
         hidden: usize,
         n_garments: usize,
         init: HeadInit,
+        rng: &mut InitRng,
         device: &Device,
     ) -> Self {
         Self {
-            inter: head_linear(d_in, hidden, init, device),
+            inter: head_linear(d_in, hidden, init, rng, device),
             bn: BatchNormConfig::new(hidden).init(device),
-            cls: head_linear(hidden, n_garments, init, device),
-            reg: head_linear(hidden, 4, init, device),
+            cls: head_linear(hidden, n_garments, init, rng, device),
+            reg: head_linear(hidden, 4, init, rng, device),
         }
     }
 

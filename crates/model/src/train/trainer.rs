@@ -288,8 +288,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
 
     let device = options.device.clone();
     let ad_device = device.clone().autodiff();
-    ad_device.seed(config.seed);
-    let mut model = config.model.init(&ad_device);
+    let mut model = config.model.init_seeded(config.seed, &ad_device);
     if let Some(path) = &config.pretrained {
         crate::weights::load_torchvision_trunk(&mut model.trunk, Path::new(path))?;
     }
