@@ -13,6 +13,7 @@ use burn::nn::conv::Conv2d;
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
+use crate::conv;
 use crate::model::{GarmNet, GarmNetOutput};
 use crate::trunk::{ResNetTrunk, ResidualBlock, TrunkFeatures};
 
@@ -71,13 +72,13 @@ fn fuse_block(b: &ResidualBlock) -> FusedBlock {
 impl FusedBlock {
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let identity = match &self.downsample {
-            Some(d) => d.forward(x.clone()),
+            Some(d) => conv::forward(d, x.clone()),
             None => x.clone(),
         };
-        let y = relu(self.conv1.forward(x));
-        let y = self.conv2.forward(y);
+        let y = relu(conv::forward(&self.conv1, x));
+        let y = conv::forward(&self.conv2, y);
         let y = match &self.conv3 {
-            Some(c3) => c3.forward(relu(y)),
+            Some(c3) => conv::forward(c3, relu(y)),
             None => y,
         };
         relu(y + identity)
@@ -103,7 +104,7 @@ impl FusedTrunk {
 
     /// Same as [`ResNetTrunk::forward`] in inference mode.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self.maxpool.forward(relu(self.conv1.forward(x)));
+        let mut x = self.maxpool.forward(relu(conv::forward(&self.conv1, x)));
         for b in &self.blocks3 {
             x = b.forward(x);
         }

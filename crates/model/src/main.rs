@@ -17,6 +17,12 @@ use garm_model::train::validate::{
 use garm_model::train::{Ablation, TrainConfig, TrainOptions, train};
 use garm_model::{GarmNetConfig, TrunkConfig};
 
+/// Large tensors are reused across training steps instead of being mapped and cleared by
+/// the kernel every time (see `garm_model::alloc`).
+#[global_allocator]
+static ALLOC: garm_model::alloc::BlockCache =
+    garm_model::alloc::BlockCache::new(garm_model::alloc::DEFAULT_BUDGET);
+
 /// GarmNet: garment class, box and landmarks from one top-view image.
 #[derive(Parser, Debug)]
 #[command(version, about, long_about = None)]
@@ -132,7 +138,17 @@ enum Command {
         /// Take the model from a training config instead of --trunk/--width/--size.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// CPU convolution: this crate's im2col + gemm kernels, or burn-flex's own (to
+        /// measure the difference).
+        #[arg(long, value_enum, default_value_t = ConvArg::Garm)]
+        conv: ConvArg,
     },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ConvArg {
+    Garm,
+    Burn,
 }
 
 #[derive(Subcommand, Debug)]
@@ -167,6 +183,12 @@ enum BenchWhat {
 
 fn main() {
     restore_default_sigpipe();
+    if let Some(mb) = std::env::var("GARM_ALLOC_CACHE_MB")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok())
+    {
+        ALLOC.set_budget(mb << 20);
+    }
     if let Err(err) = run(Cli::parse()) {
         eprintln!("error: {err}");
         for cause in err.chain().skip(1) {
@@ -340,7 +362,12 @@ fn run(cli: Cli) -> Result<()> {
             iters,
             bridge,
             config,
+            conv,
         } => {
+            garm_model::conv::set_impl(match conv {
+                ConvArg::Garm => garm_model::conv::ConvImpl::Garm,
+                ConvArg::Burn => garm_model::conv::ConvImpl::Burn,
+            });
             let model = match config {
                 Some(path) => TrainConfig::from_file(&path)?.model.with_bridge(bridge),
                 None => {
@@ -362,6 +389,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             println!("backend={}", backend::describe(&device));
             println!("threads={}", rayon::current_num_threads());
+            println!("conv={conv:?}");
             println!(
                 "trunk={:?}{:?}x{} size={} batch={} bridge={}",
                 model.trunk.block,
@@ -378,6 +406,9 @@ fn run(cli: Cli) -> Result<()> {
             for (k, v) in lines {
                 println!("{k}={v}");
             }
+            let stats = ALLOC.stats();
+            println!("alloc_cache_hits={}", stats.hits);
+            println!("alloc_cache_misses={}", stats.misses);
             Ok(())
         }
     }

@@ -19,6 +19,7 @@ use burn::tensor::activation::relu;
 
 use crate::config::{BlockKind, TrunkConfig};
 use crate::init::InitRng;
+use crate::{conv, norm};
 
 fn conv(
     c_in: usize,
@@ -113,13 +114,13 @@ impl ResidualBlock {
     /// `[batch, c_in, h, w]` -> `[batch, c_out, h/stride, w/stride]`.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let identity = match &self.downsample {
-            Some(d) => d.bn.forward(d.conv.forward(x.clone())),
+            Some(d) => norm::forward(&d.bn, conv::forward(&d.conv, x.clone())),
             None => x.clone(),
         };
-        let y = relu(self.bn1.forward(self.conv1.forward(x)));
-        let y = self.bn2.forward(self.conv2.forward(y));
+        let y = relu(norm::forward(&self.bn1, conv::forward(&self.conv1, x)));
+        let y = norm::forward(&self.bn2, conv::forward(&self.conv2, y));
         let y = match (&self.conv3, &self.bn3) {
-            (Some(c3), Some(b3)) => b3.forward(c3.forward(relu(y))),
+            (Some(c3), Some(b3)) => norm::forward(b3, conv::forward(c3, relu(y))),
             _ => y,
         };
         relu(y + identity)
@@ -204,9 +205,10 @@ impl TrunkConfig {
 impl ResNetTrunk {
     /// `[batch, 3, S, S]` -> `conv4_x` map and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self
-            .maxpool
-            .forward(relu(self.bn1.forward(self.conv1.forward(x))));
+        let mut x = self.maxpool.forward(relu(norm::forward(
+            &self.bn1,
+            conv::forward(&self.conv1, x),
+        )));
         for block in self.layer1.iter().chain(&self.layer2).chain(&self.layer3) {
             x = block.forward(x);
         }

@@ -13,6 +13,7 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, PaddingConfig2d};
 use burn::prelude::*;
 
+use crate::conv;
 use crate::init::InitRng;
 use burn::tensor::activation::relu;
 
@@ -74,7 +75,10 @@ impl LandmarkDetector {
 
     /// `conv4_x` -> `(class_logits, offsets_box)`.
     pub fn forward(&self, conv4: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
-        let h = relu(self.inter.forward(conv4));
-        (self.cls.forward(h.clone()), self.reg.forward(h))
+        let h = relu(conv::forward(&self.inter, conv4));
+        (
+            conv::forward(&self.cls, h.clone()),
+            conv::forward(&self.reg, h),
+        )
     }
 }

@@ -1,0 +1,194 @@
+//! The convolution as a burn backend extension: [`kernels`](super::kernels) on the flex
+//! CPU backend, and a hand-written backward pass on burn's autodiff decorator.
+//!
+//! Any other backend (a GPU) keeps burn's own `conv2d`; [`super::conv2d`] only routes
+//! flex devices here.
+
+use burn::backend::autodiff::NodeId;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::backend::flex::{FlexTensor, Layout};
+use burn::backend::ops::{ConvOptions, ModuleOps};
+use burn::backend::tensor::FloatTensor;
+use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
+use burn::tensor::{Bytes, DType, Shape};
+
+use super::kernels::{self, ConvShape};
+
+/// Stride and zero padding of a convolution (groups 1, dilation 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ConvGeom {
+    /// `[vertical, horizontal]`.
+    pub stride: [usize; 2],
+    /// `[top, bottom, left, right]`.
+    pub pad: [usize; 4],
+}
+
+impl ConvGeom {
+    /// The same geometry as burn's options.
+    pub fn options(&self) -> ConvOptions<2> {
+        let [t, b, l, r] = self.pad;
+        ConvOptions::new_with_padding(self.stride, [(t, b), (l, r)], [1, 1], 1)
+    }
+
+    /// The kernel geometry of `x [n, ci, h, w]` convolved with `weight [co, ci, kh, kw]`.
+    pub fn shape(&self, x: &Shape, weight: &Shape) -> ConvShape {
+        ConvShape {
+            n: x[0],
+            ci: x[1],
+            h: x[2],
+            w: x[3],
+            co: weight[0],
+            kh: weight[2],
+            kw: weight[3],
+            stride: self.stride,
+            pad: self.pad,
+        }
+    }
+}
+
+/// The convolution and its two gradients as backend operations. The default bodies are
+/// burn's own (any backend); flex overrides them with [`kernels`], autodiff overrides the
+/// forward to record the backward pass.
+#[backend_extension(Flex, Autodiff)]
+pub trait GarmConvOps: Backend {
+    /// `x [n, ci, h, w]` * `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
+    fn garm_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        Self::conv2d(x, weight, None, geom.options())
+    }
+
+    /// The gradient with respect to `x` (only its shape is read) of `<grad, conv(x, weight)>`.
+    fn garm_conv2d_x_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_x_backward(x, weight, grad, geom.options())
+    }
+
+    /// The gradient with respect to `weight` of `<grad, conv(x, weight)>`.
+    fn garm_conv2d_weight_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        Self::conv2d_weight_backward(x, weight, grad, geom.options())
+    }
+}
+
+fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
+    FlexTensor::new(
+        Bytes::from_elems(values),
+        Layout::contiguous(Shape::from(dims.to_vec())),
+        DType::F32,
+    )
+}
+
+fn all_f32(tensors: &[&FlexTensor]) -> bool {
+    tensors.iter().all(|t| t.dtype() == DType::F32)
+}
+
+impl GarmConvOps for Flex {
+    fn garm_conv2d(x: FlexTensor, weight: FlexTensor, geom: ConvGeom) -> FlexTensor {
+        let s = geom.shape(&x.shape(), &weight.shape());
+        if !all_f32(&[&x, &weight]) || !s.is_valid() || weight.shape()[1] != s.ci {
+            return Self::conv2d(x, weight, None, geom.options());
+        }
+        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
+        let y = kernels::forward(&s, x.storage::<f32>(), weight.storage::<f32>());
+        flex_f32(y, [s.n, s.co, s.oh(), s.ow()])
+    }
+
+    fn garm_conv2d_x_backward(
+        x: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        geom: ConvGeom,
+    ) -> FlexTensor {
+        let s = geom.shape(&x.shape(), &weight.shape());
+        if !all_f32(&[&x, &weight, &grad]) || !s.is_valid() {
+            return Self::conv2d_x_backward(x, weight, grad, geom.options());
+        }
+        let (weight, grad) = (weight.to_contiguous(), grad.to_contiguous());
+        let dx = kernels::backward_input(&s, weight.storage::<f32>(), grad.storage::<f32>());
+        flex_f32(dx, [s.n, s.ci, s.h, s.w])
+    }
+
+    fn garm_conv2d_weight_backward(
+        x: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        geom: ConvGeom,
+    ) -> FlexTensor {
+        let s = geom.shape(&x.shape(), &weight.shape());
+        if !all_f32(&[&x, &weight, &grad]) || !s.is_valid() {
+            return Self::conv2d_weight_backward(x, weight, grad, geom.options());
+        }
+        let (x, grad) = (x.to_contiguous(), grad.to_contiguous());
+        let dw = kernels::backward_weight(&s, x.storage::<f32>(), grad.storage::<f32>());
+        flex_f32(dw, [s.co, s.ci, s.kh, s.kw])
+    }
+}
+
+/// The backward step recorded by [`GarmConvOps::garm_conv2d`] on autodiff.
+#[derive(Debug)]
+struct GarmConvBackward;
+
+impl<B: Backend + GarmConvOps> Backward<B, 2> for GarmConvBackward {
+    type State = (NodeId, NodeId, ConvGeom);
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 2>,
+        grads: &mut Gradients,
+        checkpointer: &mut Checkpointer,
+    ) {
+        let [node_x, node_weight] = ops.parents;
+        let grad = grads.consume::<B>(&ops.node);
+        let (x_state, weight_state, geom) = ops.state;
+        let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
+        let weight = checkpointer.retrieve_node_output::<FloatTensor<B>>(weight_state);
+        if let Some(node) = node_x {
+            let dx = B::garm_conv2d_x_backward(x.clone(), weight.clone(), grad.clone(), geom);
+            grads.register::<B>(node.id, dx);
+        }
+        if let Some(node) = node_weight {
+            let dw = B::garm_conv2d_weight_backward(x, weight, grad, geom);
+            grads.register::<B>(node.id, dw);
+        }
+    }
+}
+
+impl<B: Backend + GarmConvOps, C: CheckpointStrategy> GarmConvOps for Autodiff<B, C> {
+    fn garm_conv2d(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        match GarmConvBackward
+            .prepare::<C>([x.node(), weight.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let x_state = prep.checkpoint(&x);
+                let weight_state = prep.checkpoint(&weight);
+                let y = B::garm_conv2d(x.into_primitive(), weight.into_primitive(), geom);
+                prep.finish((x_state, weight_state, geom), y)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::garm_conv2d(
+                x.into_primitive(),
+                weight.into_primitive(),
+                geom,
+            )),
+        }
+    }
+}

@@ -1,0 +1,626 @@
+//! CPU convolution kernels on plain `f32` slices: forward, input gradient and weight
+//! gradient of a 2-D convolution (NCHW, groups 1, dilation 1), as im2col + gemm.
+//!
+//! burn-flex computes the weight gradient of a convolution as another convolution whose
+//! kernel is the output gradient (a 56x56 "kernel" for ResNet's first stage), which turns
+//! into thousands of narrow matrix-vector products. Here every pass is one wide matrix
+//! product per image:
+//!
+//! ```text
+//! forward      out[n]  [co, P]  = W [co, K] · col(x[n]) [K, P]
+//! input grad   dcol    [K, P]   = Wᵀ [K, co] · dy[n] [co, P]      then col2im(dcol) -> dx[n]
+//! weight grad  dW      [co, K]  = Σₙ dy[n] [co, P] · col(x[n])ᵀ [P, K]
+//! ```
+//!
+//! with `K = ci·kh·kw` and `P = oh·ow`. A 1x1 stride-1 convolution without padding skips
+//! im2col: `col(x[n])` is `x[n]` itself.
+//!
+//! # Determinism
+//!
+//! Images are independent in the forward pass and the input gradient, so they run in
+//! parallel freely. The weight gradient sums over images: the batch is cut into
+//! [`weight_grad_chunks`] contiguous chunks, a number that depends on the batch size only,
+//! each chunk accumulates its own partial sum in image order, and the partials are added in
+//! chunk order. The result is therefore the same bits whatever the number of threads.
+
+use rayon::prelude::*;
+
+/// Geometry of one 2-D convolution (groups 1, dilation 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ConvShape {
+    /// Batch size.
+    pub n: usize,
+    /// Input channels.
+    pub ci: usize,
+    /// Input height (px).
+    pub h: usize,
+    /// Input width (px).
+    pub w: usize,
+    /// Output channels.
+    pub co: usize,
+    /// Kernel height.
+    pub kh: usize,
+    /// Kernel width.
+    pub kw: usize,
+    /// Stride `[vertical, horizontal]`.
+    pub stride: [usize; 2],
+    /// Zero padding `[top, bottom, left, right]`.
+    pub pad: [usize; 4],
+}
+
+impl ConvShape {
+    /// Output height.
+    pub fn oh(&self) -> usize {
+        (self.h + self.pad[0] + self.pad[1] - self.kh) / self.stride[0] + 1
+    }
+
+    /// Output width.
+    pub fn ow(&self) -> usize {
+        (self.w + self.pad[2] + self.pad[3] - self.kw) / self.stride[1] + 1
+    }
+
+    /// Rows of the im2col matrix: `ci·kh·kw`.
+    pub fn k(&self) -> usize {
+        self.ci * self.kh * self.kw
+    }
+
+    /// Output pixels per channel: `oh·ow`.
+    pub fn p(&self) -> usize {
+        self.oh() * self.ow()
+    }
+
+    /// Whether `col(x[n])` is `x[n]` itself (1x1, stride 1, no padding).
+    pub fn is_pointwise(&self) -> bool {
+        self.kh == 1 && self.kw == 1 && self.stride == [1, 1] && self.pad == [0; 4]
+    }
+
+    /// Whether the geometry is valid (non-empty, kernel fits the padded input).
+    pub fn is_valid(&self) -> bool {
+        self.n > 0
+            && self.ci > 0
+            && self.co > 0
+            && self.kh > 0
+            && self.kw > 0
+            && self.stride[0] > 0
+            && self.stride[1] > 0
+            && self.h + self.pad[0] + self.pad[1] >= self.kh
+            && self.w + self.pad[2] + self.pad[3] >= self.kw
+    }
+
+    fn x_len(&self) -> usize {
+        self.ci * self.h * self.w
+    }
+
+    fn y_len(&self) -> usize {
+        self.co * self.p()
+    }
+}
+
+/// Number of partial sums of the weight gradient for a batch of `n` images (a function of
+/// `n` alone, so that the summation order never depends on the thread count).
+pub fn weight_grad_chunks(n: usize) -> usize {
+    n.clamp(1, 8)
+}
+
+/// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]` with explicit row/column strides.
+///
+/// Strides are in elements: `(row stride, column stride)`.
+#[allow(clippy::too_many_arguments)]
+fn gemm(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    dst_rs: usize,
+    accumulate: bool,
+    lhs: &[f32],
+    (lhs_rs, lhs_cs): (usize, usize),
+    rhs: &[f32],
+    (rhs_rs, rhs_cs): (usize, usize),
+    parallel: bool,
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    assert!(dst.len() >= (m - 1) * dst_rs + n, "gemm: dst too short");
+    if k > 0 {
+        assert!(
+            lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
+            "gemm: lhs too short"
+        );
+        assert!(
+            rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
+            "gemm: rhs too short"
+        );
+    }
+    let parallelism = if parallel {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
+    // SAFETY: the asserts above check that every element the strides address lies inside
+    // its slice; `dst` is borrowed mutably, so it aliases neither input.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            dst_rs as isize,
+            accumulate,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            // dst = alpha·dst + beta·lhs·rhs (alpha is read only when accumulating).
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            parallelism,
+        );
+    }
+}
+
+/// The valid output columns `[lo, hi)` of kernel column `kx` for one input row: those
+/// `ox` with `0 <= ox·s + kx - pad < w`.
+fn valid_range(out: usize, s: usize, k_off: usize, pad: usize, w: usize) -> (usize, usize) {
+    // ox·s + k_off >= pad  <=>  ox >= ceil((pad - k_off) / s)
+    let lo = if k_off >= pad {
+        0
+    } else {
+        (pad - k_off).div_ceil(s)
+    };
+    // ox·s + k_off - pad <= w - 1  <=>  ox <= (w - 1 + pad - k_off) / s
+    let hi = if w + pad > k_off {
+        ((w - 1 + pad - k_off) / s + 1).min(out)
+    } else {
+        0
+    };
+    (lo.min(hi), hi)
+}
+
+/// im2col of one image: `x [ci, h, w]` -> `col [K, P]`, row `(c·kh + ky)·kw + kx`, column
+/// `oy·ow + ox` (the layout of a `[co, ci, kh, kw]` weight read as `[co, K]`).
+fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32]) {
+    let (oh, ow) = (s.oh(), s.ow());
+    let [sh, sw] = s.stride;
+    let [pt, _, pl, _] = s.pad;
+    for c in 0..s.ci {
+        let plane = &x[c * s.h * s.w..(c + 1) * s.h * s.w];
+        for ky in 0..s.kh {
+            for kx in 0..s.kw {
+                let row = (c * s.kh + ky) * s.kw + kx;
+                let dst = &mut col[row * oh * ow..(row + 1) * oh * ow];
+                let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
+                for oy in 0..oh {
+                    let out_row = &mut dst[oy * ow..(oy + 1) * ow];
+                    let iy = (oy * sh + ky) as isize - pt as isize;
+                    if iy < 0 || iy >= s.h as isize || lo >= hi {
+                        out_row.fill(0.0);
+                        continue;
+                    }
+                    let src = &plane[iy as usize * s.w..(iy as usize + 1) * s.w];
+                    out_row[..lo].fill(0.0);
+                    out_row[hi..].fill(0.0);
+                    let ix0 = lo * sw + kx - pl;
+                    if sw == 1 {
+                        out_row[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
+                    } else {
+                        for (o, v) in out_row[lo..hi]
+                            .iter_mut()
+                            .zip(src[ix0..].iter().step_by(sw))
+                        {
+                            *o = *v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// col2im of one image, the adjoint of [`im2col`]: adds `col [K, P]` into `dx [ci, h, w]`
+/// (which the caller zeroes).
+fn col2im(s: &ConvShape, col: &[f32], dx: &mut [f32]) {
+    let (oh, ow) = (s.oh(), s.ow());
+    let [sh, sw] = s.stride;
+    let [pt, _, pl, _] = s.pad;
+    for c in 0..s.ci {
+        let plane = &mut dx[c * s.h * s.w..(c + 1) * s.h * s.w];
+        for ky in 0..s.kh {
+            for kx in 0..s.kw {
+                let row = (c * s.kh + ky) * s.kw + kx;
+                let src = &col[row * oh * ow..(row + 1) * oh * ow];
+                let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
+                if lo >= hi {
+                    continue;
+                }
+                for oy in 0..oh {
+                    let iy = (oy * sh + ky) as isize - pt as isize;
+                    if iy < 0 || iy >= s.h as isize {
+                        continue;
+                    }
+                    let dst = &mut plane[iy as usize * s.w..(iy as usize + 1) * s.w];
+                    let ix0 = lo * sw + kx - pl;
+                    let from = &src[oy * ow + lo..oy * ow + hi];
+                    if sw == 1 {
+                        for (d, v) in dst[ix0..ix0 + (hi - lo)].iter_mut().zip(from) {
+                            *d += *v;
+                        }
+                    } else {
+                        for (d, v) in dst[ix0..].iter_mut().step_by(sw).zip(from) {
+                            *d += *v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Whether to parallelise inside each matrix product (one image) instead of across images.
+fn parallel_inside(n: usize) -> bool {
+    n == 1
+}
+
+/// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
+pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
+    assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
+    let (k, p) = (s.k(), s.p());
+    let mut y = vec![0f32; s.n * s.y_len()];
+    let inside = parallel_inside(s.n);
+    let one = |(x_img, y_img): (&[f32], &mut [f32]), col: &mut Vec<f32>| {
+        if s.is_pointwise() {
+            gemm(
+                s.co,
+                p,
+                k,
+                y_img,
+                p,
+                false,
+                weight,
+                (k, 1),
+                x_img,
+                (p, 1),
+                inside,
+            );
+        } else {
+            im2col(s, x_img, col);
+            gemm(
+                s.co,
+                p,
+                k,
+                y_img,
+                p,
+                false,
+                weight,
+                (k, 1),
+                col,
+                (p, 1),
+                inside,
+            );
+        }
+    };
+    let col_len = if s.is_pointwise() { 0 } else { k * p };
+    x.par_chunks(s.x_len())
+        .zip(y.par_chunks_mut(s.y_len()))
+        .for_each_init(|| vec![0f32; col_len], |col, pair| one(pair, col));
+    y
+}
+
+/// Input gradient: `weight [co, ci, kh, kw]`, `dy [n, co, oh, ow]` -> `dx [n, ci, h, w]`.
+pub fn backward_input(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
+    assert_eq!(weight.len(), s.co * s.k(), "conv input grad: weight length");
+    assert_eq!(
+        dy.len(),
+        s.n * s.y_len(),
+        "conv input grad: output grad length"
+    );
+    let (k, p) = (s.k(), s.p());
+    let mut dx = vec![0f32; s.n * s.x_len()];
+    let inside = parallel_inside(s.n);
+    // Wᵀ [K, co]: element (r, o) of Wᵀ is weight[o·K + r], so row stride 1, column stride K.
+    let one = |(dy_img, dx_img): (&[f32], &mut [f32]), dcol: &mut Vec<f32>| {
+        if s.is_pointwise() {
+            gemm(
+                k,
+                p,
+                s.co,
+                dx_img,
+                p,
+                false,
+                weight,
+                (1, k),
+                dy_img,
+                (p, 1),
+                inside,
+            );
+        } else {
+            gemm(
+                k,
+                p,
+                s.co,
+                dcol,
+                p,
+                false,
+                weight,
+                (1, k),
+                dy_img,
+                (p, 1),
+                inside,
+            );
+            col2im(s, dcol, dx_img);
+        }
+    };
+    let col_len = if s.is_pointwise() { 0 } else { k * p };
+    dy.par_chunks(s.y_len())
+        .zip(dx.par_chunks_mut(s.x_len()))
+        .for_each_init(|| vec![0f32; col_len], |dcol, pair| one(pair, dcol));
+    dx
+}
+
+/// Weight gradient: `x [n, ci, h, w]`, `dy [n, co, oh, ow]` -> `dweight [co, ci, kh, kw]`.
+pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
+    assert_eq!(x.len(), s.n * s.x_len(), "conv weight grad: input length");
+    assert_eq!(
+        dy.len(),
+        s.n * s.y_len(),
+        "conv weight grad: output grad length"
+    );
+    let (k, p) = (s.k(), s.p());
+    let chunks = weight_grad_chunks(s.n);
+    let inside = parallel_inside(s.n);
+    let partial = |chunk: usize| {
+        let (first, last) = (chunk * s.n / chunks, (chunk + 1) * s.n / chunks);
+        let mut dw = vec![0f32; s.co * k];
+        let mut col = vec![0f32; if s.is_pointwise() { 0 } else { k * p }];
+        for img in first..last {
+            let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
+            let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
+            // col(x)ᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1, column stride P.
+            let col_t: &[f32] = if s.is_pointwise() {
+                x_img
+            } else {
+                im2col(s, x_img, &mut col);
+                &col
+            };
+            gemm(
+                s.co,
+                k,
+                p,
+                &mut dw,
+                k,
+                img > first,
+                dy_img,
+                (p, 1),
+                col_t,
+                (1, p),
+                inside,
+            );
+        }
+        dw
+    };
+    let partials: Vec<Vec<f32>> = (0..chunks).into_par_iter().map(partial).collect();
+    let mut iter = partials.into_iter();
+    let mut dw = iter.next().expect("at least one chunk");
+    for part in iter {
+        for (d, v) in dw.iter_mut().zip(&part) {
+            *d += *v;
+        }
+    }
+    dw
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The textbook definition, in f64:
+    /// `y[n, o, oy, ox] = Σ_{c, ky, kx} w[o, c, ky, kx] · x[n, c, oy·sh + ky - pt, ox·sw + kx - pl]`
+    /// with out-of-range input pixels read as zero.
+    fn direct(s: &ConvShape, x: &[f32], w: &[f32]) -> Vec<f64> {
+        let (oh, ow) = (s.oh(), s.ow());
+        let mut y = vec![0f64; s.n * s.co * oh * ow];
+        for n in 0..s.n {
+            for o in 0..s.co {
+                for oy in 0..oh {
+                    for ox in 0..ow {
+                        let mut acc = 0f64;
+                        for c in 0..s.ci {
+                            for ky in 0..s.kh {
+                                for kx in 0..s.kw {
+                                    let iy = (oy * s.stride[0] + ky) as isize - s.pad[0] as isize;
+                                    let ix = (ox * s.stride[1] + kx) as isize - s.pad[2] as isize;
+                                    if iy < 0 || ix < 0 || iy >= s.h as isize || ix >= s.w as isize
+                                    {
+                                        continue;
+                                    }
+                                    let xv =
+                                        x[((n * s.ci + c) * s.h + iy as usize) * s.w + ix as usize];
+                                    let wv = w[((o * s.ci + c) * s.kh + ky) * s.kw + kx];
+                                    acc += xv as f64 * wv as f64;
+                                }
+                            }
+                        }
+                        y[((n * s.co + o) * oh + oy) * ow + ox] = acc;
+                    }
+                }
+            }
+        }
+        y
+    }
+
+    fn random(len: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+        (0..len).map(|_| rng.random_range(-1.0..1.0)).collect()
+    }
+
+    fn dot(a: &[f32], b: &[f64]) -> f64 {
+        a.iter().zip(b).map(|(x, y)| *x as f64 * y).sum()
+    }
+
+    /// The shapes GarmNet uses (3x3 stride 1 and 2, 1x1 stride 1 and 2, the 7x7 stem, the
+    /// head's valid 3x3) plus odd sizes and asymmetric padding.
+    fn shapes() -> Vec<ConvShape> {
+        let c = |n, ci, h, w, co, k: usize, stride: usize, pad: [usize; 4]| ConvShape {
+            n,
+            ci,
+            h,
+            w,
+            co,
+            kh: k,
+            kw: k,
+            stride: [stride, stride],
+            pad,
+        };
+        vec![
+            c(2, 3, 7, 7, 4, 3, 1, [1; 4]),
+            c(3, 5, 8, 6, 2, 3, 2, [1; 4]),
+            c(2, 4, 5, 5, 3, 1, 1, [0; 4]),
+            c(2, 4, 9, 7, 6, 1, 2, [0; 4]),
+            c(1, 3, 13, 11, 2, 7, 2, [3; 4]),
+            c(2, 3, 6, 6, 5, 3, 1, [0; 4]),
+            c(1, 2, 5, 6, 3, 3, 1, [0, 2, 1, 0]),
+            c(9, 2, 4, 4, 3, 3, 1, [1; 4]),
+            ConvShape {
+                kh: 3,
+                kw: 1,
+                stride: [2, 1],
+                ..c(2, 2, 7, 5, 3, 1, 1, [1, 1, 0, 0])
+            },
+        ]
+    }
+
+    #[test]
+    fn forward_matches_the_direct_definition() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for s in shapes() {
+            assert!(s.is_valid());
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let got = forward(&s, &x, &w);
+            let want = direct(&s, &x, &w);
+            assert_eq!(got.len(), want.len(), "{s:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!((*g as f64 - w).abs() < 1e-4, "{s:?}: {g} vs {w}");
+            }
+        }
+    }
+
+    /// The gradients are checked by the adjoint identities of the linear map
+    /// `y = conv(x, w)`: for any `g`, `<g, conv(x, w)> = <dx(g), x> = <dw(g), w>`, where
+    /// `dx(g)` and `dw(g)` are the input and weight gradients of `<g, y>`. Both sides are
+    /// computed independently (the left one with the f64 direct convolution).
+    #[test]
+    fn gradients_satisfy_the_adjoint_identities() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for s in shapes() {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let g = random(s.n * s.y_len(), &mut rng);
+            let y = direct(&s, &x, &w);
+            let lhs = dot(&g, &y);
+            let dx = backward_input(&s, &w, &g);
+            let dw = backward_weight(&s, &x, &g);
+            let x64: Vec<f64> = x.iter().map(|v| *v as f64).collect();
+            let w64: Vec<f64> = w.iter().map(|v| *v as f64).collect();
+            let via_x = dot(&dx, &x64);
+            let via_w = dot(&dw, &w64);
+            let tol = 1e-4 * (1.0 + lhs.abs());
+            assert!((lhs - via_x).abs() < tol, "{s:?}: dx {via_x} vs {lhs}");
+            assert!((lhs - via_w).abs() < tol, "{s:?}: dw {via_w} vs {lhs}");
+        }
+    }
+
+    /// Element-wise: the weight gradient of `Σ y` at `w[o, c, ky, kx]` is the sum over
+    /// images and output pixels of the input pixel that tap reads; with an input of all ones
+    /// and no padding that is `n·oh·ow` for every tap (here 2·3·3 = 18).
+    #[test]
+    fn weight_gradient_of_a_sum_over_ones_counts_the_taps() {
+        let s = ConvShape {
+            n: 2,
+            ci: 2,
+            h: 5,
+            w: 5,
+            co: 3,
+            kh: 3,
+            kw: 3,
+            stride: [1, 1],
+            pad: [0; 4],
+        };
+        let x = vec![1f32; s.n * s.x_len()];
+        let g = vec![1f32; s.n * s.y_len()];
+        let dw = backward_weight(&s, &x, &g);
+        assert!(dw.iter().all(|v| *v == 18.0), "{dw:?}");
+        // And the input gradient of Σ y with all-ones weights counts, per input pixel, the
+        // output pixels that read it times co·1: the centre pixel (2, 2) is read by all 9
+        // output pixels, so 9·3 = 27; the corner (0, 0) by one, so 3.
+        let w = vec![1f32; s.co * s.k()];
+        let dx = backward_input(&s, &w, &g);
+        assert_eq!(dx[2 * 5 + 2], 27.0);
+        assert_eq!(dx[0], 3.0);
+    }
+
+    #[test]
+    fn weight_gradient_is_the_same_bits_on_one_and_two_threads() {
+        let s = ConvShape {
+            n: 11,
+            ci: 6,
+            h: 9,
+            w: 9,
+            co: 7,
+            kh: 3,
+            kw: 3,
+            stride: [1, 1],
+            pad: [1; 4],
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let x = random(s.n * s.x_len(), &mut rng);
+        let g = random(s.n * s.y_len(), &mut rng);
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| backward_weight(&s, &x, &g))
+        };
+        let one = run(1);
+        let two = run(2);
+        assert!(
+            one.iter()
+                .zip(&two)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+    }
+
+    #[test]
+    fn valid_range_brackets_exactly_the_in_bounds_columns() {
+        for out in 1..6 {
+            for s in 1..4 {
+                for k_off in 0..4 {
+                    for pad in 0..3 {
+                        for w in 1..8 {
+                            let (lo, hi) = valid_range(out, s, k_off, pad, w);
+                            for ox in 0..out {
+                                let ix = (ox * s + k_off) as isize - pad as isize;
+                                let inside = ix >= 0 && ix < w as isize;
+                                assert_eq!(
+                                    inside,
+                                    ox >= lo && ox < hi,
+                                    "out {out} s {s} k {k_off} pad {pad} w {w} ox {ox}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

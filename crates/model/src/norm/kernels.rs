@@ -1,0 +1,274 @@
+//! CPU batch-norm kernels (training mode) on plain `f32` slices in NCHW layout, parallel
+//! over channels and planes.
+//!
+//! burn-flex runs batch norm as a chain of single-threaded element-wise operations with
+//! transposing copies between them; here the forward pass is two reads and one write, the
+//! backward pass two reads and one write, on all cores.
+//!
+//! ```text
+//! forward   mean_c = Σ x / M,  var_c = Σ (x - mean_c)² / M        (biased, M = n·h·w)
+//!           y = γ_c · (x - mean_c) / sqrt(var_c + ε) + β_c
+//! backward  x̂ = (x - mean_c) / sqrt(var_c + ε)
+//!           dβ_c = Σ dy,  dγ_c = Σ dy·x̂
+//!           dx = γ_c / sqrt(var_c + ε) · (dy - dβ_c / M - x̂ · dγ_c / M)
+//! ```
+//!
+//! Per-channel sums run in f64 in a fixed order, so results do not depend on the thread
+//! count.
+
+use rayon::prelude::*;
+
+/// `[n, c, plane]` extents of an NCHW tensor (`plane = h·w`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NormShape {
+    /// Batch size.
+    pub n: usize,
+    /// Channels.
+    pub c: usize,
+    /// Pixels per channel and image.
+    pub plane: usize,
+}
+
+impl NormShape {
+    fn len(&self) -> usize {
+        self.n * self.c * self.plane
+    }
+
+    fn count(&self) -> f64 {
+        (self.n * self.plane) as f64
+    }
+
+    fn planes<'a>(&self, data: &'a [f32], channel: usize) -> impl Iterator<Item = &'a [f32]> {
+        let (c, plane) = (self.c, self.plane);
+        (0..self.n).map(move |img| &data[(img * c + channel) * plane..][..plane])
+    }
+}
+
+/// The outputs of [`forward_train`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainForward {
+    /// Normalised, scaled and shifted input, `[n, c, h, w]`.
+    pub output: Vec<f32>,
+    /// Batch mean per channel, `[c]`.
+    pub mean: Vec<f32>,
+    /// Biased batch variance per channel, `[c]`.
+    pub variance: Vec<f32>,
+}
+
+/// The outputs of [`backward_train`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainBackward {
+    /// Gradient of the input, `[n, c, h, w]`.
+    pub x_grad: Vec<f32>,
+    /// Gradient of γ, `[c]`.
+    pub gamma_grad: Vec<f32>,
+    /// Gradient of β, `[c]`.
+    pub beta_grad: Vec<f32>,
+}
+
+/// Applies `f(channel, plane_in..., plane_out)` to every `[plane]` slice of the output.
+fn per_plane(s: &NormShape, out: &mut [f32], f: impl Fn(usize, usize, &mut [f32]) + Sync) {
+    out.par_chunks_mut(s.plane.max(1))
+        .enumerate()
+        .for_each(|(i, plane)| f(i % s.c, i, plane));
+}
+
+/// Batch statistics and the normalised output.
+pub fn forward_train(
+    s: &NormShape,
+    x: &[f32],
+    gamma: &[f32],
+    beta: &[f32],
+    epsilon: f64,
+) -> TrainForward {
+    assert_eq!(x.len(), s.len(), "batch norm: input length");
+    assert_eq!(gamma.len(), s.c, "batch norm: gamma length");
+    assert_eq!(beta.len(), s.c, "batch norm: beta length");
+    let stats: Vec<(f64, f64)> = (0..s.c)
+        .into_par_iter()
+        .map(|ch| {
+            let sum: f64 = s
+                .planes(x, ch)
+                .map(|p| p.iter().map(|v| *v as f64).sum::<f64>())
+                .sum();
+            let mean = sum / s.count();
+            let sq: f64 = s
+                .planes(x, ch)
+                .map(|p| p.iter().map(|v| (*v as f64 - mean).powi(2)).sum::<f64>())
+                .sum();
+            (mean, sq / s.count())
+        })
+        .collect();
+    let coeffs: Vec<(f32, f32)> = stats
+        .iter()
+        .zip(gamma.iter().zip(beta))
+        .map(|((mean, var), (g, b))| {
+            let scale = *g as f64 / (var + epsilon).sqrt();
+            (scale as f32, (*b as f64 - mean * scale) as f32)
+        })
+        .collect();
+    let mut output = vec![0f32; s.len()];
+    per_plane(s, &mut output, |ch, i, out| {
+        let (scale, shift) = coeffs[ch];
+        for (o, v) in out.iter_mut().zip(&x[i * s.plane..][..s.plane]) {
+            *o = v * scale + shift;
+        }
+    });
+    TrainForward {
+        output,
+        mean: stats.iter().map(|(m, _)| *m as f32).collect(),
+        variance: stats.iter().map(|(_, v)| *v as f32).collect(),
+    }
+}
+
+/// Gradients of [`forward_train`] given the output gradient `dy`.
+pub fn backward_train(
+    s: &NormShape,
+    x: &[f32],
+    gamma: &[f32],
+    mean: &[f32],
+    variance: &[f32],
+    epsilon: f64,
+    dy: &[f32],
+) -> TrainBackward {
+    assert_eq!(x.len(), s.len(), "batch norm grad: input length");
+    assert_eq!(dy.len(), s.len(), "batch norm grad: output grad length");
+    let inv_std: Vec<f64> = variance
+        .iter()
+        .map(|v| 1.0 / (*v as f64 + epsilon).sqrt())
+        .collect();
+    let sums: Vec<(f64, f64)> = (0..s.c)
+        .into_par_iter()
+        .map(|ch| {
+            let m = mean[ch] as f64;
+            let mut sum_dy = 0f64;
+            let mut sum_dy_xhat = 0f64;
+            for (xp, gp) in s.planes(x, ch).zip(s.planes(dy, ch)) {
+                for (xv, gv) in xp.iter().zip(gp) {
+                    sum_dy += *gv as f64;
+                    sum_dy_xhat += *gv as f64 * (*xv as f64 - m);
+                }
+            }
+            (sum_dy, sum_dy_xhat * inv_std[ch])
+        })
+        .collect();
+    // dx = a·dy + b·x + c per channel, with a = γ/σ, b = -a·dγ/(M σ), c = -a·dβ/M - b·mean.
+    let coeffs: Vec<(f32, f32, f32)> = (0..s.c)
+        .map(|ch| {
+            let (sum_dy, sum_dy_xhat) = sums[ch];
+            let a = gamma[ch] as f64 * inv_std[ch];
+            let b = -a * sum_dy_xhat * inv_std[ch] / s.count();
+            let c = -a * sum_dy / s.count() - b * mean[ch] as f64;
+            (a as f32, b as f32, c as f32)
+        })
+        .collect();
+    let mut x_grad = vec![0f32; s.len()];
+    per_plane(s, &mut x_grad, |ch, i, out| {
+        let (a, b, c) = coeffs[ch];
+        let xs = &x[i * s.plane..][..s.plane];
+        let gs = &dy[i * s.plane..][..s.plane];
+        for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
+            *o = a * gv + b * xv + c;
+        }
+    });
+    TrainBackward {
+        x_grad,
+        gamma_grad: sums.iter().map(|(_, g)| *g as f32).collect(),
+        beta_grad: sums.iter().map(|(b, _)| *b as f32).collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random(len: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+        (0..len).map(|_| rng.random_range(-2.0..2.0)).collect()
+    }
+
+    /// Hand-computed: one channel holding 1, 2, 3, 4 (n = 2 images of 2 pixels): mean 2.5,
+    /// biased variance (2.25 + 0.25 + 0.25 + 2.25) / 4 = 1.25; with γ = 2, β = 1 and ε = 0
+    /// the first output is 2·(1 - 2.5)/sqrt(1.25) + 1 = 1 - 3/1.1180 = -1.6833.
+    #[test]
+    fn forward_matches_a_hand_computed_channel() {
+        let s = NormShape {
+            n: 2,
+            c: 1,
+            plane: 2,
+        };
+        let r = forward_train(&s, &[1.0, 2.0, 3.0, 4.0], &[2.0], &[1.0], 0.0);
+        assert!((r.mean[0] - 2.5).abs() < 1e-6);
+        assert!((r.variance[0] - 1.25).abs() < 1e-6);
+        let want = 1.0 - 3.0 / 1.25f32.sqrt();
+        assert!(
+            (r.output[0] - want).abs() < 1e-5,
+            "{} vs {want}",
+            r.output[0]
+        );
+        // The output has mean β and variance γ² (ε = 0).
+        let m: f32 = r.output.iter().sum::<f32>() / 4.0;
+        let v: f32 = r.output.iter().map(|o| (o - m).powi(2)).sum::<f32>() / 4.0;
+        assert!((m - 1.0).abs() < 1e-5 && (v - 4.0).abs() < 1e-4, "{m} {v}");
+    }
+
+    /// The backward pass against central finite differences of the scalar
+    /// `L = Σ g ⊙ forward(x, γ, β)` for a fixed random `g`, computed in f64 by perturbing
+    /// each input in turn (an independent derivation of the same gradient).
+    #[test]
+    fn backward_matches_finite_differences() {
+        let s = NormShape {
+            n: 3,
+            c: 2,
+            plane: 4,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let x = random(s.len(), &mut rng);
+        let gamma = vec![1.5f32, -0.7];
+        let beta = vec![0.3f32, 0.1];
+        let g = random(s.len(), &mut rng);
+        let eps = 1e-5;
+        let loss = |x: &[f32], gamma: &[f32], beta: &[f32]| -> f64 {
+            let r = forward_train(&s, x, gamma, beta, eps);
+            r.output
+                .iter()
+                .zip(&g)
+                .map(|(o, gv)| *o as f64 * *gv as f64)
+                .sum()
+        };
+        let fwd = forward_train(&s, &x, &gamma, &beta, eps);
+        let grads = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, eps, &g);
+        let h = 1e-2f32;
+        let numeric = |f: &dyn Fn(f32) -> f64| (f(h) - f(-h)) / (2.0 * h as f64);
+        for i in 0..x.len() {
+            let d = numeric(&|dh| {
+                let mut xp = x.clone();
+                xp[i] += dh;
+                loss(&xp, &gamma, &beta)
+            });
+            assert!(
+                (d - grads.x_grad[i] as f64).abs() < 2e-3,
+                "dx[{i}] {d} vs {}",
+                grads.x_grad[i]
+            );
+        }
+        for ch in 0..s.c {
+            let dg = numeric(&|dh| {
+                let mut gp = gamma.clone();
+                gp[ch] += dh;
+                loss(&x, &gp, &beta)
+            });
+            let db = numeric(&|dh| {
+                let mut bp = beta.clone();
+                bp[ch] += dh;
+                loss(&x, &gamma, &bp)
+            });
+            assert!(
+                (dg - grads.gamma_grad[ch] as f64).abs() < 2e-3,
+                "dgamma {dg}"
+            );
+            assert!((db - grads.beta_grad[ch] as f64).abs() < 2e-3, "dbeta {db}");
+        }
+    }
+}
