@@ -228,8 +228,9 @@ mod tests {
             std::ptr::write_bytes(a, 7, layout.size());
             cache.dealloc(a, layout);
             assert_eq!(cache.cached_bytes(), class_size(3 << 20));
-            // Same class (3 MiB + 5 bytes rounds to the same 3 MiB class): the same block.
-            let layout_b = Layout::from_size_align((3 << 20) + 5, 4).unwrap();
+            // Same class (3 MiB - 5 bytes rounds up to the 3 MiB class: steps of 256 KiB
+            // between 2 and 4 MiB, and 3 MiB is 12 of them): the same block.
+            let layout_b = Layout::from_size_align((3 << 20) - 5, 4).unwrap();
             let b = cache.alloc_zeroed(layout_b);
             assert_eq!(a, b);
             assert_eq!(cache.cached_bytes(), 0);
