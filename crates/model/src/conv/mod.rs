@@ -98,3 +98,97 @@ pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
         None => y,
     }
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use burn::nn::conv::Conv2dConfig;
+    use burn::tensor::TensorData;
+
+    use super::*;
+
+    /// Deterministic values in [-1, 1) (a 32-bit LCG), so both paths see the same data.
+    pub(crate) fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (s >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+            })
+            .collect()
+    }
+
+    pub(crate) fn tensor<const D: usize>(
+        shape: [usize; D],
+        seed: u32,
+        device: &Device,
+    ) -> Tensor<D> {
+        let n = shape.iter().product();
+        Tensor::from_data(TensorData::new(pseudo_random(n, seed), shape), device)
+    }
+
+    pub(crate) fn assert_close(a: Tensor<4>, b: Tensor<4>, what: &str) {
+        assert_eq!(a.dims(), b.dims(), "{what}");
+        let (a, b) = (
+            a.to_data().try_to_vec::<f32>().unwrap(),
+            b.to_data().try_to_vec::<f32>().unwrap(),
+        );
+        let scale = b.iter().fold(0f32, |m, v| m.max(v.abs())).max(1.0);
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!((x - y).abs() <= 1e-5 * scale, "{what}[{i}]: {x} vs {y}");
+        }
+    }
+
+    /// This crate's convolution against burn's own `Conv2d::forward` on the same module:
+    /// the output and the gradients of `sum(y · r)` (r fixed) with respect to the input,
+    /// the weight and the bias. burn's path never reaches the extension, so it is an
+    /// independent reference; the geometries cover stride 1 and 2, a 1x1 kernel and
+    /// asymmetric padding (burn's order: top, left, bottom, right).
+    #[test]
+    fn forward_and_gradients_match_burns_conv2d() {
+        let device = Device::flex().autodiff();
+        let cases = [
+            ([3, 3], [1, 1], PaddingConfig2d::Explicit(1, 1, 1, 1)),
+            ([3, 3], [2, 2], PaddingConfig2d::Explicit(1, 1, 1, 1)),
+            ([1, 1], [2, 2], PaddingConfig2d::Valid),
+            ([3, 2], [2, 1], PaddingConfig2d::Explicit(0, 2, 1, 0)),
+        ];
+        for (seed, (kernel, stride, padding)) in cases.into_iter().enumerate() {
+            let seed = seed as u32 * 10;
+            let mut conv = Conv2dConfig::new([3, 4], kernel)
+                .with_stride(stride)
+                .with_padding(padding.clone())
+                .init(&device);
+            conv.weight = burn::module::Param::from_tensor(tensor(
+                [4, 3, kernel[0], kernel[1]],
+                seed + 1,
+                &device,
+            ));
+            let x = tensor([2, 3, 7, 6], seed + 2, &device);
+            let run = |ours: bool| {
+                let x = x.clone().require_grad();
+                let y = if ours {
+                    forward(&conv, x.clone())
+                } else {
+                    conv.forward(x.clone())
+                };
+                let r = tensor(y.dims(), seed + 3, &device);
+                let grads = (y.clone() * r).sum().backward();
+                let gx = x.grad(&grads).unwrap();
+                let gw = conv.weight.grad(&grads).unwrap();
+                let gb = conv.bias.as_ref().unwrap().grad(&grads).unwrap();
+                (y.inner(), gx, gw, gb)
+            };
+            let (y, gx, gw, gb) = run(true);
+            let (y_ref, gx_ref, gw_ref, gb_ref) = run(false);
+            let what = format!("{padding:?} stride {stride:?}");
+            assert_close(y, y_ref, &format!("output, {what}"));
+            assert_close(gx, gx_ref, &format!("input gradient, {what}"));
+            assert_close(gw, gw_ref, &format!("weight gradient, {what}"));
+            assert_close(
+                gb.reshape([1, 1, 1, 4]),
+                gb_ref.reshape([1, 1, 1, 4]),
+                &what,
+            );
+        }
+    }
+}
