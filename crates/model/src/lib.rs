@@ -26,6 +26,7 @@ pub mod anchors;
 pub mod backend;
 pub mod batch;
 pub mod bench;
+pub mod buffer;
 pub mod config;
 pub mod conv;
 pub mod decode;

@@ -23,7 +23,11 @@
 //! each chunk accumulates its own partial sum in image order, and the partials are added in
 //! chunk order. The result is therefore the same bits whatever the number of threads.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
+
+use crate::buffer::{self, Uninit};
 
 /// Geometry of one 2-D convolution (groups 1, dilation 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -102,16 +106,93 @@ pub fn weight_grad_chunks(n: usize) -> usize {
     n.clamp(1, 8)
 }
 
-/// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]` with explicit row/column strides.
+/// `dst[m, n] = lhs[m, k] · rhs[k, n]` with explicit row/column strides, into a buffer
+/// that need not be initialised (every element of the `m x n` block is written).
 ///
 /// Strides are in elements: `(row stride, column stride)`.
 #[allow(clippy::too_many_arguments)]
-fn gemm(
+fn gemm_into(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [MaybeUninit<f32>],
+    dst_rs: usize,
+    lhs: &[f32],
+    lhs_strides: (usize, usize),
+    rhs: &[f32],
+    rhs_strides: (usize, usize),
+    parallel: bool,
+) {
+    if k == 0 {
+        // No products: the block is zero (gemm would leave it unwritten).
+        for row in dst.chunks_mut(dst_rs.max(1)).take(m) {
+            buffer::fill(&mut row[..n], 0.0);
+        }
+        return;
+    }
+    let (ptr, len) = (dst.as_mut_ptr().cast::<f32>(), dst.len());
+    // SAFETY: `ptr` addresses `len` elements borrowed mutably; gemm does not read the
+    // destination when it does not accumulate.
+    unsafe {
+        gemm_raw(
+            m,
+            n,
+            k,
+            (ptr, len, dst_rs),
+            false,
+            lhs,
+            lhs_strides,
+            rhs,
+            rhs_strides,
+            parallel,
+        )
+    }
+}
+
+/// `dst[m, n] += lhs[m, k] · rhs[k, n]`, strides as in [`gemm_into`].
+#[allow(clippy::too_many_arguments)]
+fn gemm_add(
     m: usize,
     n: usize,
     k: usize,
     dst: &mut [f32],
     dst_rs: usize,
+    lhs: &[f32],
+    lhs_strides: (usize, usize),
+    rhs: &[f32],
+    rhs_strides: (usize, usize),
+    parallel: bool,
+) {
+    let (ptr, len) = (dst.as_mut_ptr(), dst.len());
+    // SAFETY: `ptr` addresses `len` initialised elements borrowed mutably.
+    unsafe {
+        gemm_raw(
+            m,
+            n,
+            k,
+            (ptr, len, dst_rs),
+            true,
+            lhs,
+            lhs_strides,
+            rhs,
+            rhs_strides,
+            parallel,
+        )
+    }
+}
+
+/// The one call into `gemm`.
+///
+/// # Safety
+///
+/// `dst = (ptr, len, row stride)` must address `len` elements that nothing else borrows,
+/// initialised when `accumulate` is set.
+#[allow(clippy::too_many_arguments)]
+unsafe fn gemm_raw(
+    m: usize,
+    n: usize,
+    k: usize,
+    (dst, dst_len, dst_rs): (*mut f32, usize, usize),
     accumulate: bool,
     lhs: &[f32],
     (lhs_rs, lhs_cs): (usize, usize),
@@ -119,33 +200,31 @@ fn gemm(
     (rhs_rs, rhs_cs): (usize, usize),
     parallel: bool,
 ) {
-    if m == 0 || n == 0 {
+    if m == 0 || n == 0 || k == 0 {
         return;
     }
-    assert!(dst.len() >= (m - 1) * dst_rs + n, "gemm: dst too short");
-    if k > 0 {
-        assert!(
-            lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
-            "gemm: lhs too short"
-        );
-        assert!(
-            rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
-            "gemm: rhs too short"
-        );
-    }
+    assert!(dst_len >= (m - 1) * dst_rs + n, "gemm: dst too short");
+    assert!(
+        lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
+        "gemm: lhs too short"
+    );
+    assert!(
+        rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
+        "gemm: rhs too short"
+    );
     let parallelism = if parallel {
         gemm::Parallelism::Rayon(0)
     } else {
         gemm::Parallelism::None
     };
     // SAFETY: the asserts above check that every element the strides address lies inside
-    // its slice; `dst` is borrowed mutably, so it aliases neither input.
+    // its slice; the caller guarantees that `dst` aliases nothing.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst,
             1,
             dst_rs as isize,
             accumulate,
@@ -273,45 +352,22 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
     assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
     let (k, p) = (s.k(), s.p());
-    let mut y = vec![0f32; s.n * s.y_len()];
+    let mut y = Uninit::new(s.n * s.y_len());
     let inside = parallel_inside(s.n);
-    let one = |(x_img, y_img): (&[f32], &mut [f32]), col: &mut Vec<f32>| {
+    let one = |(x_img, y_img): (&[f32], &mut [MaybeUninit<f32>]), col: &mut Vec<f32>| {
         if s.is_pointwise() {
-            gemm(
-                s.co,
-                p,
-                k,
-                y_img,
-                p,
-                false,
-                weight,
-                (k, 1),
-                x_img,
-                (p, 1),
-                inside,
-            );
+            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), x_img, (p, 1), inside);
         } else {
             im2col(s, x_img, col);
-            gemm(
-                s.co,
-                p,
-                k,
-                y_img,
-                p,
-                false,
-                weight,
-                (k, 1),
-                col,
-                (p, 1),
-                inside,
-            );
+            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), col, (p, 1), inside);
         }
     };
     let col_len = if s.is_pointwise() { 0 } else { k * p };
     x.par_chunks(s.x_len())
-        .zip(y.par_chunks_mut(s.y_len()))
+        .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
         .for_each_init(|| vec![0f32; col_len], |col, pair| one(pair, col));
-    y
+    // SAFETY: each image's block of `co x P` outputs was written by its matrix product.
+    unsafe { y.assume_init() }
 }
 
 /// Input gradient: `weight [co, ci, kh, kw]`, `dy [n, co, oh, ow]` -> `dx [n, ci, h, w]`.
@@ -323,18 +379,18 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
         "conv input grad: output grad length"
     );
     let (k, p) = (s.k(), s.p());
-    let mut dx = vec![0f32; s.n * s.x_len()];
+    let mut dx = Uninit::new(s.n * s.x_len());
     let inside = parallel_inside(s.n);
     // Wᵀ [K, co]: element (r, o) of Wᵀ is weight[o·K + r], so row stride 1, column stride K.
-    let one = |(dy_img, dx_img): (&[f32], &mut [f32]), dcol: &mut Vec<f32>| {
+    let one = |(dy_img, dx_img): (&[f32], &mut [MaybeUninit<f32>]), dcol: &mut Vec<f32>| {
         if s.is_pointwise() {
-            gemm(
+            // A 1x1 stride-1 convolution has K = ci and P = h·w: dx is the product itself.
+            gemm_into(
                 k,
                 p,
                 s.co,
                 dx_img,
                 p,
-                false,
                 weight,
                 (1, k),
                 dy_img,
@@ -342,27 +398,30 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
                 inside,
             );
         } else {
-            gemm(
+            // SAFETY: the view is only written, with floats, by gemm_into.
+            let dcol_out =
+                unsafe { &mut *(dcol.as_mut_slice() as *mut [f32] as *mut [MaybeUninit<f32>]) };
+            gemm_into(
                 k,
                 p,
                 s.co,
-                dcol,
+                dcol_out,
                 p,
-                false,
                 weight,
                 (1, k),
                 dy_img,
                 (p, 1),
                 inside,
             );
-            col2im(s, dcol, dx_img);
+            col2im(s, dcol, buffer::fill(dx_img, 0.0));
         }
     };
     let col_len = if s.is_pointwise() { 0 } else { k * p };
     dy.par_chunks(s.y_len())
-        .zip(dx.par_chunks_mut(s.x_len()))
+        .zip(dx.as_mut_slice().par_chunks_mut(s.x_len()))
         .for_each_init(|| vec![0f32; col_len], |dcol, pair| one(pair, dcol));
-    dx
+    // SAFETY: each image's block was written by its product (1x1) or zeroed before col2im.
+    unsafe { dx.assume_init() }
 }
 
 /// Weight gradient: `x [n, ci, h, w]`, `dy [n, co, oh, ow]` -> `dweight [co, ci, kh, kw]`.
@@ -390,13 +449,12 @@ pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
                 im2col(s, x_img, &mut col);
                 &col
             };
-            gemm(
+            gemm_add(
                 s.co,
                 k,
                 p,
                 &mut dw,
                 k,
-                img > first,
                 dy_img,
                 (p, 1),
                 col_t,
@@ -407,14 +465,24 @@ pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
         dw
     };
     let partials: Vec<Vec<f32>> = (0..chunks).into_par_iter().map(partial).collect();
-    let mut iter = partials.into_iter();
-    let mut dw = iter.next().expect("at least one chunk");
-    for part in iter {
-        for (d, v) in dw.iter_mut().zip(&part) {
-            *d += *v;
-        }
-    }
-    dw
+    // The partials are added in chunk order for every element, whichever thread does it.
+    const SPAN: usize = 1 << 14;
+    let mut dw = Uninit::new(s.co * k);
+    dw.as_mut_slice()
+        .par_chunks_mut(SPAN)
+        .enumerate()
+        .for_each(|(i, out)| {
+            let at = i * SPAN;
+            for (j, o) in out.iter_mut().enumerate() {
+                let mut acc = partials[0][at + j];
+                for part in &partials[1..] {
+                    acc += part[at + j];
+                }
+                o.write(acc);
+            }
+        });
+    // SAFETY: the chunks cover the buffer and each element was written.
+    unsafe { dw.assume_init() }
 }
 
 #[cfg(test)]

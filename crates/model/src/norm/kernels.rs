@@ -16,7 +16,11 @@
 //! Per-channel sums run in f64 in a fixed order, so results do not depend on the thread
 //! count.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
+
+use crate::buffer::Uninit;
 
 /// `[n, c, plane]` extents of an NCHW tensor (`plane = h·w`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,11 +70,17 @@ pub struct TrainBackward {
     pub beta_grad: Vec<f32>,
 }
 
-/// Applies `f(channel, plane_in..., plane_out)` to every `[plane]` slice of the output.
-fn per_plane(s: &NormShape, out: &mut [f32], f: impl Fn(usize, usize, &mut [f32]) + Sync) {
-    out.par_chunks_mut(s.plane.max(1))
+/// A new `[n, c, plane]` buffer whose plane `i` (channel `i % c`) is written by
+/// `f(channel, i, plane_out)`, in parallel over planes.
+fn per_plane(s: &NormShape, f: impl Fn(usize, usize, &mut [MaybeUninit<f32>]) + Sync) -> Vec<f32> {
+    let mut out = Uninit::new(s.len());
+    out.as_mut_slice()
+        .par_chunks_mut(s.plane.max(1))
         .enumerate()
         .for_each(|(i, plane)| f(i % s.c, i, plane));
+    // SAFETY: `f` writes every element of its plane (each caller's loop zips the whole
+    // plane with an input plane of the same length), and the planes cover the buffer.
+    unsafe { out.assume_init() }
 }
 
 /// Batch statistics and the normalised output.
@@ -107,11 +117,10 @@ pub fn forward_train(
             (scale as f32, (*b as f64 - mean * scale) as f32)
         })
         .collect();
-    let mut output = vec![0f32; s.len()];
-    per_plane(s, &mut output, |ch, i, out| {
+    let output = per_plane(s, |ch, i, out| {
         let (scale, shift) = coeffs[ch];
         for (o, v) in out.iter_mut().zip(&x[i * s.plane..][..s.plane]) {
-            *o = v * scale + shift;
+            o.write(v * scale + shift);
         }
     });
     TrainForward {
@@ -162,13 +171,12 @@ pub fn backward_train(
             (a as f32, b as f32, c as f32)
         })
         .collect();
-    let mut x_grad = vec![0f32; s.len()];
-    per_plane(s, &mut x_grad, |ch, i, out| {
+    let x_grad = per_plane(s, |ch, i, out| {
         let (a, b, c) = coeffs[ch];
         let xs = &x[i * s.plane..][..s.plane];
         let gs = &dy[i * s.plane..][..s.plane];
         for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
-            *o = a * gv + b * xv + c;
+            o.write(a * gv + b * xv + c);
         }
     });
     TrainBackward {
