@@ -19,6 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::anchors::AnchorGrid;
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::config::GarmNetConfig;
+use crate::conv;
 use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::loss::{self, LossWeights};
@@ -124,12 +125,13 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
         model
     };
     model = step(model, 0);
+    conv::timing::reset();
     let t = Instant::now();
     for i in 0..options.steps {
         model = step(model, i as u64 + 1);
     }
     let secs = t.elapsed().as_secs_f64();
-    vec![
+    let mut lines = vec![
         ("params".into(), trainable_params(&model).to_string()),
         (
             "train_img_per_s".into(),
@@ -139,7 +141,32 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
             "train_step_ms".into(),
             format!("{:.1}", secs * 1000.0 / options.steps as f64),
         ),
-    ]
+    ];
+    lines.extend(conv_lines(options.steps));
+    lines
+}
+
+/// Per-step wall time and achieved rate of this crate's convolution kernels, by pass
+/// (all zero when another convolution runs, e.g. `--conv burn` or a GPU).
+fn conv_lines(steps: usize) -> Vec<(String, String)> {
+    use conv::timing::{Pass, totals};
+    let mut lines = Vec::new();
+    for (name, pass) in [
+        ("fwd", Pass::Forward),
+        ("dx", Pass::InputGrad),
+        ("dw", Pass::WeightGrad),
+    ] {
+        let t = totals(pass);
+        lines.push((
+            format!("conv_{name}_ms_per_step"),
+            format!("{:.1}", t.elapsed_secs * 1000.0 / steps.max(1) as f64),
+        ));
+        lines.push((
+            format!("conv_{name}_gflop_per_s"),
+            format!("{:.1}", t.gflop_per_s()),
+        ));
+    }
+    lines
 }
 
 /// Runs the inference benchmark (batch 1 and batch N); returns `key=value` lines.

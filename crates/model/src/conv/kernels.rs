@@ -27,6 +27,8 @@ use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
 
+use super::flush::flushing_subnormals;
+use super::timing::{self, Pass};
 use crate::buffer::{self, Uninit};
 
 /// Geometry of one 2-D convolution (groups 1, dilation 1).
@@ -89,6 +91,12 @@ impl ConvShape {
             && self.stride[1] > 0
             && self.h + self.pad[0] + self.pad[1] >= self.kh
             && self.w + self.pad[2] + self.pad[3] >= self.kw
+    }
+
+    /// Floating-point operations of one pass (each pass is one `co x K x P` product per
+    /// image, 2 operations per multiply-add).
+    pub fn flops(&self) -> u64 {
+        2 * (self.n * self.co * self.k() * self.p()) as u64
     }
 
     fn x_len(&self) -> usize {
@@ -219,7 +227,7 @@ unsafe fn gemm_raw(
     };
     // SAFETY: the asserts above check that every element the strides address lies inside
     // its slice; the caller guarantees that `dst` aliases nothing.
-    unsafe {
+    flushing_subnormals(|| unsafe {
         gemm::gemm(
             m,
             n,
@@ -242,7 +250,7 @@ unsafe fn gemm_raw(
             false,
             parallelism,
         );
-    }
+    })
 }
 
 /// The valid output columns `[lo, hi)` of kernel column `kx` for one input row: those
@@ -349,6 +357,10 @@ fn parallel_inside(n: usize) -> bool {
 
 /// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    timing::timed(Pass::Forward, s.flops(), || forward_untimed(s, x, weight))
+}
+
+fn forward_untimed(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
     assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
     let (k, p) = (s.k(), s.p());
@@ -372,6 +384,12 @@ pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
 
 /// Input gradient: `weight [co, ci, kh, kw]`, `dy [n, co, oh, ow]` -> `dx [n, ci, h, w]`.
 pub fn backward_input(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
+    timing::timed(Pass::InputGrad, s.flops(), || {
+        backward_input_untimed(s, weight, dy)
+    })
+}
+
+fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
     assert_eq!(weight.len(), s.co * s.k(), "conv input grad: weight length");
     assert_eq!(
         dy.len(),
@@ -426,6 +444,12 @@ pub fn backward_input(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32> {
 
 /// Weight gradient: `x [n, ci, h, w]`, `dy [n, co, oh, ow]` -> `dweight [co, ci, kh, kw]`.
 pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
+    timing::timed(Pass::WeightGrad, s.flops(), || {
+        backward_weight_untimed(s, x, dy)
+    })
+}
+
+fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv weight grad: input length");
     assert_eq!(
         dy.len(),

@@ -13,7 +13,9 @@
 //! - output: `[batch, co, oh, ow]`, `oh = (h + top + bottom - kh) / stride + 1`
 
 pub mod ext;
+pub mod flush;
 pub mod kernels;
+pub mod timing;
 
 use std::sync::atomic::{AtomicU8, Ordering};
 

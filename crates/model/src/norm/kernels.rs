@@ -70,6 +70,42 @@ pub struct TrainBackward {
     pub beta_grad: Vec<f32>,
 }
 
+/// Lanes of the f64 sums below: independent accumulators the compiler keeps in vector
+/// registers, so a sum is not one long chain of dependent additions.
+const LANES: usize = 16;
+
+/// `Σ f(v)` over `values` in f64: element `i` goes to lane `i % LANES`, the lanes are
+/// added in order at the end (a fixed order, whatever the thread count).
+fn lane_sum(values: &[f32], f: impl Fn(f32) -> f64) -> f64 {
+    let mut acc = [0f64; LANES];
+    let mut chunks = values.chunks_exact(LANES);
+    for chunk in &mut chunks {
+        for (a, v) in acc.iter_mut().zip(chunk) {
+            *a += f(*v);
+        }
+    }
+    for (a, v) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += f(*v);
+    }
+    acc.iter().sum()
+}
+
+/// `Σ f(a_i, b_i)` over two slices of the same length, lanes as in [`lane_sum`].
+fn lane_sum2(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f64) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = [0f64; LANES];
+    let (mut ca, mut cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    for (xa, xb) in (&mut ca).zip(&mut cb) {
+        for ((s, va), vb) in acc.iter_mut().zip(xa).zip(xb) {
+            *s += f(*va, *vb);
+        }
+    }
+    for ((s, va), vb) in acc.iter_mut().zip(ca.remainder()).zip(cb.remainder()) {
+        *s += f(*va, *vb);
+    }
+    acc.iter().sum()
+}
+
 /// A new `[n, c, plane]` buffer whose plane `i` (channel `i % c`) is written by
 /// `f(channel, i, plane_out)`, in parallel over planes.
 fn per_plane(s: &NormShape, f: impl Fn(usize, usize, &mut [MaybeUninit<f32>]) + Sync) -> Vec<f32> {
@@ -97,14 +133,11 @@ pub fn forward_train(
     let stats: Vec<(f64, f64)> = (0..s.c)
         .into_par_iter()
         .map(|ch| {
-            let sum: f64 = s
-                .planes(x, ch)
-                .map(|p| p.iter().map(|v| *v as f64).sum::<f64>())
-                .sum();
+            let sum: f64 = s.planes(x, ch).map(|p| lane_sum(p, |v| v as f64)).sum();
             let mean = sum / s.count();
             let sq: f64 = s
                 .planes(x, ch)
-                .map(|p| p.iter().map(|v| (*v as f64 - mean).powi(2)).sum::<f64>())
+                .map(|p| lane_sum(p, |v| (v as f64 - mean).powi(2)))
                 .sum();
             (mean, sq / s.count())
         })
@@ -153,10 +186,8 @@ pub fn backward_train(
             let mut sum_dy = 0f64;
             let mut sum_dy_xhat = 0f64;
             for (xp, gp) in s.planes(x, ch).zip(s.planes(dy, ch)) {
-                for (xv, gv) in xp.iter().zip(gp) {
-                    sum_dy += *gv as f64;
-                    sum_dy_xhat += *gv as f64 * (*xv as f64 - m);
-                }
+                sum_dy += lane_sum(gp, |g| g as f64);
+                sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
             }
             (sum_dy, sum_dy_xhat * inv_std[ch])
         })
@@ -191,6 +222,17 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn lane_sums_add_every_element_once() {
+        // 0 + 1 + ... + 36 = 36·37/2 = 666 (37 elements: two full lanes of 16 and 5 left);
+        // Σ i·(i+1) = Σ i² + Σ i = 36·37·73/6 + 666 = 16206 + 666 = 16872.
+        let a: Vec<f32> = (0..37).map(|i| i as f32).collect();
+        let b: Vec<f32> = (1..38).map(|i| i as f32).collect();
+        assert_eq!(lane_sum(&a, |v| v as f64), 666.0);
+        assert_eq!(lane_sum2(&a, &b, |x, y| x as f64 * y as f64), 16872.0);
+        assert_eq!(lane_sum(&[], |v| v as f64), 0.0);
+    }
 
     fn random(len: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
         (0..len).map(|_| rng.random_range(-2.0..2.0)).collect()

@@ -1,0 +1,101 @@
+//! Wall time and achieved GFLOP/s of this crate's convolution kernels for every convolution
+//! shape of a ResNet-50 trunk at 224 px, batch 30, per pass (forward, input gradient,
+//! weight gradient), on the global rayon pool.
+//!
+//! `cargo bench -p garm-model --bench conv_layers` (`RAYON_NUM_THREADS=1` for one thread).
+//! The data are fresh buffers of normal numbers, so this is the kernels' best case: a
+//! training step reuses memory (see `conv/flush.rs` for what that costs without FTZ).
+
+use std::time::Instant;
+
+use garm_model::conv::kernels::{self, ConvShape};
+
+/// A square convolution with "same"-style padding `k / 2`.
+fn shape(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> ConvShape {
+    ConvShape {
+        n,
+        ci,
+        h: hw,
+        w: hw,
+        co,
+        kh: k,
+        kw: k,
+        stride: [stride, stride],
+        pad: [k / 2; 4],
+    }
+}
+
+/// The convolutions of torchvision's ResNet-50 (stride on the 3x3, "v1.5"), as
+/// (name, shape, how many times it occurs).
+fn resnet50(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
+    let mut layers = vec![("conv1 7x7", shape(n, 3, 224, 64, 7, 2), 1)];
+    // (width, output channels, input side, blocks, stride of the first block)
+    let stages = [
+        (64, 256, 56, 3, 1),
+        (128, 512, 56, 4, 2),
+        (256, 1024, 28, 6, 2),
+        (512, 2048, 14, 3, 2),
+    ];
+    let mut c_in = 64;
+    for (width, out, side, blocks, stride) in stages {
+        let side_out = side / stride;
+        layers.push(("first 1x1 in", shape(n, c_in, side, width, 1, 1), 1));
+        layers.push(("first 3x3", shape(n, width, side, width, 3, stride), 1));
+        layers.push(("first 1x1 out", shape(n, width, side_out, out, 1, 1), 1));
+        layers.push(("downsample", shape(n, c_in, side, out, 1, stride), 1));
+        layers.push(("1x1 in", shape(n, out, side_out, width, 1, 1), blocks - 1));
+        layers.push(("3x3", shape(n, width, side_out, width, 3, 1), blocks - 1));
+        layers.push(("1x1 out", shape(n, width, side_out, out, 1, 1), blocks - 1));
+        c_in = out;
+    }
+    layers
+}
+
+/// Deterministic values in [-0.5, 0.5).
+fn values(len: usize) -> Vec<f32> {
+    (0..len)
+        .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 - 0.5)
+        .collect()
+}
+
+fn main() {
+    let batch = 30;
+    println!("threads={}", rayon::current_num_threads());
+    let mut total_ms = [0f64; 3];
+    for (name, s, count) in resnet50(batch) {
+        let x = values(s.n * s.ci * s.h * s.w);
+        let w = values(s.co * s.ci * s.kh * s.kw);
+        let dy = values(s.n * s.co * s.oh() * s.ow());
+        let mut ms = [0f64; 3];
+        for (pass, ms) in ms.iter_mut().enumerate() {
+            let t = Instant::now();
+            let out = match pass {
+                0 => kernels::forward(&s, &x, &w),
+                1 => kernels::backward_input(&s, &w, &dy),
+                _ => kernels::backward_weight(&s, &x, &dy),
+            };
+            *ms = t.elapsed().as_secs_f64() * 1000.0;
+            std::hint::black_box(out);
+            total_ms[pass] += *ms * count as f64;
+        }
+        let mflop = s.flops() as f64 / 1e6;
+        println!(
+            "{name:14} ci={:4} co={:4} side={:3} k={} stride={} x{count}: fwd {:6.1} ms {:4.0} GFLOP/s, dx {:6.1} ms {:4.0}, dw {:6.1} ms {:4.0}",
+            s.ci,
+            s.co,
+            s.h,
+            s.kh,
+            s.stride[0],
+            ms[0],
+            mflop / ms[0],
+            ms[1],
+            mflop / ms[1],
+            ms[2],
+            mflop / ms[2]
+        );
+    }
+    println!(
+        "resnet50_conv_fwd_ms={:.0} resnet50_conv_dx_ms={:.0} resnet50_conv_dw_ms={:.0}",
+        total_ms[0], total_ms[1], total_ms[2]
+    );
+}
