@@ -188,22 +188,27 @@ pub fn bench_infer(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
         };
         let one = [&samples[0].image];
         run(&one);
+        conv::timing::reset();
         let t = Instant::now();
         for _ in 0..options.infer_iters {
             run(&one);
         }
         let fps1 = options.infer_iters as f64 / t.elapsed().as_secs_f64();
+        let conv_ms_b1 = conv::timing::totals(conv::timing::Pass::Forward).elapsed_secs * 1000.0
+            / options.infer_iters.max(1) as f64;
         let all: Vec<&RgbImage> = samples.iter().map(|s| &s.image).collect();
         run(&all);
         let t = Instant::now();
         run(&all);
-        (fps1, t.elapsed().as_secs_f64())
+        (fps1, conv_ms_b1, t.elapsed().as_secs_f64())
     };
-    let (plain_fps1, plain_secs_n) = time(&|x| model.forward(x));
-    let (fps1, secs_n) = time(&|x| fused.forward(x));
+    let (plain_fps1, _, plain_secs_n) = time(&|x| model.forward(x));
+    let (fps1, conv_ms_b1, secs_n) = time(&|x| fused.forward(x));
     vec![
         ("params".into(), params.to_string()),
         ("infer_fps_b1".into(), format!("{fps1:.2}")),
+        ("infer_b1_conv_ms".into(), format!("{conv_ms_b1:.1}")),
+        ("infer_b1_ms".into(), format!("{:.1}", 1000.0 / fps1)),
         ("infer_fps_b1_unfused".into(), format!("{plain_fps1:.2}")),
         (
             format!("infer_img_per_s_b{}_unfused", options.batch),

@@ -11,9 +11,8 @@ use burn::module::Param;
 use burn::nn::BatchNorm;
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
-use burn::tensor::activation::relu;
 
-use crate::conv;
+use crate::conv::{self, Activation};
 use crate::model::{GarmNet, GarmNetOutput};
 use crate::trunk::{ResNetTrunk, ResidualBlock, TrunkFeatures};
 
@@ -75,13 +74,15 @@ impl FusedBlock {
             Some(d) => conv::forward(d, x.clone()),
             None => x.clone(),
         };
-        let y = relu(conv::forward(&self.conv1, x));
-        let y = conv::forward(&self.conv2, y);
-        let y = match &self.conv3 {
-            Some(c3) => conv::forward(c3, relu(y)),
-            None => y,
-        };
-        relu(y + identity)
+        // Bias, activation and the residual sum run inside each convolution's pass.
+        let y = conv::forward_act(&self.conv1, x, Activation::Relu);
+        match &self.conv3 {
+            Some(c3) => {
+                let y = conv::forward_act(&self.conv2, y, Activation::Relu);
+                conv::forward_residual_relu(c3, y, identity)
+            }
+            None => conv::forward_residual_relu(&self.conv2, y, identity),
+        }
     }
 }
 
@@ -104,7 +105,9 @@ impl FusedTrunk {
 
     /// Same as [`ResNetTrunk::forward`] in inference mode.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self.maxpool.forward(relu(conv::forward(&self.conv1, x)));
+        let mut x = self
+            .maxpool
+            .forward(conv::forward_act(&self.conv1, x, Activation::Relu));
         for b in &self.blocks3 {
             x = b.forward(x);
         }

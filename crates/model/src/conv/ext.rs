@@ -10,7 +10,7 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::{ConvOptions, ModuleOps};
+use burn::backend::ops::{ActivationOps, ConvOptions, FloatTensorOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{Bytes, DType, Shape};
@@ -82,6 +82,42 @@ pub trait GarmConvOps: Backend {
     ) -> FloatTensor<Self> {
         Self::conv2d_weight_backward(x, weight, grad, geom.options())
     }
+
+    /// Inference: `act(conv(x, weight) + bias)`, bias `[co]`.
+    fn garm_conv2d_bias_act(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        geom: ConvGeom,
+        act: Activation,
+    ) -> FloatTensor<Self> {
+        let y = Self::conv2d(x, weight, Some(bias), geom.options());
+        match act {
+            Activation::Identity => y,
+            Activation::Relu => Self::relu(y),
+        }
+    }
+
+    /// Inference: `relu(conv(x, weight) + bias + residual)`, residual shaped as the output.
+    fn garm_conv2d_bias_residual_relu(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+        residual: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        let y = Self::conv2d(x, weight, Some(bias), geom.options());
+        Self::relu(Self::float_add(y, residual))
+    }
+}
+
+/// The activation an inference convolution applies to its output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Activation {
+    /// None.
+    Identity,
+    /// `max(0, y)`.
+    Relu,
 }
 
 fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
@@ -135,6 +171,59 @@ impl GarmConvOps for Flex {
         let (x, grad) = (x.to_contiguous(), grad.to_contiguous());
         let dw = kernels::backward_weight(&s, x.storage::<f32>(), grad.storage::<f32>());
         flex_f32(dw, [s.co, s.ci, s.kh, s.kw])
+    }
+
+    fn garm_conv2d_bias_act(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        geom: ConvGeom,
+        act: Activation,
+    ) -> FlexTensor {
+        let s = geom.shape(&x.shape(), &weight.shape());
+        if !all_f32(&[&x, &weight, &bias]) || !s.is_valid() || weight.shape()[1] != s.ci {
+            let y = Self::conv2d(x, weight, Some(bias), geom.options());
+            return match act {
+                Activation::Identity => y,
+                Activation::Relu => Self::relu(y),
+            };
+        }
+        let [x, weight, bias] = [x, weight, bias].map(|t| t.to_contiguous());
+        let epilogue = kernels::Epilogue {
+            bias: bias.storage::<f32>(),
+            residual: None,
+            relu: act == Activation::Relu,
+        };
+        let y = kernels::forward_with(&s, x.storage(), weight.storage(), &epilogue);
+        flex_f32(y, [s.n, s.co, s.oh(), s.ow()])
+    }
+
+    fn garm_conv2d_bias_residual_relu(
+        x: FlexTensor,
+        weight: FlexTensor,
+        bias: FlexTensor,
+        residual: FlexTensor,
+        geom: ConvGeom,
+    ) -> FlexTensor {
+        let s = geom.shape(&x.shape(), &weight.shape());
+        let out_dims = [s.n, s.co, s.oh(), s.ow()];
+        let fits = residual.shape().to_vec() == out_dims.to_vec();
+        if !all_f32(&[&x, &weight, &bias, &residual])
+            || !s.is_valid()
+            || weight.shape()[1] != s.ci
+            || !fits
+        {
+            let y = Self::conv2d(x, weight, Some(bias), geom.options());
+            return Self::relu(Self::float_add(y, residual));
+        }
+        let [x, weight, bias, residual] = [x, weight, bias, residual].map(|t| t.to_contiguous());
+        let epilogue = kernels::Epilogue {
+            bias: bias.storage::<f32>(),
+            residual: Some(residual.storage::<f32>()),
+            relu: true,
+        };
+        let y = kernels::forward_with(&s, x.storage(), weight.storage(), &epilogue);
+        flex_f32(y, out_dims)
     }
 }
 

@@ -23,6 +23,7 @@
 //! each chunk accumulates its own partial sum in image order, and the partials are added in
 //! chunk order. The result is therefore the same bits whatever the number of threads.
 
+use std::cell::RefCell;
 use std::mem::MaybeUninit;
 
 use rayon::prelude::*;
@@ -273,37 +274,50 @@ fn valid_range(out: usize, s: usize, k_off: usize, pad: usize, w: usize) -> (usi
 
 /// im2col of one image: `x [ci, h, w]` -> `col [K, P]`, row `(c·kh + ky)·kw + kx`, column
 /// `oy·ow + ox` (the layout of a `[co, ci, kh, kw]` weight read as `[co, K]`).
-fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32]) {
+///
+/// `parallel` spreads the channels over the thread pool (for a single image).
+fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32], parallel: bool) {
+    let (plane, rows) = (s.h * s.w, s.kh * s.kw * s.p());
+    if parallel {
+        x.par_chunks(plane)
+            .zip(col.par_chunks_mut(rows))
+            .for_each(|(plane, rows)| im2col_channel(s, plane, rows));
+    } else {
+        x.chunks(plane)
+            .zip(col.chunks_mut(rows))
+            .for_each(|(plane, rows)| im2col_channel(s, plane, rows));
+    }
+}
+
+/// The `kh·kw` rows of `col` that one input channel `plane [h, w]` fills.
+fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
     let (oh, ow) = (s.oh(), s.ow());
     let [sh, sw] = s.stride;
     let [pt, _, pl, _] = s.pad;
-    for c in 0..s.ci {
-        let plane = &x[c * s.h * s.w..(c + 1) * s.h * s.w];
-        for ky in 0..s.kh {
-            for kx in 0..s.kw {
-                let row = (c * s.kh + ky) * s.kw + kx;
-                let dst = &mut col[row * oh * ow..(row + 1) * oh * ow];
-                let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
-                for oy in 0..oh {
-                    let out_row = &mut dst[oy * ow..(oy + 1) * ow];
-                    let iy = (oy * sh + ky) as isize - pt as isize;
-                    if iy < 0 || iy >= s.h as isize || lo >= hi {
-                        out_row.fill(0.0);
-                        continue;
-                    }
-                    let src = &plane[iy as usize * s.w..(iy as usize + 1) * s.w];
-                    out_row[..lo].fill(0.0);
-                    out_row[hi..].fill(0.0);
-                    let ix0 = lo * sw + kx - pl;
-                    if sw == 1 {
-                        out_row[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
-                    } else {
-                        for (o, v) in out_row[lo..hi]
-                            .iter_mut()
-                            .zip(src[ix0..].iter().step_by(sw))
-                        {
-                            *o = *v;
-                        }
+    for ky in 0..s.kh {
+        for kx in 0..s.kw {
+            let row = ky * s.kw + kx;
+            let dst = &mut col[row * oh * ow..(row + 1) * oh * ow];
+            let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
+            for oy in 0..oh {
+                let out_row = &mut dst[oy * ow..(oy + 1) * ow];
+                let iy = (oy * sh + ky) as isize - pt as isize;
+                if iy < 0 || iy >= s.h as isize || lo >= hi {
+                    out_row.fill(0.0);
+                    continue;
+                }
+                let src = &plane[iy as usize * s.w..(iy as usize + 1) * s.w];
+                out_row[..lo].fill(0.0);
+                out_row[hi..].fill(0.0);
+                let ix0 = lo * sw + kx - pl;
+                if sw == 1 {
+                    out_row[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
+                } else {
+                    for (o, v) in out_row[lo..hi]
+                        .iter_mut()
+                        .zip(src[ix0..].iter().step_by(sw))
+                    {
+                        *o = *v;
                     }
                 }
             }
@@ -350,34 +364,222 @@ fn col2im(s: &ConvShape, col: &[f32], dx: &mut [f32]) {
     }
 }
 
+thread_local! {
+    /// Each thread's im2col buffer, kept between calls (it grows to the largest `K x P`).
+    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on `len` floats of this thread's scratch buffer. Their contents are left over
+/// from earlier calls: `f` must write before it reads. (A nested call on the same thread
+/// gets a fresh buffer instead.)
+fn with_scratch<T>(len: usize, f: impl FnOnce(&mut [f32]) -> T) -> T {
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => {
+            if buf.len() < len {
+                buf.resize(len, 0.0);
+            }
+            f(&mut buf[..len])
+        }
+        Err(_) => f(&mut vec![0.0; len]),
+    })
+}
+
 /// Whether to parallelise inside each matrix product (one image) instead of across images.
 fn parallel_inside(n: usize) -> bool {
     n == 1
 }
 
-/// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
-pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
-    timing::timed(Pass::Forward, s.flops(), || forward_untimed(s, x, weight))
+/// What an inference convolution applies to its output in the same pass, while the
+/// image's block is still in cache: `y = act(x * w + bias [+ residual])`.
+#[derive(Debug, Clone, Copy)]
+pub struct Epilogue<'a> {
+    /// Per output channel, `[co]`.
+    pub bias: &'a [f32],
+    /// Added before the activation, `[n, co, oh, ow]` (a residual connection).
+    pub residual: Option<&'a [f32]>,
+    /// Clamps the result at zero.
+    pub relu: bool,
 }
 
-fn forward_untimed(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+impl Epilogue<'_> {
+    /// Applies it to the output block `y [co, P]` of image `img`, in parallel over channels
+    /// when `parallel`.
+    fn apply(&self, s: &ConvShape, img: usize, y: &mut [f32], parallel: bool) {
+        let p = s.p();
+        let residual = self
+            .residual
+            .map(|r| &r[img * s.y_len()..(img + 1) * s.y_len()]);
+        let row = |(o, row): (usize, &mut [f32])| {
+            let b = self.bias[o];
+            match residual {
+                Some(r) => {
+                    for (v, r) in row.iter_mut().zip(&r[o * p..(o + 1) * p]) {
+                        *v += b + r;
+                    }
+                }
+                None => row.iter_mut().for_each(|v| *v += b),
+            }
+            if self.relu {
+                row.iter_mut().for_each(|v| *v = v.max(0.0));
+            }
+        };
+        if parallel {
+            y.par_chunks_mut(p).enumerate().for_each(row);
+        } else {
+            y.chunks_mut(p).enumerate().for_each(row);
+        }
+    }
+}
+
+/// How the product of a single image is cut into independent blocks, so that both cores
+/// work without gemm's own threading: by output columns when `P` is wide, else by output
+/// channels. The cut depends on the shape alone (never on the thread count), so the result
+/// does too.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Blocks {
+    /// `count` ranges of output columns.
+    Columns(usize),
+    /// `count` ranges of output channels.
+    Channels(usize),
+}
+
+impl Blocks {
+    /// Narrowest column range and smallest channel range worth a task of their own.
+    const MIN_COLUMNS: usize = 256;
+    const MIN_CHANNELS: usize = 64;
+
+    fn of(co: usize, p: usize) -> Self {
+        let count =
+            |len: usize, min: usize| [8, 4, 2].into_iter().find(|c| len / c >= min).unwrap_or(1);
+        if p >= 2 * Self::MIN_COLUMNS {
+            Blocks::Columns(count(p, Self::MIN_COLUMNS))
+        } else {
+            Blocks::Channels(count(co, Self::MIN_CHANNELS))
+        }
+    }
+}
+
+/// A pointer that may cross threads: each task writes a disjoint block through it.
+#[derive(Clone, Copy)]
+struct SharedOut(*mut f32);
+// SAFETY: the tasks of [`gemm_into_blocks`] write disjoint elements and the caller waits
+// for all of them before reading.
+unsafe impl Send for SharedOut {}
+unsafe impl Sync for SharedOut {}
+
+impl SharedOut {
+    /// The pointer `offset` elements on (a method, so closures capture the whole wrapper).
+    ///
+    /// # Safety
+    ///
+    /// `offset` must lie inside the allocation.
+    unsafe fn at(self, offset: usize) -> *mut f32 {
+        // SAFETY: the caller keeps `offset` inside the allocation.
+        unsafe { self.0.add(offset) }
+    }
+}
+
+/// `dst[co, P] = weight[co, K] · rhs[K, P]` (both row-major) in [`Blocks`] on the pool.
+fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32], rhs: &[f32]) {
+    let (co, k, p) = (s.co, s.k(), s.p());
+    assert_eq!(dst.len(), co * p, "gemm blocks: dst length");
+    let out = SharedOut(dst.as_mut_ptr().cast::<f32>());
+    match Blocks::of(co, p) {
+        Blocks::Columns(count) => (0..count).into_par_iter().for_each(|b| {
+            let (q0, q1) = (b * p / count, (b + 1) * p / count);
+            // SAFETY: columns q0..q1 of every row: `(co - 1)·P + (q1 - q0)` elements from
+            // offset q0 stay inside `dst`; tasks own disjoint column ranges, and gemm does
+            // not read the destination when it does not accumulate.
+            unsafe {
+                gemm_raw(
+                    co,
+                    q1 - q0,
+                    k,
+                    (out.at(q0), (co - 1) * p + (q1 - q0), p),
+                    false,
+                    weight,
+                    (k, 1),
+                    &rhs[q0..],
+                    (p, 1),
+                    false,
+                )
+            }
+        }),
+        Blocks::Channels(count) => (0..count).into_par_iter().for_each(|b| {
+            let (o0, o1) = (b * co / count, (b + 1) * co / count);
+            // SAFETY: rows o0..o1 are the contiguous elements o0·P..o1·P of `dst`, owned by
+            // this task alone.
+            unsafe {
+                gemm_raw(
+                    o1 - o0,
+                    p,
+                    k,
+                    (out.at(o0 * p), (o1 - o0) * p, p),
+                    false,
+                    &weight[o0 * k..],
+                    (k, 1),
+                    rhs,
+                    (p, 1),
+                    false,
+                )
+            }
+        }),
+    }
+}
+
+/// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
+pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    timing::timed(Pass::Forward, s.flops(), || {
+        forward_untimed(s, x, weight, None)
+    })
+}
+
+/// [`forward`] followed by `epilogue` on each image's output.
+pub fn forward_with(s: &ConvShape, x: &[f32], weight: &[f32], epilogue: &Epilogue<'_>) -> Vec<f32> {
+    assert_eq!(epilogue.bias.len(), s.co, "conv epilogue: bias length");
+    if let Some(r) = epilogue.residual {
+        assert_eq!(r.len(), s.n * s.y_len(), "conv epilogue: residual length");
+    }
+    timing::timed(Pass::Forward, s.flops(), || {
+        forward_untimed(s, x, weight, Some(epilogue))
+    })
+}
+
+fn forward_untimed(
+    s: &ConvShape,
+    x: &[f32],
+    weight: &[f32],
+    epilogue: Option<&Epilogue<'_>>,
+) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
     assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
     let (k, p) = (s.k(), s.p());
     let mut y = Uninit::new(s.n * s.y_len());
     let inside = parallel_inside(s.n);
-    let one = |(x_img, y_img): (&[f32], &mut [MaybeUninit<f32>]), col: &mut Vec<f32>| {
-        if s.is_pointwise() {
-            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), x_img, (p, 1), inside);
+    let one = |(img, (x_img, y_img)): (usize, (&[f32], &mut [MaybeUninit<f32>])),
+               col: &mut [f32]| {
+        let rhs: &[f32] = if s.is_pointwise() {
+            x_img
         } else {
-            im2col(s, x_img, col);
-            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), col, (p, 1), inside);
+            im2col(s, x_img, col, inside);
+            col
+        };
+        if inside {
+            gemm_into_blocks(s, y_img, weight, rhs);
+        } else {
+            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), rhs, (p, 1), false);
+        }
+        if let Some(e) = epilogue {
+            // SAFETY: the product has just written every element of the block.
+            let y_img = unsafe { &mut *(y_img as *mut [MaybeUninit<f32>] as *mut [f32]) };
+            e.apply(s, img, y_img, inside);
         }
     };
     let col_len = if s.is_pointwise() { 0 } else { k * p };
     x.par_chunks(s.x_len())
         .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
-        .for_each_init(|| vec![0f32; col_len], |col, pair| one(pair, col));
+        .enumerate()
+        .for_each(|item| with_scratch(col_len, |col| one(item, col)));
     // SAFETY: each image's block of `co x P` outputs was written by its matrix product.
     unsafe { y.assume_init() }
 }
@@ -400,7 +602,7 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
     let mut dx = Uninit::new(s.n * s.x_len());
     let inside = parallel_inside(s.n);
     // Wᵀ [K, co]: element (r, o) of Wᵀ is weight[o·K + r], so row stride 1, column stride K.
-    let one = |(dy_img, dx_img): (&[f32], &mut [MaybeUninit<f32>]), dcol: &mut Vec<f32>| {
+    let one = |(dy_img, dx_img): (&[f32], &mut [MaybeUninit<f32>]), dcol: &mut [f32]| {
         if s.is_pointwise() {
             // A 1x1 stride-1 convolution has K = ci and P = h·w: dx is the product itself.
             gemm_into(
@@ -417,8 +619,7 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
             );
         } else {
             // SAFETY: the view is only written, with floats, by gemm_into.
-            let dcol_out =
-                unsafe { &mut *(dcol.as_mut_slice() as *mut [f32] as *mut [MaybeUninit<f32>]) };
+            let dcol_out = unsafe { &mut *(dcol as *mut [f32] as *mut [MaybeUninit<f32>]) };
             gemm_into(
                 k,
                 p,
@@ -437,7 +638,7 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
     let col_len = if s.is_pointwise() { 0 } else { k * p };
     dy.par_chunks(s.y_len())
         .zip(dx.as_mut_slice().par_chunks_mut(s.x_len()))
-        .for_each_init(|| vec![0f32; col_len], |dcol, pair| one(pair, dcol));
+        .for_each(|pair| with_scratch(col_len, |dcol| one(pair, dcol)));
     // SAFETY: each image's block was written by its product (1x1) or zeroed before col2im.
     unsafe { dx.assume_init() }
 }
@@ -462,30 +663,33 @@ fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
     let partial = |chunk: usize| {
         let (first, last) = (chunk * s.n / chunks, (chunk + 1) * s.n / chunks);
         let mut dw = vec![0f32; s.co * k];
-        let mut col = vec![0f32; if s.is_pointwise() { 0 } else { k * p }];
-        for img in first..last {
-            let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
-            let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
-            // col(x)ᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1, column stride P.
-            let col_t: &[f32] = if s.is_pointwise() {
-                x_img
-            } else {
-                im2col(s, x_img, &mut col);
-                &col
-            };
-            gemm_add(
-                s.co,
-                k,
-                p,
-                &mut dw,
-                k,
-                dy_img,
-                (p, 1),
-                col_t,
-                (1, p),
-                inside,
-            );
-        }
+        let col_len = if s.is_pointwise() { 0 } else { k * p };
+        with_scratch(col_len, |col| {
+            for img in first..last {
+                let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
+                let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
+                // col(x)ᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1, column
+                // stride P.
+                let col_t: &[f32] = if s.is_pointwise() {
+                    x_img
+                } else {
+                    im2col(s, x_img, col, inside);
+                    col
+                };
+                gemm_add(
+                    s.co,
+                    k,
+                    p,
+                    &mut dw,
+                    k,
+                    dy_img,
+                    (p, 1),
+                    col_t,
+                    (1, p),
+                    inside,
+                );
+            }
+        });
         dw
     };
     let partials: Vec<Vec<f32>> = (0..chunks).into_par_iter().map(partial).collect();
@@ -581,6 +785,10 @@ mod tests {
             c(2, 3, 6, 6, 5, 3, 1, [0; 4]),
             c(1, 2, 5, 6, 3, 3, 1, [0, 2, 1, 0]),
             c(9, 2, 4, 4, 3, 3, 1, [1; 4]),
+            // Single images cut into blocks: P = 24·24 = 576 (two column ranges) and
+            // co = 130 with P = 49 (two channel ranges); see `blocks_depend_on_the_shape`.
+            c(1, 2, 24, 24, 3, 3, 1, [1; 4]),
+            c(1, 3, 7, 7, 130, 3, 1, [1; 4]),
             ConvShape {
                 kh: 3,
                 kw: 1,
@@ -610,6 +818,59 @@ mod tests {
     /// `y = conv(x, w)`: for any `g`, `<g, conv(x, w)> = <dx(g), x> = <dw(g), w>`, where
     /// `dx(g)` and `dw(g)` are the input and weight gradients of `<g, y>`. Both sides are
     /// computed independently (the left one with the f64 direct convolution).
+    #[test]
+    fn blocks_depend_on_the_shape() {
+        // conv1 at 224: P = 112² = 12544, 12544 / 8 = 1568 >= 256 columns per block.
+        assert_eq!(Blocks::of(64, 12544), Blocks::Columns(8));
+        // P = 784: 784 / 8 = 98 and 784 / 4 = 196 are under 256, 784 / 2 = 392 is not.
+        assert_eq!(Blocks::of(128, 784), Blocks::Columns(2));
+        // P = 49 is narrow: split the 512 channels, 512 / 8 = 64 per block.
+        assert_eq!(Blocks::of(512, 49), Blocks::Channels(8));
+        assert_eq!(Blocks::of(130, 49), Blocks::Channels(2));
+        assert_eq!(Blocks::of(100, 100), Blocks::Channels(1));
+        assert_eq!(Blocks::of(3, 576), Blocks::Columns(2));
+    }
+
+    #[test]
+    fn the_epilogue_adds_bias_and_residual_and_clamps() {
+        // Reference: the direct f64 convolution, then y + b_o (+ r), then max(0, ·),
+        // element by element. Shapes with n = 1 take the parallel im2col path.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for s in shapes() {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let bias = random(s.co, &mut rng);
+            let residual = random(s.n * s.y_len(), &mut rng);
+            let conv = direct(&s, &x, &w);
+            for (with_residual, relu) in [(false, false), (false, true), (true, true)] {
+                let e = Epilogue {
+                    bias: &bias,
+                    residual: with_residual.then_some(residual.as_slice()),
+                    relu,
+                };
+                let got = forward_with(&s, &x, &w, &e);
+                let mut clamped = 0;
+                for (i, (g, c)) in got.iter().zip(&conv).enumerate() {
+                    let o = (i / s.p()) % s.co;
+                    let mut want = c + bias[o] as f64;
+                    if with_residual {
+                        want += residual[i] as f64;
+                    }
+                    if relu && want < 0.0 {
+                        want = 0.0;
+                        clamped += 1;
+                    }
+                    assert!(
+                        (*g as f64 - want).abs() < 1e-4,
+                        "{s:?} {e:?}: {g} vs {want}"
+                    );
+                }
+                // Random signs: the clamp really happens.
+                assert_eq!(relu, clamped > 0, "{s:?}");
+            }
+        }
+    }
+
     #[test]
     fn gradients_satisfy_the_adjoint_identities() {
         let mut rng = ChaCha8Rng::seed_from_u64(2);

@@ -24,8 +24,9 @@ use burn::backend::DispatchDevice;
 use burn::nn::PaddingConfig2d;
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
+use burn::tensor::activation::relu;
 
-pub use ext::{ConvGeom, GarmConvOps};
+pub use ext::{Activation, ConvGeom, GarmConvOps};
 
 /// Which convolution implementation [`conv2d`] uses on the CPU backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -76,20 +77,29 @@ pub fn conv2d(x: Tensor<4>, weight: Tensor<4>, geom: ConvGeom) -> Tensor<4> {
     }
 }
 
-/// `conv.forward(x)` through [`conv2d`] when the module is a plain convolution (groups 1,
-/// dilation 1, explicit or no padding); anything else goes to burn's own forward.
-pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+/// The geometry of a plain convolution module (groups 1, dilation 1, explicit or no
+/// padding), the only kind [`GarmConvOps`] runs.
+fn plain_geom(conv: &Conv2d) -> Option<ConvGeom> {
     let pad = match conv.padding {
         PaddingConfig2d::Valid => [0; 4],
         PaddingConfig2d::Explicit(top, left, bottom, right) => [top, bottom, left, right],
-        PaddingConfig2d::Same => return conv.forward(x),
+        PaddingConfig2d::Same => return None,
     };
-    if conv.groups != 1 || conv.dilation != [1, 1] {
-        return conv.forward(x);
-    }
-    let geom = ConvGeom {
+    (conv.groups == 1 && conv.dilation == [1, 1]).then_some(ConvGeom {
         stride: conv.stride,
         pad,
+    })
+}
+
+/// `conv.forward(x)` through [`conv2d`] when the module is a plain convolution (groups 1,
+/// dilation 1, explicit or no padding); anything else goes to burn's own forward.
+pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
+    if fused_route(conv, &x.device()).is_some() {
+        // Inference with a bias: add it inside the convolution's pass.
+        return forward_act(conv, x, Activation::Identity);
+    }
+    let Some(geom) = plain_geom(conv) else {
+        return conv.forward(x);
     };
     let y = conv2d(x, conv.weight.val(), geom);
     match &conv.bias {
@@ -98,6 +108,55 @@ pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
             y + bias.val().reshape([1, co, 1, 1])
         }
         None => y,
+    }
+}
+
+/// The geometry and bias of `conv` when an inference call on `device` can take the fused
+/// CPU kernels (no autodiff, flex, this crate's convolution, a plain module with a bias).
+fn fused_route(conv: &Conv2d, device: &Device) -> Option<(ConvGeom, Tensor<1>)> {
+    if device.is_autodiff() || current_impl() != ConvImpl::Garm || !on_flex(device) {
+        return None;
+    }
+    Some((plain_geom(conv)?, conv.bias.as_ref()?.val()))
+}
+
+/// Inference `act(conv.forward(x))`, with the bias and the activation applied inside the
+/// convolution's own pass on the CPU (see [`kernels::Epilogue`]).
+pub fn forward_act(conv: &Conv2d, x: Tensor<4>, act: Activation) -> Tensor<4> {
+    match fused_route(conv, &x.device()) {
+        Some((geom, bias)) => {
+            Tensor::from_dispatch(<Dispatch as GarmConvOps>::garm_conv2d_bias_act(
+                x.into_dispatch(),
+                conv.weight.val().into_dispatch(),
+                bias.into_dispatch(),
+                geom,
+                act,
+            ))
+        }
+        None => {
+            let y = forward(conv, x);
+            match act {
+                Activation::Identity => y,
+                Activation::Relu => relu(y),
+            }
+        }
+    }
+}
+
+/// Inference `relu(conv.forward(x) + residual)` (the end of a residual block), in one pass
+/// on the CPU.
+pub fn forward_residual_relu(conv: &Conv2d, x: Tensor<4>, residual: Tensor<4>) -> Tensor<4> {
+    match fused_route(conv, &x.device()) {
+        Some((geom, bias)) => {
+            Tensor::from_dispatch(<Dispatch as GarmConvOps>::garm_conv2d_bias_residual_relu(
+                x.into_dispatch(),
+                conv.weight.val().into_dispatch(),
+                bias.into_dispatch(),
+                residual.into_dispatch(),
+                geom,
+            ))
+        }
+        None => relu(forward(conv, x) + residual),
     }
 }
 
