@@ -20,6 +20,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde_json::Value;
 
+pub mod bench;
+
 /// Options shared by every stage.
 #[derive(Args, Debug, Clone)]
 pub struct Pipeline {
@@ -58,11 +60,20 @@ pub struct Ctx {
 
 const ABLATIONS: [&str; 4] = ["base", "sc", "bridge", "ad"];
 
-fn workspace_root() -> PathBuf {
+/// The workspace folder (the parent of this crate).
+pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask lives in the workspace")
         .to_path_buf()
+}
+
+/// The release binaries folder (`CARGO_TARGET_DIR` or `target`, then `release`).
+pub fn release_dir(root: &Path) -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"))
+        .join("release")
 }
 
 /// Resolves the profile files and output folders of a pipeline.
@@ -86,16 +97,13 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
     if p.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root.join("target"));
     Ok(Ctx {
         out: p
             .out
             .clone()
             .unwrap_or_else(|| root.join("runs").join(&p.profile)),
         build: p.bin_dir.is_none(),
-        bin: p.bin_dir.clone().unwrap_or_else(|| target.join("release")),
+        bin: p.bin_dir.clone().unwrap_or_else(|| release_dir(&root)),
         root,
         profile: p.profile.clone(),
         train_config,
@@ -111,9 +119,14 @@ pub fn build_binaries(ctx: &Ctx) -> Result<()> {
     if !ctx.build {
         return Ok(());
     }
+    cargo_build_bins(&ctx.root)
+}
+
+/// `cargo build --release --workspace --bins` in `root`.
+pub fn cargo_build_bins(root: &Path) -> Result<()> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let status = Command::new(cargo)
-        .current_dir(&ctx.root)
+        .current_dir(root)
         .args(["build", "--release", "--workspace", "--bins"])
         .status()
         .context("cannot run cargo build")?;

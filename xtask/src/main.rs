@@ -2,8 +2,10 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use xtask::bench::{self, BenchArgs};
 use xtask::{
-    Pipeline, augment, build_binaries, context, import, report, reproduce, split, synth, train,
+    Pipeline, augment, build_binaries, cargo_build_bins, context, import, release_dir, report,
+    reproduce, split, synth, train, workspace_root,
 };
 
 /// Workspace automation for GarmNet.
@@ -30,6 +32,8 @@ enum Cmd {
     Train(Pipeline),
     /// Regenerate the report from the run logs.
     Report(Pipeline),
+    /// Speed: `garm bench` against the PyTorch reference, as a Markdown table.
+    Bench(BenchArgs),
 }
 
 fn main() {
@@ -52,8 +56,21 @@ fn run() -> Result<()> {
         Cmd::Augment(p) => (p, augment),
         Cmd::Train(p) => (p, train),
         Cmd::Report(p) => (p, report),
+        Cmd::Bench(args) => return run_bench(&args),
     };
     let ctx = context(&p)?;
     build_binaries(&ctx)?;
     stage(&ctx)
+}
+
+fn run_bench(args: &BenchArgs) -> Result<()> {
+    let root = workspace_root();
+    let bin = match &args.bin_dir {
+        Some(dir) => dir.clone(),
+        None => {
+            cargo_build_bins(&root)?;
+            release_dir(&root)
+        }
+    };
+    bench::bench(args, &root, &bin)
 }

@@ -1,0 +1,240 @@
+//! `cargo xtask bench`: `garm bench` next to the PyTorch reference of GarmNet-B on the same
+//! machine in the same command, one model after the other, as a Markdown table of figures
+//! and ratios (the table of BENCHMARKS.md).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+
+/// Options of `cargo xtask bench`.
+#[derive(Args, Debug, Clone)]
+pub struct BenchArgs {
+    /// A Python with torch and torchvision for the PyTorch peer
+    /// (crates/model/benches/torch_garmnet.py); without it only this project is measured.
+    #[arg(long)]
+    pub torch_python: Option<PathBuf>,
+    /// Models to measure (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub models: Vec<BenchModel>,
+    /// Use the binaries in this folder instead of building them with cargo.
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+}
+
+/// The benchmarked models.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BenchModel {
+    /// GarmNet-B on ResNet-50 at 224 px, batch 30.
+    R50,
+    /// GarmNet-B on ResNet-18 at 224 px, batch 30.
+    R18,
+    /// GarmNet-B on ResNet-18 at 128 px, batch 16.
+    R18Small,
+    /// The quick profile's model (configs/quick.json) with the bridge, batch 16.
+    Quick,
+}
+
+impl BenchModel {
+    const ALL: [BenchModel; 4] = [Self::R50, Self::R18, Self::R18Small, Self::Quick];
+
+    fn label(self) -> &'static str {
+        match self {
+            Self::R50 => "ResNet-50 @224, batch 30",
+            Self::R18 => "ResNet-18 @224, batch 30",
+            Self::R18Small => "ResNet-18 @128, batch 16",
+            Self::Quick => "quick model @128, batch 16",
+        }
+    }
+
+    /// Arguments of `garm bench train|infer`.
+    fn garm_args(self) -> Vec<&'static str> {
+        match self {
+            Self::R50 => vec![
+                "--trunk", "resnet50", "--size", "224", "--batch", "30", "--steps", "3",
+            ],
+            Self::R18 => vec![
+                "--trunk", "resnet18", "--size", "224", "--batch", "30", "--steps", "3",
+            ],
+            Self::R18Small => {
+                vec![
+                    "--trunk", "resnet18", "--size", "128", "--batch", "16", "--steps", "5",
+                ]
+            }
+            Self::Quick => vec![
+                "--config",
+                "configs/quick.json",
+                "--batch",
+                "16",
+                "--steps",
+                "5",
+            ],
+        }
+    }
+
+    /// Arguments of the PyTorch script (none: no peer, it has no width option).
+    fn torch_args(self) -> Option<Vec<&'static str>> {
+        match self {
+            Self::R50 => Some(vec![
+                "--depth", "50", "--size", "224", "--batch", "30", "--steps", "3",
+            ]),
+            Self::R18 => Some(vec![
+                "--depth", "18", "--size", "224", "--batch", "30", "--steps", "3",
+            ]),
+            Self::R18Small => Some(vec![
+                "--depth", "18", "--size", "128", "--batch", "16", "--steps", "5",
+            ]),
+            Self::Quick => None,
+        }
+    }
+
+    fn batch(self) -> &'static str {
+        match self {
+            Self::R50 | Self::R18 => "30",
+            Self::R18Small | Self::Quick => "16",
+        }
+    }
+}
+
+/// `key=value` lines of a benchmark's output.
+pub fn parse_key_values(text: &str) -> BTreeMap<String, String> {
+    text.lines()
+        .filter_map(|line| line.split_once('='))
+        .filter(|(k, _)| !k.is_empty() && !k.contains(' '))
+        .map(|(k, v)| (k.to_string(), v.trim().to_string()))
+        .collect()
+}
+
+fn run_capture(program: &Path, args: &[&str], root: &Path) -> Result<BTreeMap<String, String>> {
+    println!("$ {} {}", program.display(), args.join(" "));
+    let out = Command::new(program)
+        .args(args)
+        .current_dir(root)
+        .output()
+        .with_context(|| format!("cannot run {}", program.display()))?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    print!("{stdout}");
+    if !out.status.success() {
+        bail!(
+            "{} failed ({}): {}",
+            program.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    // torch_garmnet.py prints a header line with spaces ("torch 2.x threads=2 ..."): keep
+    // its key=value pairs too.
+    let mut kv = parse_key_values(&stdout);
+    for word in stdout.split_whitespace() {
+        if let Some((k, v)) = word.split_once('=') {
+            kv.entry(k.to_string()).or_insert_with(|| v.to_string());
+        }
+    }
+    Ok(kv)
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Which model.
+    pub model: BenchModel,
+    /// Trainable parameters (this project's count).
+    pub params: String,
+    /// (ours, PyTorch) for training img/s, batch-1 FPS, batch-N img/s.
+    pub figures: [(f64, Option<f64>); 3],
+}
+
+fn number(kv: &BTreeMap<String, String>, key: &str) -> Result<f64> {
+    kv.get(key)
+        .with_context(|| format!("benchmark output has no `{key}`"))?
+        .parse()
+        .with_context(|| format!("`{key}` is not a number"))
+}
+
+/// The Markdown table of `rows`.
+pub fn table(rows: &[Row]) -> String {
+    let mut t = String::from(
+        "| model | params | train img/s | torch | ratio | infer b1 FPS | torch | ratio | infer bN img/s | torch | ratio |\n\
+         |-------|-------:|------:|------:|------:|------:|------:|------:|------:|------:|------:|\n",
+    );
+    for r in rows {
+        t.push_str(&format!("| {} | {} ", r.model.label(), r.params));
+        for (ours, theirs) in r.figures {
+            match theirs {
+                Some(th) => t.push_str(&format!("| {ours:.2} | {th:.2} | {:.2}x ", ours / th)),
+                None => t.push_str(&format!("| {ours:.2} | - | - ")),
+            }
+        }
+        t.push_str("|\n");
+    }
+    t
+}
+
+/// Runs the benchmarks and prints the table.
+pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
+    let models = if args.models.is_empty() {
+        BenchModel::ALL.to_vec()
+    } else {
+        args.models.clone()
+    };
+    let garm = bin.join("garm");
+    let script = root.join("crates/model/benches/torch_garmnet.py");
+    let mut rows = Vec::new();
+    for model in models {
+        let mut train = vec!["bench", "train", "--bridge"];
+        train.extend(model.garm_args());
+        let t = run_capture(&garm, &train, root)?;
+        let mut infer = vec!["bench", "infer", "--bridge"];
+        infer.extend(model.garm_args());
+        let i = run_capture(&garm, &infer, root)?;
+        let bn_key = format!("infer_img_per_s_b{}", model.batch());
+        let ours = [
+            number(&t, "train_img_per_s")?,
+            number(&i, "infer_fps_b1")?,
+            number(&i, &bn_key)?,
+        ];
+        let theirs = match (&args.torch_python, model.torch_args()) {
+            (Some(python), Some(targs)) => {
+                let mut a = vec![script.to_str().context("non-UTF-8 path")?];
+                a.extend(targs);
+                let kv = run_capture(python, &a, root)?;
+                [
+                    Some(number(&kv, "train_img_per_s")?),
+                    Some(number(&kv, "infer_fps_b1")?),
+                    Some(number(&kv, &bn_key)?),
+                ]
+            }
+            _ => [None; 3],
+        };
+        rows.push(Row {
+            model,
+            params: i.get("params").cloned().unwrap_or_default(),
+            figures: [0, 1, 2].map(|k| (ours[k], theirs[k])),
+        });
+        println!();
+    }
+    println!("{}", table(&rows));
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_values_and_the_table() {
+        let kv = parse_key_values("backend=cpu\ntrain_img_per_s=4.50\nnot a pair\n=x\n");
+        assert_eq!(kv.get("train_img_per_s").map(String::as_str), Some("4.50"));
+        assert_eq!(kv.len(), 2);
+        let rows = [Row {
+            model: BenchModel::R50,
+            params: "28996459".into(),
+            figures: [(4.5, Some(3.0)), (15.0, None), (20.0, Some(16.0))],
+        }];
+        let t = table(&rows);
+        // 4.5 / 3.0 = 1.50x; 20 / 16 = 1.25x; no peer for batch 1 here.
+        assert!(t.contains("| ResNet-50 @224, batch 30 | 28996459 | 4.50 | 3.00 | 1.50x | 15.00 | - | - | 20.00 | 16.00 | 1.25x |"), "{t}");
+    }
+}
