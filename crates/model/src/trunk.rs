@@ -15,7 +15,6 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Initializer, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
 
 use crate::config::{BlockKind, TrunkConfig};
 use crate::init::InitRng;
@@ -117,13 +116,15 @@ impl ResidualBlock {
             Some(d) => norm::forward(&d.bn, conv::forward(&d.conv, x.clone())),
             None => x.clone(),
         };
-        let y = relu(norm::forward(&self.bn1, conv::forward(&self.conv1, x)));
-        let y = norm::forward(&self.bn2, conv::forward(&self.conv2, y));
-        let y = match (&self.conv3, &self.bn3) {
-            (Some(c3), Some(b3)) => norm::forward(b3, conv::forward(c3, relu(y))),
-            _ => y,
-        };
-        relu(y + identity)
+        // The ReLUs and the residual sum run inside the batch norms (one pass each).
+        let y = norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x));
+        match (&self.conv3, &self.bn3) {
+            (Some(c3), Some(b3)) => {
+                let y = norm::forward_relu(&self.bn2, conv::forward(&self.conv2, y));
+                norm::forward_add_relu(b3, conv::forward(c3, y), identity)
+            }
+            _ => norm::forward_add_relu(&self.bn2, conv::forward(&self.conv2, y), identity),
+        }
     }
 }
 
@@ -205,10 +206,9 @@ impl TrunkConfig {
 impl ResNetTrunk {
     /// `[batch, 3, S, S]` -> `conv4_x` map and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self.maxpool.forward(relu(norm::forward(
-            &self.bn1,
-            conv::forward(&self.conv1, x),
-        )));
+        let mut x = self
+            .maxpool
+            .forward(norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x)));
         for block in self.layer1.iter().chain(&self.layer2).chain(&self.layer3) {
             x = block.forward(x);
         }

@@ -7,7 +7,7 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::ModuleOps;
+use burn::backend::ops::{ActivationOps, FloatTensorOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{Bytes, DType, Shape};
@@ -44,6 +44,34 @@ pub trait GarmNormOps: Backend {
         let r = Self::batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
         (r.x_grad, r.gamma_grad, r.beta_grad)
     }
+
+    /// `relu(bn(x))` with batch statistics: (output, mean, biased variance).
+    fn garm_batch_norm_relu_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let (y, mean, variance) = Self::garm_batch_norm_train(x, gamma, beta, epsilon);
+        (Self::relu(y), mean, variance)
+    }
+
+    /// `relu(bn(x) + residual)` with batch statistics: (output, mean, biased variance).
+    fn garm_batch_norm_add_relu_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        residual: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let (y, mean, variance) = Self::garm_batch_norm_train(x, gamma, beta, epsilon);
+        (Self::relu(Self::float_add(y, residual)), mean, variance)
+    }
+
+    /// The gradient through a ReLU given its `output`: `grad` where `output > 0`.
+    fn garm_relu_backward(grad: FloatTensor<Self>, output: FloatTensor<Self>) -> FloatTensor<Self> {
+        Self::relu_backward(output, grad)
+    }
 }
 
 fn flex_f32(values: Vec<f32>, shape: Shape) -> FlexTensor {
@@ -65,6 +93,54 @@ fn norm_shape(x: &Shape) -> Option<NormShape> {
     })
 }
 
+/// The three training forwards on flex: `act(bn(x) [+ residual])`, falling back on burn's
+/// composition for anything the kernels do not take (other dtypes, empty batches).
+fn flex_forward(
+    x: FlexTensor,
+    gamma: FlexTensor,
+    beta: FlexTensor,
+    residual: Option<FlexTensor>,
+    relu: bool,
+    epsilon: f64,
+) -> (FlexTensor, FlexTensor, FlexTensor) {
+    let shape = x.shape();
+    let all_f32 = [Some(&x), Some(&gamma), Some(&beta), residual.as_ref()]
+        .into_iter()
+        .flatten()
+        .all(|t| t.dtype() == DType::F32);
+    let residual_fits = residual.as_ref().is_none_or(|r| r.shape() == shape);
+    let kernel_shape = norm_shape(&shape).filter(|s| all_f32 && residual_fits && s.n * s.plane > 0);
+    let Some(s) = kernel_shape else {
+        let r = Flex::batch_norm_train(x, gamma, beta, epsilon);
+        let y = match residual {
+            Some(res) => Flex::float_add(r.output, res),
+            None => r.output,
+        };
+        let y = if relu { Flex::relu(y) } else { y };
+        return (y, r.mean, r.variance);
+    };
+    let [x, gamma, beta] = [x, gamma, beta].map(|t| t.to_contiguous());
+    let residual = residual.map(|r| r.to_contiguous());
+    let then = kernels::Then {
+        residual: residual.as_ref().map(|r| r.storage::<f32>()),
+        relu,
+    };
+    let r = kernels::forward_train_then(
+        &s,
+        x.storage(),
+        gamma.storage(),
+        beta.storage(),
+        epsilon,
+        then,
+    );
+    let c = Shape::from(vec![s.c]);
+    (
+        flex_f32(r.output, shape),
+        flex_f32(r.mean, c.clone()),
+        flex_f32(r.variance, c),
+    )
+}
+
 impl GarmNormOps for Flex {
     fn garm_batch_norm_train(
         x: FlexTensor,
@@ -72,23 +148,37 @@ impl GarmNormOps for Flex {
         beta: FlexTensor,
         epsilon: f64,
     ) -> (FlexTensor, FlexTensor, FlexTensor) {
-        let shape = x.shape();
-        let all_f32 = [&x, &gamma, &beta].iter().all(|t| t.dtype() == DType::F32);
-        let Some(s) = norm_shape(&shape).filter(|s| all_f32 && s.n * s.plane > 0) else {
-            let r = Self::batch_norm_train(x, gamma, beta, epsilon);
-            return (r.output, r.mean, r.variance);
-        };
-        let (x, gamma, beta) = (
-            x.to_contiguous(),
-            gamma.to_contiguous(),
-            beta.to_contiguous(),
-        );
-        let r = kernels::forward_train(&s, x.storage(), gamma.storage(), beta.storage(), epsilon);
-        let c = Shape::from(vec![s.c]);
-        (
-            flex_f32(r.output, shape),
-            flex_f32(r.mean, c.clone()),
-            flex_f32(r.variance, c),
+        flex_forward(x, gamma, beta, None, false, epsilon)
+    }
+
+    fn garm_batch_norm_relu_train(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        beta: FlexTensor,
+        epsilon: f64,
+    ) -> (FlexTensor, FlexTensor, FlexTensor) {
+        flex_forward(x, gamma, beta, None, true, epsilon)
+    }
+
+    fn garm_batch_norm_add_relu_train(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        beta: FlexTensor,
+        residual: FlexTensor,
+        epsilon: f64,
+    ) -> (FlexTensor, FlexTensor, FlexTensor) {
+        flex_forward(x, gamma, beta, Some(residual), true, epsilon)
+    }
+
+    fn garm_relu_backward(grad: FlexTensor, output: FlexTensor) -> FlexTensor {
+        let shape = grad.shape();
+        if [&grad, &output].iter().any(|t| t.dtype() != DType::F32) || output.shape() != shape {
+            return Self::relu_backward(output, grad);
+        }
+        let (grad, output) = (grad.to_contiguous(), output.to_contiguous());
+        flex_f32(
+            kernels::relu_backward(grad.storage(), output.storage()),
+            shape,
         )
     }
 
@@ -128,12 +218,36 @@ impl GarmNormOps for Flex {
     }
 }
 
+/// What the backward steps keep: the checkpointed input and γ, the batch statistics, ε.
+type NormState<B> = (NodeId, NodeId, FloatTensor<B>, FloatTensor<B>, f64);
+
+/// Registers the gradients of x, γ and β given the output gradient `grad` (after the
+/// ReLU mask, if any).
+fn norm_grads<B: Backend + GarmNormOps>(
+    state: NormState<B>,
+    [id_x, id_gamma, id_beta]: [Option<NodeId>; 3],
+    grad: FloatTensor<B>,
+    grads: &mut Gradients,
+    checkpointer: &mut Checkpointer,
+) {
+    let (x_state, gamma_state, mean, variance, epsilon) = state;
+    let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
+    let gamma = checkpointer.retrieve_node_output::<FloatTensor<B>>(gamma_state);
+    let (dx, dgamma, dbeta) =
+        B::garm_batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
+    for (id, grad) in [(id_x, dx), (id_gamma, dgamma), (id_beta, dbeta)] {
+        if let Some(id) = id {
+            grads.register::<B>(id, grad);
+        }
+    }
+}
+
 /// The backward step recorded by [`GarmNormOps::garm_batch_norm_train`] on autodiff.
 #[derive(Debug)]
 struct GarmNormBackward;
 
 impl<B: Backend + GarmNormOps> Backward<B, 3> for GarmNormBackward {
-    type State = (NodeId, NodeId, FloatTensor<B>, FloatTensor<B>, f64);
+    type State = NormState<B>;
 
     fn backward(
         self,
@@ -141,22 +255,56 @@ impl<B: Backend + GarmNormOps> Backward<B, 3> for GarmNormBackward {
         grads: &mut Gradients,
         checkpointer: &mut Checkpointer,
     ) {
-        let [node_x, node_gamma, node_beta] = ops.parents;
         let grad = grads.consume::<B>(&ops.node);
-        let (x_state, gamma_state, mean, variance, epsilon) = ops.state;
-        let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
-        let gamma = checkpointer.retrieve_node_output::<FloatTensor<B>>(gamma_state);
-        let (dx, dgamma, dbeta) =
-            B::garm_batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
-        if let Some(node) = node_x {
-            grads.register::<B>(node.id, dx);
+        let ids = ops.parents.map(|p| p.map(|n| n.id));
+        norm_grads::<B>(ops.state, ids, grad, grads, checkpointer);
+    }
+}
+
+/// The backward step of [`GarmNormOps::garm_batch_norm_relu_train`]: the ReLU mask from
+/// the kept output, then the batch-norm gradients.
+#[derive(Debug)]
+struct GarmNormReluBackward;
+
+impl<B: Backend + GarmNormOps> Backward<B, 3> for GarmNormReluBackward {
+    type State = (NormState<B>, FloatTensor<B>);
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 3>,
+        grads: &mut Gradients,
+        checkpointer: &mut Checkpointer,
+    ) {
+        let grad = grads.consume::<B>(&ops.node);
+        let (state, output) = ops.state;
+        let grad = B::garm_relu_backward(grad, output);
+        let ids = ops.parents.map(|p| p.map(|n| n.id));
+        norm_grads::<B>(state, ids, grad, grads, checkpointer);
+    }
+}
+
+/// The backward step of [`GarmNormOps::garm_batch_norm_add_relu_train`]: the masked
+/// gradient goes to the residual as it is and through the batch norm to x, γ, β.
+#[derive(Debug)]
+struct GarmNormAddReluBackward;
+
+impl<B: Backend + GarmNormOps> Backward<B, 4> for GarmNormAddReluBackward {
+    type State = (NormState<B>, FloatTensor<B>);
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 4>,
+        grads: &mut Gradients,
+        checkpointer: &mut Checkpointer,
+    ) {
+        let grad = grads.consume::<B>(&ops.node);
+        let (state, output) = ops.state;
+        let grad = B::garm_relu_backward(grad, output);
+        let [id_x, id_gamma, id_beta, id_residual] = ops.parents.map(|p| p.map(|n| n.id));
+        if let Some(id) = id_residual {
+            grads.register::<B>(id, grad.clone());
         }
-        if let Some(node) = node_gamma {
-            grads.register::<B>(node.id, dgamma);
-        }
-        if let Some(node) = node_beta {
-            grads.register::<B>(node.id, dbeta);
-        }
+        norm_grads::<B>(state, [id_x, id_gamma, id_beta], grad, grads, checkpointer);
     }
 }
 
@@ -205,6 +353,113 @@ impl<B: Backend + GarmNormOps, C: CheckpointStrategy> GarmNormOps for Autodiff<B
                     prep.finish(y),
                     <Self as AutodiffBackend>::from_inner(mean),
                     <Self as AutodiffBackend>::from_inner(variance),
+                )
+            }
+        }
+    }
+
+    fn garm_batch_norm_relu_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        match GarmNormReluBackward
+            .prepare::<C>([x.node(), gamma.node(), beta.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let x_state = prep.checkpoint(&x);
+                let gamma_state = prep.checkpoint(&gamma);
+                let (y, mean, variance) = B::garm_batch_norm_relu_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    epsilon,
+                );
+                let state = (
+                    (
+                        x_state,
+                        gamma_state,
+                        mean.clone(),
+                        variance.clone(),
+                        epsilon,
+                    ),
+                    y.clone(),
+                );
+                (
+                    prep.finish(state, y),
+                    Self::from_inner(mean),
+                    Self::from_inner(variance),
+                )
+            }
+            OpsKind::UnTracked(prep) => {
+                let (y, mean, variance) = B::garm_batch_norm_relu_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    epsilon,
+                );
+                (
+                    prep.finish(y),
+                    Self::from_inner(mean),
+                    Self::from_inner(variance),
+                )
+            }
+        }
+    }
+
+    fn garm_batch_norm_add_relu_train(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        residual: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        match GarmNormAddReluBackward
+            .prepare::<C>([x.node(), gamma.node(), beta.node(), residual.node()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(mut prep) => {
+                let x_state = prep.checkpoint(&x);
+                let gamma_state = prep.checkpoint(&gamma);
+                let (y, mean, variance) = B::garm_batch_norm_add_relu_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    residual.into_primitive(),
+                    epsilon,
+                );
+                let state = (
+                    (
+                        x_state,
+                        gamma_state,
+                        mean.clone(),
+                        variance.clone(),
+                        epsilon,
+                    ),
+                    y.clone(),
+                );
+                (
+                    prep.finish(state, y),
+                    Self::from_inner(mean),
+                    Self::from_inner(variance),
+                )
+            }
+            OpsKind::UnTracked(prep) => {
+                let (y, mean, variance) = B::garm_batch_norm_add_relu_train(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    residual.into_primitive(),
+                    epsilon,
+                );
+                (
+                    prep.finish(y),
+                    Self::from_inner(mean),
+                    Self::from_inner(variance),
                 )
             }
         }

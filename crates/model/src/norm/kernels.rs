@@ -119,6 +119,15 @@ fn per_plane(s: &NormShape, f: impl Fn(usize, usize, &mut [MaybeUninit<f32>]) + 
     unsafe { out.assume_init() }
 }
 
+/// What the forward pass applies after the normalisation, in the same write.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Then<'a> {
+    /// Added to the output, `[n, c, h, w]` (a residual connection).
+    pub residual: Option<&'a [f32]>,
+    /// Clamps the result at zero.
+    pub relu: bool,
+}
+
 /// Batch statistics and the normalised output.
 pub fn forward_train(
     s: &NormShape,
@@ -127,6 +136,21 @@ pub fn forward_train(
     beta: &[f32],
     epsilon: f64,
 ) -> TrainForward {
+    forward_train_then(s, x, gamma, beta, epsilon, Then::default())
+}
+
+/// [`forward_train`] followed by `then`: `y = act(bn(x) [+ residual])`.
+pub fn forward_train_then(
+    s: &NormShape,
+    x: &[f32],
+    gamma: &[f32],
+    beta: &[f32],
+    epsilon: f64,
+    then: Then<'_>,
+) -> TrainForward {
+    if let Some(r) = then.residual {
+        assert_eq!(r.len(), s.len(), "batch norm: residual length");
+    }
     assert_eq!(x.len(), s.len(), "batch norm: input length");
     assert_eq!(gamma.len(), s.c, "batch norm: gamma length");
     assert_eq!(beta.len(), s.c, "batch norm: beta length");
@@ -152,8 +176,25 @@ pub fn forward_train(
         .collect();
     let output = per_plane(s, |ch, i, out| {
         let (scale, shift) = coeffs[ch];
-        for (o, v) in out.iter_mut().zip(&x[i * s.plane..][..s.plane]) {
-            o.write(v * scale + shift);
+        let xs = &x[i * s.plane..][..s.plane];
+        match (then.residual, then.relu) {
+            (None, false) => {
+                for (o, v) in out.iter_mut().zip(xs) {
+                    o.write(v * scale + shift);
+                }
+            }
+            (None, true) => {
+                for (o, v) in out.iter_mut().zip(xs) {
+                    o.write((v * scale + shift).max(0.0));
+                }
+            }
+            (Some(r), relu) => {
+                let rs = &r[i * s.plane..][..s.plane];
+                for ((o, v), r) in out.iter_mut().zip(xs).zip(rs) {
+                    let y = v * scale + shift + r;
+                    o.write(if relu { y.max(0.0) } else { y });
+                }
+            }
         }
     });
     TrainForward {
@@ -161,6 +202,26 @@ pub fn forward_train(
         mean: stats.iter().map(|(m, _)| *m as f32).collect(),
         variance: stats.iter().map(|(_, v)| *v as f32).collect(),
     }
+}
+
+/// The gradient through a ReLU from its output: `dy` where `output > 0`, else 0, in
+/// parallel.
+pub fn relu_backward(dy: &[f32], output: &[f32]) -> Vec<f32> {
+    assert_eq!(dy.len(), output.len(), "relu grad: lengths");
+    const SPAN: usize = 1 << 14;
+    let mut out = Uninit::new(dy.len());
+    out.as_mut_slice()
+        .par_chunks_mut(SPAN)
+        .enumerate()
+        .for_each(|(i, chunk)| {
+            let at = i * SPAN;
+            let (g, y) = (&dy[at..at + chunk.len()], &output[at..at + chunk.len()]);
+            for ((o, g), y) in chunk.iter_mut().zip(g).zip(y) {
+                o.write(if *y > 0.0 { *g } else { 0.0 });
+            }
+        });
+    // SAFETY: the chunks cover the buffer and each element was written.
+    unsafe { out.assume_init() }
 }
 
 /// Gradients of [`forward_train`] given the output gradient `dy`.
@@ -222,6 +283,47 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn residual_and_relu_follow_the_normalisation() {
+        // One channel, x = [1, 2, 3, 6]: mean 3, biased variance (4 + 1 + 0 + 9) / 4 = 3.5;
+        // with γ = 2, β = 1, ε = 0: y = 2 (x - 3) / sqrt(3.5) + 1
+        //   = [-1.1381, -0.0690, 1, 4.2071]; + residual [0.5, -1, 0, 0] and ReLU:
+        //   [0, 0, 1, 4.2071].
+        let s = NormShape {
+            n: 1,
+            c: 1,
+            plane: 4,
+        };
+        let x = [1.0, 2.0, 3.0, 6.0];
+        let then = Then {
+            residual: Some(&[0.5, -1.0, 0.0, 0.0]),
+            relu: true,
+        };
+        let r = forward_train_then(&s, &x, &[2.0], &[1.0], 0.0, then);
+        let want = [0.0, 0.0, 1.0, 4.207_135_6];
+        for (g, w) in r.output.iter().zip(want) {
+            assert!((g - w).abs() < 1e-5, "{:?}", r.output);
+        }
+        let relu_only = forward_train_then(
+            &s,
+            &x,
+            &[2.0],
+            &[1.0],
+            0.0,
+            Then {
+                residual: None,
+                relu: true,
+            },
+        );
+        assert_eq!(relu_only.output[0], 0.0);
+        assert!((relu_only.output[2] - 1.0).abs() < 1e-6);
+        // The mask comes from the output: zero where it is zero.
+        assert_eq!(
+            relu_backward(&[1.0, 2.0, 3.0, 4.0], &r.output),
+            [0.0, 0.0, 3.0, 4.0]
+        );
+    }
 
     #[test]
     fn lane_sums_add_every_element_once() {

@@ -13,24 +13,49 @@ pub mod kernels;
 use burn::backend::Dispatch;
 use burn::nn::BatchNorm;
 use burn::prelude::*;
+use burn::tensor::activation::relu;
 
 pub use ext::GarmNormOps;
 
 use crate::conv::{ConvImpl, current_impl, on_flex};
 
-/// `bn.forward(x)`, with the training path on flex through [`GarmNormOps`].
-pub fn forward(bn: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+/// Whether `bn` on `device` takes this crate's training kernels.
+fn fused_training(bn: &BatchNorm, device: &Device) -> bool {
+    device.is_autodiff()
+        && bn.training.is_enabled()
+        && current_impl() == ConvImpl::Garm
+        && on_flex(device)
+}
+
+/// What follows the batch norm in the same pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum After {
+    Nothing,
+    Relu,
+    AddRelu,
+}
+
+/// One training forward through the extension, then burn's running-statistics update.
+fn train(bn: &BatchNorm, x: Tensor<4>, residual: Option<Tensor<4>>, after: After) -> Tensor<4> {
     let device = x.device();
-    let training = device.is_autodiff() && bn.training.is_enabled();
-    if !training || current_impl() != ConvImpl::Garm || !on_flex(&device) {
-        return bn.forward(x);
-    }
-    let (y, mean, variance) = <Dispatch as GarmNormOps>::garm_batch_norm_train(
+    let (x, gamma, beta) = (
         x.into_dispatch(),
         bn.gamma.val().into_dispatch(),
         bn.beta.val().into_dispatch(),
-        bn.epsilon,
     );
+    let (y, mean, variance) = match (after, residual) {
+        (After::AddRelu, Some(r)) => <Dispatch as GarmNormOps>::garm_batch_norm_add_relu_train(
+            x,
+            gamma,
+            beta,
+            r.into_dispatch(),
+            bn.epsilon,
+        ),
+        (After::Relu, _) => {
+            <Dispatch as GarmNormOps>::garm_batch_norm_relu_train(x, gamma, beta, bn.epsilon)
+        }
+        _ => <Dispatch as GarmNormOps>::garm_batch_norm_train(x, gamma, beta, bn.epsilon),
+    };
     let (mean, variance) = (
         Tensor::<1>::from_dispatch(mean),
         Tensor::<1>::from_dispatch(variance),
@@ -48,6 +73,34 @@ pub fn forward(bn: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
     Tensor::from_dispatch(y)
 }
 
+/// `bn.forward(x)`, with the training path on flex through [`GarmNormOps`].
+pub fn forward(bn: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    if fused_training(bn, &x.device()) {
+        train(bn, x, None, After::Nothing)
+    } else {
+        bn.forward(x)
+    }
+}
+
+/// `relu(bn.forward(x))`, fused into one pass (and one backward step) in training on flex.
+pub fn forward_relu(bn: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    if fused_training(bn, &x.device()) {
+        train(bn, x, None, After::Relu)
+    } else {
+        relu(bn.forward(x))
+    }
+}
+
+/// `relu(bn.forward(x) + residual)` (the end of a residual block), fused in training on
+/// flex.
+pub fn forward_add_relu(bn: &BatchNorm, x: Tensor<4>, residual: Tensor<4>) -> Tensor<4> {
+    if fused_training(bn, &x.device()) && x.dims() == residual.dims() {
+        train(bn, x, Some(residual), After::AddRelu)
+    } else {
+        relu(bn.forward(x) + residual)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use burn::module::Param;
@@ -59,6 +112,63 @@ mod tests {
     fn as4(t: Tensor<1>) -> Tensor<4> {
         let c = t.dims()[0];
         t.reshape([1, c, 1, 1])
+    }
+
+    /// `relu(bn(x))` and `relu(bn(x) + r)` fused, against burn's composition of the same
+    /// operations: outputs and the gradients of `sum(y · g)` with respect to x, γ, β and
+    /// the residual. The inputs are centred so that about half the outputs are clamped.
+    #[test]
+    fn fused_relu_and_residual_match_burns_composition() {
+        let device = Device::flex().autodiff();
+        let make = || {
+            let mut bn = BatchNormConfig::new(4).init(&device);
+            bn.gamma = Param::from_tensor(tensor([4], 11, &device).add_scalar(1.2));
+            bn.beta = Param::from_tensor(tensor([4], 12, &device).mul_scalar(0.3));
+            bn
+        };
+        let x = tensor([2, 4, 5, 3], 13, &device).mul_scalar(3.0);
+        let r = tensor([2, 4, 5, 3], 14, &device);
+        let g = tensor([2, 4, 5, 3], 15, &device);
+        for with_residual in [false, true] {
+            let run = |ours: bool| {
+                let bn = make();
+                let (x, r) = (x.clone().require_grad(), r.clone().require_grad());
+                let y = match (ours, with_residual) {
+                    (true, false) => forward_relu(&bn, x.clone()),
+                    (true, true) => forward_add_relu(&bn, x.clone(), r.clone()),
+                    (false, false) => relu(bn.forward(x.clone())),
+                    (false, true) => relu(bn.forward(x.clone()) + r.clone()),
+                };
+                let grads = (y.clone() * g.clone()).sum().backward();
+                let gr = if with_residual {
+                    r.grad(&grads).unwrap()
+                } else {
+                    Tensor::zeros([2, 4, 5, 3], &Device::flex())
+                };
+                (
+                    y.inner(),
+                    x.grad(&grads).unwrap(),
+                    as4(bn.gamma.grad(&grads).unwrap()),
+                    as4(bn.beta.grad(&grads).unwrap()),
+                    gr,
+                )
+            };
+            let (ours, theirs) = (run(true), run(false));
+            let zeros = ours
+                .0
+                .clone()
+                .equal_elem(0.0)
+                .int()
+                .sum()
+                .into_scalar::<i64>();
+            assert!(zeros > 20 && zeros < 100, "{zeros} of 120 clamped");
+            let what = if with_residual { "add+relu" } else { "relu" };
+            assert_close(ours.0, theirs.0, &format!("{what} output"));
+            assert_close(ours.1, theirs.1, &format!("{what} input gradient"));
+            assert_close(ours.2, theirs.2, &format!("{what} gamma gradient"));
+            assert_close(ours.3, theirs.3, &format!("{what} beta gradient"));
+            assert_close(ours.4, theirs.4, &format!("{what} residual gradient"));
+        }
     }
 
     /// The fused training batch norm against burn's own `BatchNorm::forward` on the same
