@@ -22,6 +22,10 @@ pub struct BenchArgs {
     /// Use the binaries in this folder instead of building them with cargo.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    /// Measure each model this many times, alternating this project and PyTorch, and
+    /// report the medians (a shared machine drifts by 20 % between runs).
+    #[arg(long, default_value_t = 1)]
+    pub rounds: usize,
 }
 
 /// The benchmarked models.
@@ -153,6 +157,18 @@ fn number(kv: &BTreeMap<String, String>, key: &str) -> Result<f64> {
         .with_context(|| format!("`{key}` is not a number"))
 }
 
+/// The median of a non-empty list (the mean of the middle two for an even count).
+pub fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let mid = v.len() / 2;
+    if v.len().is_multiple_of(2) {
+        (v[mid - 1] + v[mid]) / 2.0
+    } else {
+        v[mid]
+    }
+}
+
 /// The Markdown table of `rows`.
 pub fn table(rows: &[Row]) -> String {
     let mut t = String::from(
@@ -182,38 +198,60 @@ pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
     let garm = bin.join("garm");
     let script = root.join("crates/model/benches/torch_garmnet.py");
     let mut rows = Vec::new();
+    if args.rounds == 0 {
+        bail!("--rounds must be at least 1");
+    }
     for model in models {
-        let mut train = vec!["bench", "train", "--bridge"];
-        train.extend(model.garm_args());
-        let t = run_capture(&garm, &train, root)?;
-        let mut infer = vec!["bench", "infer", "--bridge"];
-        infer.extend(model.garm_args());
-        let i = run_capture(&garm, &infer, root)?;
         let bn_key = format!("infer_img_per_s_b{}", model.batch());
-        let ours = [
-            number(&t, "train_img_per_s")?,
-            number(&i, "infer_fps_b1")?,
-            number(&i, &bn_key)?,
-        ];
-        let theirs = match (&args.torch_python, model.torch_args()) {
-            (Some(python), Some(targs)) => {
+        let (mut ours, mut theirs) = (vec![Vec::new(); 3], vec![Vec::new(); 3]);
+        let mut params = String::new();
+        for round in 0..args.rounds {
+            println!(
+                "== {} (round {} of {})",
+                model.label(),
+                round + 1,
+                args.rounds
+            );
+            let mut train = vec!["bench", "train", "--bridge"];
+            train.extend(model.garm_args());
+            let t = run_capture(&garm, &train, root)?;
+            let mut infer = vec!["bench", "infer", "--bridge"];
+            infer.extend(model.garm_args());
+            let i = run_capture(&garm, &infer, root)?;
+            params = i.get("params").cloned().unwrap_or_default();
+            for (k, v) in [
+                number(&t, "train_img_per_s")?,
+                number(&i, "infer_fps_b1")?,
+                number(&i, &bn_key)?,
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                ours[k].push(v);
+            }
+            if let (Some(python), Some(targs)) = (&args.torch_python, model.torch_args()) {
                 let mut a = vec![script.to_str().context("non-UTF-8 path")?];
                 a.extend(targs);
                 let kv = run_capture(python, &a, root)?;
-                [
-                    Some(number(&kv, "train_img_per_s")?),
-                    Some(number(&kv, "infer_fps_b1")?),
-                    Some(number(&kv, &bn_key)?),
-                ]
+                for (k, key) in ["train_img_per_s", "infer_fps_b1", bn_key.as_str()]
+                    .into_iter()
+                    .enumerate()
+                {
+                    theirs[k].push(number(&kv, key)?);
+                }
             }
-            _ => [None; 3],
-        };
+            println!();
+        }
         rows.push(Row {
             model,
-            params: i.get("params").cloned().unwrap_or_default(),
-            figures: [0, 1, 2].map(|k| (ours[k], theirs[k])),
+            params,
+            figures: [0, 1, 2].map(|k| {
+                (
+                    median(&ours[k]),
+                    (!theirs[k].is_empty()).then(|| median(&theirs[k])),
+                )
+            }),
         });
-        println!();
     }
     println!("{}", table(&rows));
     Ok(())
@@ -222,6 +260,13 @@ pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn medians() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert_eq!(median(&[7.0]), 7.0);
+    }
 
     #[test]
     fn key_values_and_the_table() {
