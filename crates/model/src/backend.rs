@@ -27,7 +27,10 @@ pub fn select(name: &str) -> Result<Device, BackendError> {
         "cuda" => Ok(Device::cuda(0)),
         #[cfg(feature = "wgpu")]
         "wgpu" => Ok(Device::wgpu(Default::default())),
-        "cuda" | "wgpu" => Err(BackendError::NotCompiled(name.to_string())),
+        #[cfg(not(feature = "cuda"))]
+        "cuda" => Err(BackendError::NotCompiled(name.to_string())),
+        #[cfg(not(feature = "wgpu"))]
+        "wgpu" => Err(BackendError::NotCompiled(name.to_string())),
         other => Err(BackendError::Unknown(other.to_string())),
     }
 }
