@@ -130,7 +130,6 @@ fn gemm_into(
     lhs_strides: (usize, usize),
     rhs: &[f32],
     rhs_strides: (usize, usize),
-    parallel: bool,
 ) {
     if k == 0 {
         // No products: the block is zero (gemm would leave it unwritten).
@@ -153,7 +152,6 @@ fn gemm_into(
             lhs_strides,
             rhs,
             rhs_strides,
-            parallel,
         )
     }
 }
@@ -170,7 +168,6 @@ fn gemm_add(
     lhs_strides: (usize, usize),
     rhs: &[f32],
     rhs_strides: (usize, usize),
-    parallel: bool,
 ) {
     let (ptr, len) = (dst.as_mut_ptr(), dst.len());
     // SAFETY: `ptr` addresses `len` initialised elements borrowed mutably.
@@ -185,7 +182,6 @@ fn gemm_add(
             lhs_strides,
             rhs,
             rhs_strides,
-            parallel,
         )
     }
 }
@@ -207,7 +203,6 @@ unsafe fn gemm_raw(
     (lhs_rs, lhs_cs): (usize, usize),
     rhs: &[f32],
     (rhs_rs, rhs_cs): (usize, usize),
-    parallel: bool,
 ) {
     if m == 0 || n == 0 || k == 0 {
         return;
@@ -221,11 +216,6 @@ unsafe fn gemm_raw(
         rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
         "gemm: rhs too short"
     );
-    let parallelism = if parallel {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
-    };
     // SAFETY: the asserts above check that every element the strides address lies inside
     // its slice; the caller guarantees that `dst` aliases nothing.
     flushing_subnormals(|| unsafe {
@@ -249,7 +239,9 @@ unsafe fn gemm_raw(
             false,
             false,
             false,
-            parallelism,
+            // Always on the calling thread: it holds the flush-to-zero mode, and the
+            // callers cut the work into tasks themselves.
+            gemm::Parallelism::None,
         );
     })
 }
@@ -384,7 +376,8 @@ fn with_scratch<T>(len: usize, f: impl FnOnce(&mut [f32]) -> T) -> T {
     })
 }
 
-/// Whether to parallelise inside each matrix product (one image) instead of across images.
+/// Whether to parallelise inside each image (im2col over channels, the forward product in
+/// [`Blocks`]) instead of across images: for a single image.
 fn parallel_inside(n: usize) -> bool {
     n == 1
 }
@@ -501,7 +494,6 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
                     (k, 1),
                     &rhs[q0..],
                     (p, 1),
-                    false,
                 )
             }
         }),
@@ -520,7 +512,6 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
                     (k, 1),
                     rhs,
                     (p, 1),
-                    false,
                 )
             }
         }),
@@ -567,7 +558,7 @@ fn forward_untimed(
         if inside {
             gemm_into_blocks(s, y_img, weight, rhs);
         } else {
-            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), rhs, (p, 1), false);
+            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), rhs, (p, 1));
         }
         if let Some(e) = epilogue {
             // SAFETY: the product has just written every element of the block.
@@ -600,38 +591,15 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
     );
     let (k, p) = (s.k(), s.p());
     let mut dx = Uninit::new(s.n * s.x_len());
-    let inside = parallel_inside(s.n);
     // Wᵀ [K, co]: element (r, o) of Wᵀ is weight[o·K + r], so row stride 1, column stride K.
     let one = |(dy_img, dx_img): (&[f32], &mut [MaybeUninit<f32>]), dcol: &mut [f32]| {
         if s.is_pointwise() {
             // A 1x1 stride-1 convolution has K = ci and P = h·w: dx is the product itself.
-            gemm_into(
-                k,
-                p,
-                s.co,
-                dx_img,
-                p,
-                weight,
-                (1, k),
-                dy_img,
-                (p, 1),
-                inside,
-            );
+            gemm_into(k, p, s.co, dx_img, p, weight, (1, k), dy_img, (p, 1));
         } else {
             // SAFETY: the view is only written, with floats, by gemm_into.
             let dcol_out = unsafe { &mut *(dcol as *mut [f32] as *mut [MaybeUninit<f32>]) };
-            gemm_into(
-                k,
-                p,
-                s.co,
-                dcol_out,
-                p,
-                weight,
-                (1, k),
-                dy_img,
-                (p, 1),
-                inside,
-            );
+            gemm_into(k, p, s.co, dcol_out, p, weight, (1, k), dy_img, (p, 1));
             col2im(s, dcol, buffer::fill(dx_img, 0.0));
         }
     };
@@ -676,18 +644,7 @@ fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
                     im2col(s, x_img, col, inside);
                     col
                 };
-                gemm_add(
-                    s.co,
-                    k,
-                    p,
-                    &mut dw,
-                    k,
-                    dy_img,
-                    (p, 1),
-                    col_t,
-                    (1, p),
-                    inside,
-                );
+                gemm_add(s.co, k, p, &mut dw, k, dy_img, (p, 1), col_t, (1, p));
             }
         });
         dw
@@ -919,6 +876,37 @@ mod tests {
         let dx = backward_input(&s, &w, &g);
         assert_eq!(dx[2 * 5 + 2], 27.0);
         assert_eq!(dx[0], 3.0);
+    }
+
+    #[test]
+    fn every_pass_is_the_same_bits_on_one_and_three_threads() {
+        // Single images (cut into blocks, im2col over channels) and a batch, all passes.
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for s in shapes().into_iter().filter(|s| s.n == 1 || s.n == 9) {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let g = random(s.n * s.y_len(), &mut rng);
+            let run = |threads| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| {
+                        [
+                            forward(&s, &x, &w),
+                            backward_input(&s, &w, &g),
+                            backward_weight(&s, &x, &g),
+                        ]
+                    })
+            };
+            let (one, three) = (run(1), run(3));
+            for (a, b) in one.iter().zip(&three) {
+                assert!(
+                    a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{s:?}"
+                );
+            }
+        }
     }
 
     #[test]
