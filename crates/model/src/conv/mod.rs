@@ -4,7 +4,9 @@
 //! burn-flex runs a convolution's weight gradient as a convolution with the output
 //! gradient as its kernel, which degenerates into narrow matrix-vector products; the
 //! kernels here make every pass one wide matrix product per image (see [`kernels`]).
-//! [`forward`] is a drop-in for `Conv2d::forward`.
+//! [`forward`] is a drop-in for `Conv2d::forward`; [`forward_act`] and
+//! [`forward_residual_relu`] add the activation and the residual sum inside the pass at
+//! inference. `garm bench --conv burn` ([`set_impl`]) switches back to burn's operations.
 //!
 //! # Shapes
 //!
