@@ -19,7 +19,7 @@
 //! - [`loss`]: one module per loss term; [`optim::adadelta`]: the paper's optimizer.
 //! - [`decode`]: outputs to predictions; [`weights`]: torchvision ResNet weights.
 //! - [`backend`]: the one place where the device is chosen.
-//! - [`train`], [`predict`], [`bench`]: what the `garm` binary runs.
+//! - [`train`], [`predict`], [`bench`](mod@bench): what the `garm` binary runs.
 
 pub mod alloc;
 pub mod anchors;

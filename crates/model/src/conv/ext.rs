@@ -1,4 +1,4 @@
-//! The convolution as a burn backend extension: [`kernels`](super::kernels) on the flex
+//! The convolution as a burn backend extension: [`kernels`] on the flex
 //! CPU backend, and a hand-written backward pass on burn's autodiff decorator.
 //!
 //! Any other backend (a GPU) keeps burn's own `conv2d`; [`super::conv2d`] only routes

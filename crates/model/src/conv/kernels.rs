@@ -21,7 +21,7 @@
 //! parallel freely. The weight gradient sums over images: the batch is cut into
 //! [`weight_grad_chunks`] contiguous chunks, a number that depends on the batch size only,
 //! each chunk accumulates its own partial sum in image order, and the partials are added in
-//! chunk order. A single image's forward product is cut into [`Blocks`] chosen by its
+//! chunk order. A single image's forward product is cut into `Blocks` chosen by its
 //! shape. Every product runs on the thread that calls gemm, under flush-to-zero
 //! ([`super::flush`]). The result is therefore the same bits whatever the number of
 //! threads.

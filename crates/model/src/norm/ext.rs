@@ -1,4 +1,4 @@
-//! Training-mode batch norm as a burn backend extension: [`kernels`](super::kernels) on the
+//! Training-mode batch norm as a burn backend extension: [`kernels`] on the
 //! flex CPU backend, a hand-written backward pass on burn's autodiff decorator.
 
 use burn::backend::autodiff::NodeId;
