@@ -10,7 +10,7 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::{ActivationOps, ConvOptions, FloatTensorOps, ModuleOps};
+use burn::backend::ops::{ConvOptions, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{Bytes, DType, Shape};
@@ -91,11 +91,7 @@ pub trait GarmConvOps: Backend {
         geom: ConvGeom,
         act: Activation,
     ) -> FloatTensor<Self> {
-        let y = Self::conv2d(x, weight, Some(bias), geom.options());
-        match act {
-            Activation::Identity => y,
-            Activation::Relu => Self::relu(y),
-        }
+        composed::<Self>(x, weight, bias, None, geom, act)
     }
 
     /// Inference: `relu(conv(x, weight) + bias + residual)`, residual shaped as the output.
@@ -106,8 +102,7 @@ pub trait GarmConvOps: Backend {
         residual: FloatTensor<Self>,
         geom: ConvGeom,
     ) -> FloatTensor<Self> {
-        let y = Self::conv2d(x, weight, Some(bias), geom.options());
-        Self::relu(Self::float_add(y, residual))
+        composed::<Self>(x, weight, bias, Some(residual), geom, Activation::Relu)
     }
 }
 
@@ -120,6 +115,43 @@ pub enum Activation {
     Relu,
 }
 
+/// `act(conv(x, weight) + bias [+ residual])` from burn's own operations on any backend
+/// (the default bodies, and flex's fallback for what its kernels do not take).
+fn composed<B: Backend>(
+    x: FloatTensor<B>,
+    weight: FloatTensor<B>,
+    bias: FloatTensor<B>,
+    residual: Option<FloatTensor<B>>,
+    geom: ConvGeom,
+    act: Activation,
+) -> FloatTensor<B> {
+    let y = B::conv2d(x, weight, Some(bias), geom.options());
+    let y = match residual {
+        Some(r) => B::float_add(y, r),
+        None => y,
+    };
+    match act {
+        Activation::Identity => y,
+        Activation::Relu => B::relu(y),
+    }
+}
+
+/// The kernels' geometry when they take this call: every tensor f32, a valid shape, and
+/// a weight whose input channels match `x` (groups 1).
+fn kernel_shape(
+    geom: ConvGeom,
+    x: &FlexTensor,
+    weight: &FlexTensor,
+    others: &[&FlexTensor],
+) -> Option<ConvShape> {
+    let s = geom.shape(&x.shape(), &weight.shape());
+    let f32s = [x, weight]
+        .iter()
+        .chain(others)
+        .all(|t| t.dtype() == DType::F32);
+    (f32s && s.is_valid() && weight.shape()[1] == s.ci).then_some(s)
+}
+
 fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
     FlexTensor::new(
         Bytes::from_elems(values),
@@ -128,16 +160,11 @@ fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
     )
 }
 
-fn all_f32(tensors: &[&FlexTensor]) -> bool {
-    tensors.iter().all(|t| t.dtype() == DType::F32)
-}
-
 impl GarmConvOps for Flex {
     fn garm_conv2d(x: FlexTensor, weight: FlexTensor, geom: ConvGeom) -> FlexTensor {
-        let s = geom.shape(&x.shape(), &weight.shape());
-        if !all_f32(&[&x, &weight]) || !s.is_valid() || weight.shape()[1] != s.ci {
+        let Some(s) = kernel_shape(geom, &x, &weight, &[]) else {
             return Self::conv2d(x, weight, None, geom.options());
-        }
+        };
         let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
         let y = kernels::forward(&s, x.storage::<f32>(), weight.storage::<f32>());
         flex_f32(y, [s.n, s.co, s.oh(), s.ow()])
@@ -149,10 +176,9 @@ impl GarmConvOps for Flex {
         grad: FlexTensor,
         geom: ConvGeom,
     ) -> FlexTensor {
-        let s = geom.shape(&x.shape(), &weight.shape());
-        if !all_f32(&[&x, &weight, &grad]) || !s.is_valid() {
+        let Some(s) = kernel_shape(geom, &x, &weight, &[&grad]) else {
             return Self::conv2d_x_backward(x, weight, grad, geom.options());
-        }
+        };
         let (weight, grad) = (weight.to_contiguous(), grad.to_contiguous());
         let dx = kernels::backward_input(&s, weight.storage::<f32>(), grad.storage::<f32>());
         flex_f32(dx, [s.n, s.ci, s.h, s.w])
@@ -164,10 +190,9 @@ impl GarmConvOps for Flex {
         grad: FlexTensor,
         geom: ConvGeom,
     ) -> FlexTensor {
-        let s = geom.shape(&x.shape(), &weight.shape());
-        if !all_f32(&[&x, &weight, &grad]) || !s.is_valid() {
+        let Some(s) = kernel_shape(geom, &x, &weight, &[&grad]) else {
             return Self::conv2d_weight_backward(x, weight, grad, geom.options());
-        }
+        };
         let (x, grad) = (x.to_contiguous(), grad.to_contiguous());
         let dw = kernels::backward_weight(&s, x.storage::<f32>(), grad.storage::<f32>());
         flex_f32(dw, [s.co, s.ci, s.kh, s.kw])
@@ -180,14 +205,9 @@ impl GarmConvOps for Flex {
         geom: ConvGeom,
         act: Activation,
     ) -> FlexTensor {
-        let s = geom.shape(&x.shape(), &weight.shape());
-        if !all_f32(&[&x, &weight, &bias]) || !s.is_valid() || weight.shape()[1] != s.ci {
-            let y = Self::conv2d(x, weight, Some(bias), geom.options());
-            return match act {
-                Activation::Identity => y,
-                Activation::Relu => Self::relu(y),
-            };
-        }
+        let Some(s) = kernel_shape(geom, &x, &weight, &[&bias]) else {
+            return composed::<Self>(x, weight, bias, None, geom, act);
+        };
         let [x, weight, bias] = [x, weight, bias].map(|t| t.to_contiguous());
         let epilogue = kernels::Epilogue {
             bias: bias.storage::<f32>(),
@@ -205,17 +225,12 @@ impl GarmConvOps for Flex {
         residual: FlexTensor,
         geom: ConvGeom,
     ) -> FlexTensor {
-        let s = geom.shape(&x.shape(), &weight.shape());
+        let shape = kernel_shape(geom, &x, &weight, &[&bias, &residual])
+            .filter(|s| residual.shape().to_vec() == [s.n, s.co, s.oh(), s.ow()].to_vec());
+        let Some(s) = shape else {
+            return composed::<Self>(x, weight, bias, Some(residual), geom, Activation::Relu);
+        };
         let out_dims = [s.n, s.co, s.oh(), s.ow()];
-        let fits = residual.shape().to_vec() == out_dims.to_vec();
-        if !all_f32(&[&x, &weight, &bias, &residual])
-            || !s.is_valid()
-            || weight.shape()[1] != s.ci
-            || !fits
-        {
-            let y = Self::conv2d(x, weight, Some(bias), geom.options());
-            return Self::relu(Self::float_add(y, residual));
-        }
         let [x, weight, bias, residual] = [x, weight, bias, residual].map(|t| t.to_contiguous());
         let epilogue = kernels::Epilogue {
             bias: bias.storage::<f32>(),

@@ -106,6 +106,16 @@ impl ConvShape {
         2 * (self.n * self.co * self.k() * self.p()) as u64
     }
 
+    /// Length of one image's im2col matrix `[K, P]` (none for a 1x1 stride-1 convolution,
+    /// which multiplies the input itself).
+    pub fn col_len(&self) -> usize {
+        if self.is_pointwise() {
+            0
+        } else {
+            self.k() * self.p()
+        }
+    }
+
     fn x_len(&self) -> usize {
         self.ci * self.h * self.w
     }
@@ -572,7 +582,7 @@ fn forward_untimed(
             e.apply(s, img, y_img, inside);
         }
     };
-    let col_len = if s.is_pointwise() { 0 } else { k * p };
+    let col_len = s.col_len();
     x.par_chunks(s.x_len())
         .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
         .enumerate()
@@ -609,7 +619,7 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
             col2im(s, dcol, buffer::fill(dx_img, 0.0));
         }
     };
-    let col_len = if s.is_pointwise() { 0 } else { k * p };
+    let col_len = s.col_len();
     dy.par_chunks(s.y_len())
         .zip(dx.as_mut_slice().par_chunks_mut(s.x_len()))
         .for_each(|pair| with_scratch(col_len, |dcol| one(pair, dcol)));
@@ -637,7 +647,7 @@ fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
     let partial = |chunk: usize| {
         let (first, last) = (chunk * s.n / chunks, (chunk + 1) * s.n / chunks);
         let mut dw = vec![0f32; s.co * k];
-        let col_len = if s.is_pointwise() { 0 } else { k * p };
+        let col_len = s.col_len();
         with_scratch(col_len, |col| {
             for img in first..last {
                 let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];

@@ -94,12 +94,17 @@ fn plain_geom(conv: &Conv2d) -> Option<ConvGeom> {
 }
 
 /// `conv.forward(x)` through [`conv2d`] when the module is a plain convolution (groups 1,
-/// dilation 1, explicit or no padding); anything else goes to burn's own forward.
+/// dilation 1, explicit or no padding); anything else goes to burn's own forward. At
+/// inference on the CPU the bias is added inside the convolution's pass.
 pub fn forward(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
-    if fused_route(conv, &x.device()).is_some() {
-        // Inference with a bias: add it inside the convolution's pass.
-        return forward_act(conv, x, Activation::Identity);
+    match fused_route(conv, &x.device()) {
+        Some((geom, bias)) => bias_act(conv, x, geom, bias, Activation::Identity),
+        None => unfused(conv, x),
     }
+}
+
+/// [`forward`] without the inference epilogue: the convolution, then the bias.
+fn unfused(conv: &Conv2d, x: Tensor<4>) -> Tensor<4> {
     let Some(geom) = plain_geom(conv) else {
         return conv.forward(x);
     };
@@ -122,26 +127,30 @@ fn fused_route(conv: &Conv2d, device: &Device) -> Option<(ConvGeom, Tensor<1>)> 
     Some((plain_geom(conv)?, conv.bias.as_ref()?.val()))
 }
 
+/// The fused inference call `act(conv(x) + bias)`.
+fn bias_act(
+    conv: &Conv2d,
+    x: Tensor<4>,
+    geom: ConvGeom,
+    bias: Tensor<1>,
+    act: Activation,
+) -> Tensor<4> {
+    Tensor::from_dispatch(<Dispatch as GarmConvOps>::garm_conv2d_bias_act(
+        x.into_dispatch(),
+        conv.weight.val().into_dispatch(),
+        bias.into_dispatch(),
+        geom,
+        act,
+    ))
+}
+
 /// Inference `act(conv.forward(x))`, with the bias and the activation applied inside the
 /// convolution's own pass on the CPU (see [`kernels::Epilogue`]).
 pub fn forward_act(conv: &Conv2d, x: Tensor<4>, act: Activation) -> Tensor<4> {
-    match fused_route(conv, &x.device()) {
-        Some((geom, bias)) => {
-            Tensor::from_dispatch(<Dispatch as GarmConvOps>::garm_conv2d_bias_act(
-                x.into_dispatch(),
-                conv.weight.val().into_dispatch(),
-                bias.into_dispatch(),
-                geom,
-                act,
-            ))
-        }
-        None => {
-            let y = forward(conv, x);
-            match act {
-                Activation::Identity => y,
-                Activation::Relu => relu(y),
-            }
-        }
+    match (fused_route(conv, &x.device()), act) {
+        (Some((geom, bias)), _) => bias_act(conv, x, geom, bias, act),
+        (None, Activation::Identity) => unfused(conv, x),
+        (None, Activation::Relu) => relu(unfused(conv, x)),
     }
 }
 
@@ -158,7 +167,7 @@ pub fn forward_residual_relu(conv: &Conv2d, x: Tensor<4>, residual: Tensor<4>) -
                 geom,
             ))
         }
-        None => relu(forward(conv, x) + residual),
+        None => relu(unfused(conv, x) + residual),
     }
 }
 

@@ -7,7 +7,7 @@ use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::{FlexTensor, Layout};
-use burn::backend::ops::{ActivationOps, FloatTensorOps, ModuleOps};
+use burn::backend::ops::{ActivationOps, ModuleOps};
 use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{Bytes, DType, Shape};
@@ -28,8 +28,7 @@ pub trait GarmNormOps: Backend {
         beta: FloatTensor<Self>,
         epsilon: f64,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        let r = Self::batch_norm_train(x, gamma, beta, epsilon);
-        (r.output, r.mean, r.variance)
+        composed::<Self>(x, gamma, beta, None, false, epsilon)
     }
 
     /// Gradients of `<grad, output>` with respect to (x, gamma, beta).
@@ -52,8 +51,7 @@ pub trait GarmNormOps: Backend {
         beta: FloatTensor<Self>,
         epsilon: f64,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        let (y, mean, variance) = Self::garm_batch_norm_train(x, gamma, beta, epsilon);
-        (Self::relu(y), mean, variance)
+        composed::<Self>(x, gamma, beta, None, true, epsilon)
     }
 
     /// `relu(bn(x) + residual)` with batch statistics: (output, mean, biased variance).
@@ -64,14 +62,32 @@ pub trait GarmNormOps: Backend {
         residual: FloatTensor<Self>,
         epsilon: f64,
     ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        let (y, mean, variance) = Self::garm_batch_norm_train(x, gamma, beta, epsilon);
-        (Self::relu(Self::float_add(y, residual)), mean, variance)
+        composed::<Self>(x, gamma, beta, Some(residual), true, epsilon)
     }
 
     /// The gradient through a ReLU given its `output`: `grad` where `output > 0`.
     fn garm_relu_backward(grad: FloatTensor<Self>, output: FloatTensor<Self>) -> FloatTensor<Self> {
         Self::relu_backward(output, grad)
     }
+}
+
+/// `act(bn(x) [+ residual])` from burn's own operations on any backend (the default
+/// bodies, and flex's fallback for what its kernels do not take).
+fn composed<B: Backend>(
+    x: FloatTensor<B>,
+    gamma: FloatTensor<B>,
+    beta: FloatTensor<B>,
+    residual: Option<FloatTensor<B>>,
+    relu: bool,
+    epsilon: f64,
+) -> (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>) {
+    let r = B::batch_norm_train(x, gamma, beta, epsilon);
+    let y = match residual {
+        Some(res) => B::float_add(r.output, res),
+        None => r.output,
+    };
+    let y = if relu { B::relu(y) } else { y };
+    (y, r.mean, r.variance)
 }
 
 fn flex_f32(values: Vec<f32>, shape: Shape) -> FlexTensor {
@@ -111,13 +127,7 @@ fn flex_forward(
     let residual_fits = residual.as_ref().is_none_or(|r| r.shape() == shape);
     let kernel_shape = norm_shape(&shape).filter(|s| all_f32 && residual_fits && s.n * s.plane > 0);
     let Some(s) = kernel_shape else {
-        let r = Flex::batch_norm_train(x, gamma, beta, epsilon);
-        let y = match residual {
-            Some(res) => Flex::float_add(r.output, res),
-            None => r.output,
-        };
-        let y = if relu { Flex::relu(y) } else { y };
-        return (y, r.mean, r.variance);
+        return composed::<Flex>(x, gamma, beta, residual, relu, epsilon);
     };
     let [x, gamma, beta] = [x, gamma, beta].map(|t| t.to_contiguous());
     let residual = residual.map(|r| r.to_contiguous());
@@ -308,54 +318,69 @@ impl<B: Backend + GarmNormOps> Backward<B, 4> for GarmNormAddReluBackward {
     }
 }
 
+/// The outputs of a training forward: (output, batch mean, biased batch variance).
+type NormOut<B> = (FloatTensor<B>, FloatTensor<B>, FloatTensor<B>);
+
+/// Records one training forward on autodiff: checkpoints x and γ, runs `compute` on the
+/// inner backend, and keeps `keep(statistics, output)` for the backward step when any
+/// input is tracked.
+fn record_norm<B, C, BO, S, const N: usize>(
+    kind: OpsKind<BO, B, S, C, N>,
+    x: FloatTensor<Autodiff<B, C>>,
+    gamma: FloatTensor<Autodiff<B, C>>,
+    epsilon: f64,
+    compute: impl FnOnce(FloatTensor<B>, FloatTensor<B>) -> NormOut<B>,
+    keep: impl FnOnce(NormState<B>, &FloatTensor<B>) -> S,
+) -> NormOut<Autodiff<B, C>>
+where
+    B: Backend + GarmNormOps,
+    C: CheckpointStrategy,
+    S: Clone + Send + std::fmt::Debug + 'static,
+    BO: Backward<B, N, State = S>,
+{
+    let inner = <Autodiff<B, C> as AutodiffBackend>::from_inner;
+    match kind {
+        OpsKind::Tracked(mut prep) => {
+            let x_state = prep.checkpoint(&x);
+            let gamma_state = prep.checkpoint(&gamma);
+            let (y, mean, variance) = compute(x.into_primitive(), gamma.into_primitive());
+            let stats = (
+                x_state,
+                gamma_state,
+                mean.clone(),
+                variance.clone(),
+                epsilon,
+            );
+            let state = keep(stats, &y);
+            (prep.finish(state, y), inner(mean), inner(variance))
+        }
+        OpsKind::UnTracked(prep) => {
+            let (y, mean, variance) = compute(x.into_primitive(), gamma.into_primitive());
+            (prep.finish(y), inner(mean), inner(variance))
+        }
+    }
+}
+
 impl<B: Backend + GarmNormOps, C: CheckpointStrategy> GarmNormOps for Autodiff<B, C> {
     fn garm_batch_norm_train(
         x: FloatTensor<Self>,
         gamma: FloatTensor<Self>,
         beta: FloatTensor<Self>,
         epsilon: f64,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        match GarmNormBackward
+    ) -> NormOut<Self> {
+        let kind = GarmNormBackward
             .prepare::<C>([x.node(), gamma.node(), beta.node()])
             .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(mut prep) => {
-                let x_state = prep.checkpoint(&x);
-                let gamma_state = prep.checkpoint(&gamma);
-                let (y, mean, variance) = B::garm_batch_norm_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                let state = (
-                    x_state,
-                    gamma_state,
-                    mean.clone(),
-                    variance.clone(),
-                    epsilon,
-                );
-                (
-                    prep.finish(state, y),
-                    <Self as AutodiffBackend>::from_inner(mean),
-                    <Self as AutodiffBackend>::from_inner(variance),
-                )
-            }
-            OpsKind::UnTracked(prep) => {
-                let (y, mean, variance) = B::garm_batch_norm_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                (
-                    prep.finish(y),
-                    <Self as AutodiffBackend>::from_inner(mean),
-                    <Self as AutodiffBackend>::from_inner(variance),
-                )
-            }
-        }
+            .stateful();
+        let beta = beta.into_primitive();
+        record_norm(
+            kind,
+            x,
+            gamma,
+            epsilon,
+            |x, gamma| B::garm_batch_norm_train(x, gamma, beta, epsilon),
+            |stats, _| stats,
+        )
     }
 
     fn garm_batch_norm_relu_train(
@@ -363,51 +388,20 @@ impl<B: Backend + GarmNormOps, C: CheckpointStrategy> GarmNormOps for Autodiff<B
         gamma: FloatTensor<Self>,
         beta: FloatTensor<Self>,
         epsilon: f64,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        match GarmNormReluBackward
+    ) -> NormOut<Self> {
+        let kind = GarmNormReluBackward
             .prepare::<C>([x.node(), gamma.node(), beta.node()])
             .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(mut prep) => {
-                let x_state = prep.checkpoint(&x);
-                let gamma_state = prep.checkpoint(&gamma);
-                let (y, mean, variance) = B::garm_batch_norm_relu_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                let state = (
-                    (
-                        x_state,
-                        gamma_state,
-                        mean.clone(),
-                        variance.clone(),
-                        epsilon,
-                    ),
-                    y.clone(),
-                );
-                (
-                    prep.finish(state, y),
-                    Self::from_inner(mean),
-                    Self::from_inner(variance),
-                )
-            }
-            OpsKind::UnTracked(prep) => {
-                let (y, mean, variance) = B::garm_batch_norm_relu_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    epsilon,
-                );
-                (
-                    prep.finish(y),
-                    Self::from_inner(mean),
-                    Self::from_inner(variance),
-                )
-            }
-        }
+            .stateful();
+        let beta = beta.into_primitive();
+        record_norm(
+            kind,
+            x,
+            gamma,
+            epsilon,
+            |x, gamma| B::garm_batch_norm_relu_train(x, gamma, beta, epsilon),
+            |stats, y| (stats, y.clone()),
+        )
     }
 
     fn garm_batch_norm_add_relu_train(
@@ -416,52 +410,19 @@ impl<B: Backend + GarmNormOps, C: CheckpointStrategy> GarmNormOps for Autodiff<B
         beta: FloatTensor<Self>,
         residual: FloatTensor<Self>,
         epsilon: f64,
-    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
-        match GarmNormAddReluBackward
+    ) -> NormOut<Self> {
+        let kind = GarmNormAddReluBackward
             .prepare::<C>([x.node(), gamma.node(), beta.node(), residual.node()])
             .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(mut prep) => {
-                let x_state = prep.checkpoint(&x);
-                let gamma_state = prep.checkpoint(&gamma);
-                let (y, mean, variance) = B::garm_batch_norm_add_relu_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    residual.into_primitive(),
-                    epsilon,
-                );
-                let state = (
-                    (
-                        x_state,
-                        gamma_state,
-                        mean.clone(),
-                        variance.clone(),
-                        epsilon,
-                    ),
-                    y.clone(),
-                );
-                (
-                    prep.finish(state, y),
-                    Self::from_inner(mean),
-                    Self::from_inner(variance),
-                )
-            }
-            OpsKind::UnTracked(prep) => {
-                let (y, mean, variance) = B::garm_batch_norm_add_relu_train(
-                    x.into_primitive(),
-                    gamma.into_primitive(),
-                    beta.into_primitive(),
-                    residual.into_primitive(),
-                    epsilon,
-                );
-                (
-                    prep.finish(y),
-                    Self::from_inner(mean),
-                    Self::from_inner(variance),
-                )
-            }
-        }
+            .stateful();
+        let (beta, residual) = (beta.into_primitive(), residual.into_primitive());
+        record_norm(
+            kind,
+            x,
+            gamma,
+            epsilon,
+            |x, gamma| B::garm_batch_norm_add_relu_train(x, gamma, beta, residual, epsilon),
+            |stats, y| (stats, y.clone()),
+        )
     }
 }
