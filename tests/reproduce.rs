@@ -27,7 +27,8 @@ fn pipeline(out: &Path) -> Pipeline {
         profile: "tiny".into(),
         data: None,
         out: Some(out.to_path_buf()),
-        seeds: 1,
+        seeds: Some(1),
+        pretrained: None,
         force: false,
         bin_dir: Some(bin_dir()),
     }

@@ -34,9 +34,14 @@ pub struct Pipeline {
     /// Output folder (default: runs/PROFILE).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Train every ablation this many times with seeds 0..N.
-    #[arg(long, default_value_t = 1)]
-    pub seeds: u64,
+    /// Train every ablation this many times with seeds 0..N (default: the pipeline
+    /// config's `seeds`, 3 for quick).
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Initialise every run's trunk from a torchvision ResNet state dict (`.pth` or
+    /// `.safetensors`; for `--profile paper`, torchvision's ImageNet `resnet50` weights).
+    #[arg(long)]
+    pub pretrained: Option<PathBuf>,
     /// Rerun the stages even when their stamps match.
     #[arg(long)]
     pub force: bool,
@@ -55,6 +60,7 @@ pub struct Ctx {
     pipeline: Value,
     data: Option<PathBuf>,
     seeds: u64,
+    pretrained: Option<PathBuf>,
     force: bool,
 }
 
@@ -94,8 +100,17 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         .with_context(|| format!("cannot read {}", pipeline_path.display()))?;
     let pipeline: Value = serde_json::from_str(&text)
         .with_context(|| format!("invalid JSON in {}", pipeline_path.display()))?;
-    if p.seeds == 0 {
+    let seeds = match p.seeds {
+        Some(n) => n,
+        None => pipeline.get("seeds").and_then(Value::as_u64).unwrap_or(1),
+    };
+    if seeds == 0 {
         bail!("--seeds must be at least 1");
+    }
+    if let Some(file) = &p.pretrained
+        && !file.is_file()
+    {
+        bail!("pretrained weights not found: {}", file.display());
     }
     Ok(Ctx {
         out: p
@@ -109,9 +124,21 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         train_config,
         pipeline,
         data: p.data.clone(),
-        seeds: p.seeds,
+        seeds,
+        pretrained: p.pretrained.as_ref().map(|f| root_relative(f)),
         force: p.force,
     })
+}
+
+/// `path` made absolute against the current folder, since the binaries run in the root.
+fn root_relative(path: &Path) -> PathBuf {
+    if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map(|d| d.join(path))
+            .unwrap_or_else(|_| path.to_path_buf())
+    }
 }
 
 /// Builds the workspace binaries in release mode (unless a binary folder was given).
@@ -224,8 +251,14 @@ pub fn synth(ctx: &Ctx) -> Result<()> {
         get_u64(p, "synth_width_px")?.to_string(),
         "--height".into(),
         get_u64(p, "synth_height_px")?.to_string(),
+        "--garments-per-class".into(),
+        get_u64(p, "garments_per_class")?.to_string(),
         "--force".into(),
     ];
+    let mut args = args;
+    if let Some(share) = p.get("folded_share").and_then(Value::as_f64) {
+        args.extend(["--folded-share".into(), share.to_string()]);
+    }
     staged(ctx, "synth", &ctu_dir(ctx), &args, || {
         exec(ctx, "garm-data", &args)
     })
@@ -308,11 +341,13 @@ pub fn train(ctx: &Ctx) -> Result<()> {
                 bundle_dir(ctx)
             };
             let upstream = if ablation == "ad" { "augment" } else { "split" };
+            let pretrained = ctx.pretrained.as_ref().map(|p| s(p)).unwrap_or_default();
             let inputs = vec![
                 config_text.clone(),
                 ablation.to_string(),
                 seed.to_string(),
                 file_text(&ctx.out.join(format!(".stamps/{upstream}.stamp"))),
+                pretrained.clone(),
             ];
             let stage = format!("train-{ablation}-s{seed}");
             let mut args = vec![
@@ -328,6 +363,9 @@ pub fn train(ctx: &Ctx) -> Result<()> {
                 "--seed".into(),
                 seed.to_string(),
             ];
+            if !pretrained.is_empty() {
+                args.extend(["--pretrained".into(), pretrained.clone()]);
+            }
             let stamp = ctx.out.join(".stamps").join(format!("{stage}.stamp"));
             let stamp_matches = file_text(&stamp).trim() == fingerprint(&inputs);
             let finished = run.join("model.bpk").exists();
@@ -359,6 +397,29 @@ pub fn train(ctx: &Ctx) -> Result<()> {
     Ok(())
 }
 
+/// Stage: the detector's ceiling of this profile and of the paper's on the validation split,
+/// written as `OUT/ceiling.json` for the report's appendix.
+pub fn ceiling(ctx: &Ctx) -> Result<()> {
+    let out = ctx.out.join("ceiling.json");
+    let mut args = vec![
+        "ceiling".into(),
+        "--data".into(),
+        s(&bundle_dir(ctx)),
+        "--config".into(),
+        s(&ctx.train_config),
+    ];
+    let paper = ctx.root.join("configs").join("paper.json");
+    if ctx.train_config != paper {
+        args.extend(["--config".into(), s(&paper)]);
+    }
+    args.extend(["--json".into(), s(&out), "--force".into()]);
+    let mut inputs = args.clone();
+    inputs.push(file_text(&ctx.train_config));
+    inputs.push(file_text(&paper));
+    inputs.push(file_text(&ctx.out.join(".stamps/split.stamp")));
+    staged(ctx, "ceiling", &out, &inputs, || exec(ctx, "garm", &args))
+}
+
 /// Stage: the report from the run logs.
 pub fn report(ctx: &Ctx) -> Result<()> {
     let out = ctx.out.join("report");
@@ -382,6 +443,7 @@ pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
     import(ctx)?;
     split(ctx)?;
     augment(ctx)?;
+    ceiling(ctx)?;
     train(ctx)?;
     report(ctx)?;
     let index = ctx.out.join("report").join("index.md");

@@ -4,8 +4,8 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use xtask::bench::{self, BenchArgs};
 use xtask::{
-    Pipeline, augment, build_binaries, cargo_build_bins, context, import, release_dir, report,
-    reproduce, split, synth, train, workspace_root,
+    Pipeline, augment, build_binaries, cargo_build_bins, ceiling, context, import, release_dir,
+    report, reproduce, split, synth, train, workspace_root,
 };
 
 /// Workspace automation for GarmNet.
@@ -18,7 +18,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// Run every stage: synth (or import of --data), split, augment, train x4, report.
+    /// Run every stage: synth (or import of --data), split, augment, ceiling, train x4 x
+    /// seeds, report.
     Reproduce(Pipeline),
     /// Make the synthetic CTU dataset of the profile.
     Synth(Pipeline),
@@ -28,6 +29,8 @@ enum Cmd {
     Split(Pipeline),
     /// Make the balanced, noise-augmented bundle for the `ad` ablation.
     Augment(Pipeline),
+    /// The detector's ceiling of the profile and of the paper (OUT/ceiling.json).
+    Ceiling(Pipeline),
     /// Train the four ablations (x --seeds).
     Train(Pipeline),
     /// Regenerate the report from the run logs.
@@ -54,6 +57,7 @@ fn run() -> Result<()> {
         Cmd::Import(p) => (p, import),
         Cmd::Split(p) => (p, split),
         Cmd::Augment(p) => (p, augment),
+        Cmd::Ceiling(p) => (p, ceiling),
         Cmd::Train(p) => (p, train),
         Cmd::Report(p) => (p, report),
         Cmd::Bench(args) => return run_bench(&args),

@@ -1,8 +1,8 @@
 //! Anchor geometry of the landmark detector: one square anchor per grid cell.
 //!
-//! For an input of side `S` pixels and a landmark box of side `b`, the stride-16 map of
-//! `conv4_x` is `S/16` wide and the valid 3x3 convolution leaves a grid of
-//! `G = S/16 - 2` cells. Anchors are spread evenly so that the first touches the top-left
+//! For an input of side `S` pixels and a landmark box of side `b`, the detector's map
+//! (stride `r`: 16 for `conv4_x` as in the paper, 8 for `conv3_x`) is `S/r` wide and the
+//! valid 3x3 convolution leaves a grid of `G = S/r - 2` cells. Anchors are spread evenly so that the first touches the top-left
 //! corner and the last the bottom-right: stride `(S - b) / (G - 1)`. For `S = 224`,
 //! `b = 26`: `G = 12`, stride 18 (the paper's values).
 //!
@@ -28,11 +28,15 @@ pub struct AnchorGrid {
 }
 
 impl AnchorGrid {
-    /// The grid for an input of `image_size` pixels and a landmark box of `box_px`.
+    /// The grid for an input of `image_size` pixels, a detector map of stride
+    /// `feature_stride` input pixels and a landmark box of `box_px`.
     ///
     /// Returns `None` when the grid would have fewer than two cells per side.
-    pub fn new(image_size: usize, box_px: f32) -> Option<Self> {
-        let grid = (image_size / 16).checked_sub(2)?;
+    pub fn new(image_size: usize, feature_stride: usize, box_px: f32) -> Option<Self> {
+        if feature_stride == 0 {
+            return None;
+        }
+        let grid = (image_size / feature_stride).checked_sub(2)?;
         if grid < 2 || box_px <= 0.0 || box_px >= image_size as f32 {
             return None;
         }
@@ -107,7 +111,7 @@ mod tests {
     #[test]
     fn paper_geometry_at_224() {
         // G = 224/16 - 2 = 12; stride = (224 - 26) / 11 = 18.
-        let g = AnchorGrid::new(224, 26.0).unwrap();
+        let g = AnchorGrid::new(224, 16, 26.0).unwrap();
         assert_eq!(g.grid, 12);
         assert_eq!(g.stride_px, 18.0);
         assert_eq!(g.anchor_box_px(0, 0), [0.0, 0.0, 26.0, 26.0]);
@@ -120,7 +124,7 @@ mod tests {
     #[test]
     fn geometry_at_128() {
         // G = 128/16 - 2 = 6; stride = (128 - 26) / 5 = 20.4.
-        let g = AnchorGrid::new(128, 26.0).unwrap();
+        let g = AnchorGrid::new(128, 16, 26.0).unwrap();
         assert_eq!(g.grid, 6);
         assert!((g.stride_px - 20.4).abs() < 1e-6);
         let last = g.anchor_box_px(5, 5);
@@ -128,14 +132,27 @@ mod tests {
     }
 
     #[test]
+    fn geometry_at_128_on_the_stride_8_map() {
+        // G = 128/8 - 2 = 14; with the paper's box in this frame, b = 26 * 128/224 = 14.857,
+        // stride = (128 - 14.857) / 13 = 8.703 (15.23 px in the 224 frame, the paper: 18).
+        let b = 26.0 * 128.0 / 224.0;
+        let g = AnchorGrid::new(128, 8, b).unwrap();
+        assert_eq!(g.grid, 14);
+        assert!((g.stride_px - (128.0 - b) / 13.0).abs() < 1e-5);
+        assert!((g.stride_px - 8.7033).abs() < 1e-3);
+        assert!((g.anchor_box_px(13, 13)[2] - 128.0).abs() < 1e-4);
+        assert!(AnchorGrid::new(128, 0, b).is_none());
+    }
+
+    #[test]
     fn too_small_inputs_have_no_grid() {
-        assert!(AnchorGrid::new(32, 26.0).is_none()); // 32/16 - 2 = 0
-        assert!(AnchorGrid::new(48, 26.0).is_none()); // 1 cell
+        assert!(AnchorGrid::new(32, 16, 26.0).is_none()); // 32/16 - 2 = 0
+        assert!(AnchorGrid::new(48, 16, 26.0).is_none()); // 1 cell
     }
 
     #[test]
     fn decode_inverts_encode() {
-        let g = AnchorGrid::new(224, 26.0).unwrap();
+        let g = AnchorGrid::new(224, 16, 26.0).unwrap();
         // Offset (0.5, -0.25) box units from centre (67, 49): (67 + 13, 49 - 6.5).
         assert_eq!(g.decode(2, 3, [0.5, -0.25]), (80.0, 42.5));
         assert_eq!(g.encode(2, 3, 80.0, 42.5), [0.5, -0.25]);

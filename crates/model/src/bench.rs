@@ -98,8 +98,7 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let ad = device.clone().autodiff();
     ad.seed(0);
     let mut model = options.model.init(&ad);
-    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px)
-        .expect("valid size");
+    let grid = options.model.anchor_grid().expect("valid size");
     let layout = BatchLayout {
         grid,
         n_landmarks: options.model.n_landmarks,
@@ -173,8 +172,7 @@ fn conv_lines(steps: usize) -> Vec<(String, String)> {
 pub fn bench_infer(options: &BenchOptions, device: &Device) -> Vec<(String, String)> {
     device.seed(0);
     let model = options.model.init(device);
-    let grid = AnchorGrid::new(options.model.image_size, options.model.landmark_box_px)
-        .expect("valid size");
+    let grid = options.model.anchor_grid().expect("valid size");
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let samples = random_samples(options.batch, &grid, &mut rng);
     let size = options.model.image_size as u32;

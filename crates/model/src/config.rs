@@ -4,6 +4,8 @@
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::anchors::AnchorGrid;
+
 /// Residual block kind of the trunk.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -58,7 +60,11 @@ impl TrunkConfig {
             _ => None,
         }
     }
-    /// Channels of the `conv4_x` map (stride 16) that feeds the landmark detector.
+    /// Channels of the `conv3_x` map (stride 8), the finer detector input.
+    pub fn conv3_channels(&self) -> usize {
+        self.base_width * 2 * self.block.expansion()
+    }
+    /// Channels of the `conv4_x` map (stride 16) that feeds the paper's landmark detector.
     pub fn conv4_channels(&self) -> usize {
         self.base_width * 4 * self.block.expansion()
     }
@@ -86,6 +92,11 @@ pub struct GarmNetConfig {
     /// Number of garment classes (the CTU set: 9).
     #[config(default = 9)]
     pub n_garments: usize,
+    /// Stride in input pixels of the trunk map the landmark detector reads: 16 is `conv4_x`
+    /// (the paper), 8 is `conv3_x`, which doubles the anchor grid's density so that a small
+    /// input keeps the paper's cells per landmark box.
+    #[config(default = 16)]
+    pub detector_stride: usize,
     /// Filters of the detector's 3x3 convolution (the paper: 256).
     #[config(default = 256)]
     pub detector_filters: usize,
@@ -107,9 +118,37 @@ pub struct GarmNetConfig {
     pub head_bias_init: f64,
 }
 
+/// The detector strides [`GarmNetConfig::detector_stride`] accepts.
+pub const DETECTOR_STRIDES: [usize; 2] = [8, 16];
+
 impl GarmNetConfig {
-    /// Side of the anchor grid: `image_size / 16 - 2` (valid 3x3 convolution on the stride-16 map).
+    /// Side of the anchor grid: `image_size / detector_stride - 2` (valid 3x3 convolution
+    /// on the detector's map); 0 when the map is too small to have a grid.
     pub fn grid_size(&self) -> usize {
-        self.image_size / 16 - 2
+        (self.image_size / self.detector_stride.max(1)).saturating_sub(2)
+    }
+
+    /// The anchor grid of this configuration; `None` when the input is too small for it
+    /// (see [`AnchorGrid::new`]).
+    pub fn anchor_grid(&self) -> Option<AnchorGrid> {
+        AnchorGrid::new(self.image_size, self.detector_stride, self.landmark_box_px)
+    }
+
+    /// Channels of the trunk map the detector reads (`conv3_x` or `conv4_x`).
+    pub fn detector_channels(&self) -> usize {
+        if self.detector_stride == 8 {
+            self.trunk.conv3_channels()
+        } else {
+            self.trunk.conv4_channels()
+        }
+    }
+
+    /// Name of the trunk map the detector reads, as the report prints it.
+    pub fn detector_map(&self) -> &'static str {
+        if self.detector_stride == 8 {
+            "conv3_x"
+        } else {
+            "conv4_x"
+        }
     }
 }

@@ -170,7 +170,7 @@ mod tests {
     fn decodes_hand_made_logits() {
         let device = Device::default();
         // 64 px input: G = 2, box 26, stride 38. Three channels (background + 2 classes).
-        let grid = AnchorGrid::new(64, 26.0).unwrap();
+        let grid = AnchorGrid::new(64, 16, 26.0).unwrap();
         // Cell 0: class 2 with logit ln 8 vs 0, 0 -> p = 8/10 = 0.8: kept.
         // Cell 1: class 1 with ln 1.5 -> p = 1.5/3.5 = 0.43 < 0.5: dropped.
         // Cell 2: background wins. Cell 3: class 1 with ln 6 -> 6/8 = 0.75: kept.

@@ -30,7 +30,11 @@ pub struct FusedBlock {
 pub struct FusedTrunk {
     conv1: Conv2d,
     maxpool: burn::nn::pool::MaxPool2d,
+    /// `conv2_x` and `conv3_x`.
+    blocks2: Vec<FusedBlock>,
+    /// `conv4_x`.
     blocks3: Vec<FusedBlock>,
+    /// `conv5_x`.
     blocks4: Vec<FusedBlock>,
 }
 
@@ -92,13 +96,13 @@ impl FusedTrunk {
         Self {
             conv1: fold(&trunk.conv1, &trunk.bn1),
             maxpool: trunk.maxpool.clone(),
-            blocks3: trunk
+            blocks2: trunk
                 .layer1
                 .iter()
                 .chain(&trunk.layer2)
-                .chain(&trunk.layer3)
                 .map(fuse_block)
                 .collect(),
+            blocks3: trunk.layer3.iter().map(fuse_block).collect(),
             blocks4: trunk.layer4.iter().map(fuse_block).collect(),
         }
     }
@@ -108,6 +112,10 @@ impl FusedTrunk {
         let mut x = self
             .maxpool
             .forward(conv::forward_act(&self.conv1, x, Activation::Relu));
+        for b in &self.blocks2 {
+            x = b.forward(x);
+        }
+        let conv3 = x.clone();
         for b in &self.blocks3 {
             x = b.forward(x);
         }
@@ -117,7 +125,11 @@ impl FusedTrunk {
         }
         let [b, c, _, _] = x.dims();
         let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
-        TrunkFeatures { conv4, pooled5 }
+        TrunkFeatures {
+            conv3,
+            conv4,
+            pooled5,
+        }
     }
 }
 

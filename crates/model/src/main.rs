@@ -57,6 +57,11 @@ enum Command {
         /// Override the config's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// Initialise the trunk from a torchvision ResNet state dict (`.pth` or
+        /// `.safetensors`, e.g. torchvision's `resnet50` ImageNet weights); overrides the
+        /// config's `pretrained`, and the run's saved config records it.
+        #[arg(long)]
+        pretrained: Option<PathBuf>,
         /// Continue the run in --out from its last checkpoint.
         #[arg(long)]
         resume: bool,
@@ -101,6 +106,27 @@ enum Command {
         #[arg(long)]
         pred: PathBuf,
         /// Overwrite existing output files.
+        #[arg(long)]
+        force: bool,
+    },
+    /// The detector's ceiling: the ground-truth targets of a split decoded as if they were
+    /// predictions (every positive anchor at score 1, its exact offset) and scored like a
+    /// model. The best any model can reach with that anchor grid and box.
+    Ceiling {
+        /// Dataset bundle with a split (only its landmarks are read).
+        #[arg(long)]
+        data: PathBuf,
+        /// Training configurations to measure (e.g. configs/quick.json configs/paper.json);
+        /// each is named by its file stem.
+        #[arg(long = "config", required = true, num_args = 1..)]
+        configs: Vec<PathBuf>,
+        /// Which split.
+        #[arg(long, value_enum, default_value = "val")]
+        split: SplitArg,
+        /// Also write the results as `ceiling.json` (the format `garm-report` reads).
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Overwrite an existing --json file.
         #[arg(long)]
         force: bool,
     },
@@ -220,6 +246,7 @@ fn run(cli: Cli) -> Result<()> {
             config,
             out,
             seed,
+            pretrained,
             resume,
             stop_after,
             quiet,
@@ -227,6 +254,12 @@ fn run(cli: Cli) -> Result<()> {
             let mut cfg = TrainConfig::from_file(&config)?;
             if let Some(seed) = seed {
                 cfg.seed = seed;
+            }
+            if let Some(file) = pretrained {
+                if !file.is_file() {
+                    bail!("pretrained weights not found: {}", file.display());
+                }
+                cfg.pretrained = Some(file.display().to_string());
             }
             let summary = train(&TrainOptions {
                 data,
@@ -336,6 +369,63 @@ fn run(cli: Cli) -> Result<()> {
                 gt.display(),
                 pred.display()
             );
+            Ok(())
+        }
+        Command::Ceiling {
+            data,
+            configs,
+            split,
+            json,
+            force,
+        } => {
+            if let Some(path) = &json
+                && path.exists()
+                && !force
+            {
+                bail!("refusing to overwrite {} (pass --force)", path.display());
+            }
+            let bundle = garm_data::bundle::Bundle::open(&data)?;
+            let split = match split {
+                SplitArg::Train => garm_data::sample::Split::Train,
+                SplitArg::Val => garm_data::sample::Split::Val,
+            };
+            let mut ceilings = Vec::new();
+            for path in &configs {
+                let cfg = TrainConfig::from_file(path)?;
+                let profile = path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                let samples = garm_model::ceiling::landmark_samples(
+                    &bundle,
+                    split,
+                    cfg.model.image_size as u32,
+                )?;
+                let c = garm_model::ceiling::ceiling(&profile, &cfg.model, &samples)?
+                    .with_context(|| format!("no anchor grid in {}", path.display()))?;
+                println!(
+                    "profile={} detector_map={} image_size_px={} grid={} stride_px={:.3} \
+                     box_px={:.3} images={} map_11pt={:.4} map_all={:.4} cls_loc_error={:.4} \
+                     duplicates_per_image={:.4}",
+                    c.profile,
+                    c.detector_map,
+                    c.image_size_px,
+                    c.grid,
+                    c.stride_px,
+                    c.box_px,
+                    c.images,
+                    c.map_11pt,
+                    c.map_all,
+                    c.cls_loc_error,
+                    c.duplicates_per_image
+                );
+                ceilings.push(c);
+            }
+            if let Some(path) = json {
+                let text =
+                    serde_json::to_string_pretty(&serde_json::json!({ "ceilings": ceilings }))?;
+                write_new(&path, &(text + "\n"), force)?;
+            }
             Ok(())
         }
         Command::Runs { command } => match command {

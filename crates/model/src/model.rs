@@ -1,6 +1,7 @@
 //! `GarmNet`: the trunk, the landmark detector, the garment localizer and the bridge.
 //!
-//! # Shapes (input side `S`, grid `G = S/16 - 2`, `L` landmark classes, `K` garments)
+//! # Shapes (input side `S`, detector stride `r` (16 or 8), grid `G = S/r - 2`, `L` landmark
+//! classes, `K` garments)
 //!
 //! - input: `[batch, 3, S, S]`, RGB scaled to `[0, 1]` then normalised with the ImageNet
 //!   mean and standard deviation (see [`crate::input`])
@@ -22,12 +23,14 @@ use crate::trunk::ResNetTrunk;
 pub struct GarmNet {
     /// ResNet trunk.
     pub trunk: ResNetTrunk,
-    /// Landmark detector on `conv4_x`.
+    /// Landmark detector on `conv4_x` (the paper) or `conv3_x` (detector stride 8).
     pub landmarks: LandmarkDetector,
     /// Garment localizer on pooled `conv5_x` (and the bridge).
     pub localizer: GarmentLocalizer,
     /// Whether the landmark class probabilities feed the localizer.
     pub bridge: bool,
+    /// Stride of the map the detector reads: 16 (`conv4_x`) or 8 (`conv3_x`).
+    pub detector_stride: usize,
 }
 
 /// Raw network outputs of one batch.
@@ -71,7 +74,7 @@ impl GarmNetConfig {
         GarmNet {
             trunk: self.trunk.init_with(&mut rng, device),
             landmarks: LandmarkDetector::new(
-                self.trunk.conv4_channels(),
+                self.detector_channels(),
                 self.detector_filters,
                 self.n_landmarks,
                 init,
@@ -87,6 +90,7 @@ impl GarmNetConfig {
                 device,
             ),
             bridge: self.bridge,
+            detector_stride: self.detector_stride,
         }
     }
 }
@@ -99,7 +103,12 @@ impl GarmNet {
 
     /// The heads and the bridge on given trunk features (used by [`crate::fuse`]).
     pub fn forward_from_features(&self, features: crate::trunk::TrunkFeatures) -> GarmNetOutput {
-        let (landmark_logits, landmark_offsets) = self.landmarks.forward(features.conv4);
+        let map = if self.detector_stride == 8 {
+            features.conv3
+        } else {
+            features.conv4
+        };
+        let (landmark_logits, landmark_offsets) = self.landmarks.forward(map);
         let global = if self.bridge {
             let [b, c, g, _] = landmark_logits.dims();
             let probs = softmax(landmark_logits.clone(), 1).reshape([b, c * g * g]);

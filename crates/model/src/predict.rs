@@ -69,7 +69,9 @@ impl Predictor {
         })?;
         let mut model = config.model.init(device);
         checkpoint::load_model(&mut model, &weights)?;
-        let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
+        let grid = config
+            .model
+            .anchor_grid()
             .expect("a trained config has a valid grid");
         Ok(Self {
             fused: FusedGarmNet::new(model.clone()),

@@ -165,7 +165,7 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     fn grid() -> AnchorGrid {
-        AnchorGrid::new(224, 26.0).unwrap()
+        AnchorGrid::new(224, 16, 26.0).unwrap()
     }
 
     #[test]

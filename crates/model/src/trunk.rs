@@ -6,7 +6,8 @@
 //! # Shapes
 //!
 //! - input: `[batch, 3, S, S]`
-//! - `conv4_x` (the landmark branch's input): `[batch, 4*w*e, S/16, S/16]`
+//! - `conv3_x` (the finer landmark-branch input): `[batch, 2*w*e, S/8, S/8]`
+//! - `conv4_x` (the paper's landmark-branch input): `[batch, 4*w*e, S/16, S/16]`
 //! - pooled `conv5_x` (the garment branch's input): `[batch, 8*w*e]`
 //!
 //! with `w` the base width and `e` the block expansion (1 basic, 4 bottleneck).
@@ -131,6 +132,8 @@ impl ResidualBlock {
 /// The trunk's two outputs.
 #[derive(Debug, Clone)]
 pub struct TrunkFeatures {
+    /// `conv3_x` map, `[batch, c3, S/8, S/8]`.
+    pub conv3: Tensor<4>,
     /// `conv4_x` map, `[batch, c4, S/16, S/16]`.
     pub conv4: Tensor<4>,
     /// Global-average-pooled `conv5_x`, `[batch, c5]`.
@@ -204,12 +207,16 @@ impl TrunkConfig {
 }
 
 impl ResNetTrunk {
-    /// `[batch, 3, S, S]` -> `conv4_x` map and pooled `conv5_x` feature.
+    /// `[batch, 3, S, S]` -> `conv3_x` and `conv4_x` maps and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
         let mut x = self
             .maxpool
             .forward(norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x)));
-        for block in self.layer1.iter().chain(&self.layer2).chain(&self.layer3) {
+        for block in self.layer1.iter().chain(&self.layer2) {
+            x = block.forward(x);
+        }
+        let conv3 = x.clone();
+        for block in &self.layer3 {
             x = block.forward(x);
         }
         let conv4 = x.clone();
@@ -219,6 +226,10 @@ impl ResNetTrunk {
         // Global average pool: mean over the two spatial dims.
         let [b, c, _, _] = x.dims();
         let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
-        TrunkFeatures { conv4, pooled5 }
+        TrunkFeatures {
+            conv3,
+            conv4,
+            pooled5,
+        }
     }
 }

@@ -24,6 +24,23 @@ fn outputs_at_224_have_the_papers_shapes() {
 }
 
 #[test]
+fn the_stride_8_detector_reads_conv3_and_doubles_the_grid() {
+    let device = Device::default();
+    // At 128 px: conv3_x is 128/8 = 16 wide, the valid 3x3 leaves 14 cells (conv4_x would
+    // give 128/16 - 2 = 6). The detector's input channels are conv3_x's: 2 * 4 * 1 = 8.
+    let config = tiny(true).with_image_size(128).with_detector_stride(8);
+    assert_eq!(config.grid_size(), 14);
+    assert_eq!(config.detector_channels(), 8);
+    let model = config.init(&device);
+    let out = model.forward(Tensor::zeros([2, 3, 128, 128], &device));
+    assert_eq!(out.landmark_logits.dims(), [2, 28, 14, 14]);
+    assert_eq!(out.landmark_offsets.dims(), [2, 2, 14, 14]);
+    // The bridge flattens the finer grid: 32 + 28 * 14 * 14 = 5520.
+    assert_eq!(model.localizer.input_features(), 32 + 28 * 196);
+    assert_eq!(out.garment_box.dims(), [2, 4]);
+}
+
+#[test]
 fn bridge_widens_the_localizer_input() {
     let device = Device::default();
     // Without the bridge: conv5 channels = 8 * width 4 * expansion 1 = 32.
@@ -47,6 +64,8 @@ fn bottleneck_channels_follow_resnet50() {
         .with_base_width(2)
         .init(&device);
     let f = trunk.forward(Tensor::zeros([2, 3, 64, 64], &device));
+    // conv3_x: 2 * 2 * 4 = 16 channels at 64/8 = 8; conv4_x: 32 channels at 64/16 = 4.
+    assert_eq!(f.conv3.dims(), [2, 16, 8, 8]);
     assert_eq!(f.conv4.dims(), [2, 32, 4, 4]);
     assert_eq!(f.pooled5.dims(), [2, 64]);
 }

@@ -159,7 +159,7 @@ fn a_few_steps_reduce_the_loss() {
     let mut model = config.model.init(&device);
     let mut optim = config.optimizer.init();
     let layout = BatchLayout {
-        grid: AnchorGrid::new(64, 26.0).unwrap(),
+        grid: AnchorGrid::new(64, 16, 26.0).unwrap(),
         n_landmarks: 27,
         n_garments: 9,
         spatial_constraint: false,

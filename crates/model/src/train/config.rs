@@ -144,6 +144,10 @@ pub struct TrainConfig {
     /// Log the training loss every this many steps (1 = every step).
     #[config(default = 1)]
     pub log_every_steps: usize,
+    /// How this configuration departs from the paper's model and schedule, one sentence
+    /// each; the report prints them next to the results (empty for the paper profile).
+    #[config(default = "Vec::new()")]
+    pub departures_from_paper: Vec<String>,
 }
 
 /// Error of [`TrainConfig::from_file`].
@@ -225,6 +229,19 @@ impl TrainConfig {
         }
         if self.model.trunk.blocks.contains(&0) {
             return Err("every trunk stage needs at least one block".into());
+        }
+        let stride = self.model.detector_stride;
+        if !crate::config::DETECTOR_STRIDES.contains(&stride) {
+            return Err(format!(
+                "model.detector_stride {stride} must be 8 (conv3_x) or 16 (conv4_x)"
+            ));
+        }
+        if self.model.anchor_grid().is_none() {
+            return Err(format!(
+                "model.image_size {s} with detector_stride {stride} and landmark_box_px {} \
+                 leaves no anchor grid of at least 2 x 2 cells",
+                self.model.landmark_box_px
+            ));
         }
         Ok(())
     }

@@ -37,7 +37,6 @@ use super::checkpoint::{self, LoopState};
 use super::config::{Ablation, TrainConfig};
 use super::data::{DataLoadError, load_split};
 use super::validate::{predict_samples, score};
-use crate::anchors::AnchorGrid;
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::decode::{DecodeOptions, Prediction};
 use crate::loss;
@@ -273,7 +272,9 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         ));
     }
 
-    let grid = AnchorGrid::new(config.model.image_size, config.model.landmark_box_px)
+    let grid = config
+        .model
+        .anchor_grid()
         .ok_or_else(|| refused("image size too small for an anchor grid", &options.data))?;
     let layout = BatchLayout {
         grid,
