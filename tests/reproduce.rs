@@ -29,6 +29,7 @@ fn pipeline(out: &Path) -> Pipeline {
         out: Some(out.to_path_buf()),
         seeds: Some(1),
         pretrained: None,
+        jobs: None,
         force: false,
         bin_dir: Some(bin_dir()),
     }

@@ -42,6 +42,10 @@ pub struct Pipeline {
     /// `.safetensors`; for `--profile paper`, torchvision's ImageNet `resnet50` weights).
     #[arg(long)]
     pub pretrained: Option<PathBuf>,
+    /// Training runs at a time (default: the pipeline config's `jobs`, else 1); each gets
+    /// cores / jobs threads. Results do not depend on it, only the wall time.
+    #[arg(long)]
+    pub jobs: Option<usize>,
     /// Rerun the stages even when their stamps match.
     #[arg(long)]
     pub force: bool,
@@ -61,6 +65,7 @@ pub struct Ctx {
     data: Option<PathBuf>,
     seeds: u64,
     pretrained: Option<PathBuf>,
+    jobs: usize,
     force: bool,
 }
 
@@ -107,6 +112,11 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
     if seeds == 0 {
         bail!("--seeds must be at least 1");
     }
+    let jobs = match p.jobs {
+        Some(0) => bail!("--jobs must be at least 1"),
+        Some(n) => n,
+        None => pipeline.get("jobs").and_then(Value::as_u64).unwrap_or(1) as usize,
+    };
     if let Some(file) = &p.pretrained
         && !file.is_file()
     {
@@ -126,6 +136,7 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         data: p.data.clone(),
         seeds,
         pretrained: p.pretrained.as_ref().map(|f| root_relative(f)),
+        jobs,
         force: p.force,
     })
 }
@@ -329,9 +340,17 @@ pub fn augment(ctx: &Ctx) -> Result<()> {
     })
 }
 
-/// Stage: the four ablations x seeds.
+/// One training run the `train` stage still has to do.
+struct TrainJob {
+    stage: String,
+    run: PathBuf,
+    args: Vec<String>,
+}
+
+/// Stage: the four ablations x seeds, `--jobs` at a time.
 pub fn train(ctx: &Ctx) -> Result<()> {
     let config_text = file_text(&ctx.train_config);
+    let mut jobs = Vec::new();
     for seed in 0..ctx.seeds {
         for ablation in ABLATIONS {
             let run = ctx.out.join(format!("{ablation}-s{seed}"));
@@ -388,11 +407,81 @@ pub fn train(ctx: &Ctx) -> Result<()> {
             // Record the stamp before training so that an interrupted run is recognised.
             std::fs::create_dir_all(stamp.parent().expect("stamp folder"))?;
             std::fs::write(&stamp, fingerprint(&inputs))?;
-            let t = Instant::now();
-            println!("== {stage}");
-            exec(ctx, "garm", &args)?;
-            println!("== {stage}: done in {:.1} s", t.elapsed().as_secs_f64());
+            jobs.push(TrainJob { stage, run, args });
         }
+    }
+    run_train_jobs(ctx, jobs)
+}
+
+/// Runs the jobs, `ctx.jobs` at a time. With one job at a time the run prints its progress
+/// bar; with several, each gets `cores / jobs` threads, runs quietly and writes its epoch
+/// lines to `RUN.train.log` beside the run folder. Threads change no result (the training
+/// curve is the same whatever the thread count), only the wall time.
+fn run_train_jobs(ctx: &Ctx, jobs: Vec<TrainJob>) -> Result<()> {
+    if ctx.jobs <= 1 || jobs.len() <= 1 {
+        for job in jobs {
+            let t = Instant::now();
+            println!("== {}", job.stage);
+            exec(ctx, "garm", &job.args)?;
+            println!("== {}: done in {:.1} s", job.stage, t.elapsed().as_secs_f64());
+        }
+        return Ok(());
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = (cores / ctx.jobs).max(1);
+    let queue = std::sync::Mutex::new(std::collections::VecDeque::from(jobs));
+    let failed = std::sync::Mutex::new(Vec::<String>::new());
+    std::thread::scope(|scope| {
+        for _ in 0..ctx.jobs {
+            scope.spawn(|| {
+                loop {
+                    let Some(job) = queue.lock().expect("queue").pop_front() else {
+                        return;
+                    };
+                    if !failed.lock().expect("failures").is_empty() {
+                        return;
+                    }
+                    let log_path = job.run.with_extension("train.log");
+                    let mut args = vec!["--threads".to_string(), threads.to_string()];
+                    args.extend(job.args.iter().cloned());
+                    args.push("--quiet".into());
+                    println!("== {} ({threads} threads, log {})", job.stage, log_path.display());
+                    let t = Instant::now();
+                    let result = std::fs::File::create(&log_path)
+                        .with_context(|| format!("cannot create {}", log_path.display()))
+                        .and_then(|log| {
+                            let err = log.try_clone()?;
+                            Command::new(ctx.bin.join("garm"))
+                                .args(&args)
+                                .current_dir(&ctx.root)
+                                .stdout(log)
+                                .stderr(err)
+                                .status()
+                                .context("cannot run garm")
+                        });
+                    match result {
+                        Ok(status) if status.success() => println!(
+                            "== {}: done in {:.1} s",
+                            job.stage,
+                            t.elapsed().as_secs_f64()
+                        ),
+                        Ok(status) => failed.lock().expect("failures").push(format!(
+                            "{} failed ({status}), see {}",
+                            job.stage,
+                            log_path.display()
+                        )),
+                        Err(e) => failed
+                            .lock()
+                            .expect("failures")
+                            .push(format!("{}: {e:#}", job.stage)),
+                    }
+                }
+            });
+        }
+    });
+    let failed = failed.into_inner().expect("failures");
+    if !failed.is_empty() {
+        bail!("{}", failed.join("; "));
     }
     Ok(())
 }

@@ -115,6 +115,39 @@ impl OptimizerConfig {
     }
 }
 
+/// How the learning rate moves over the run, as a function of the global step only (so a
+/// resumed run takes the same steps as an uninterrupted one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum LrSchedule {
+    /// The optimizer's learning rate throughout (the paper).
+    Constant,
+    /// Cosine decay from the learning rate at step 0 to `final_fraction` of it at the last
+    /// step: `lr_t = lr * (f + (1 - f) * (1 + cos(pi * t / T)) / 2)`, `T` the run's steps.
+    Cosine {
+        /// Share of the learning rate left at the end, in [0, 1].
+        final_fraction: f64,
+    },
+}
+
+impl LrSchedule {
+    /// The learning rate of step `step` (from 0) of a run of `total_steps`.
+    pub fn at(&self, base: f64, step: u64, total_steps: u64) -> f64 {
+        match self {
+            LrSchedule::Constant => base,
+            LrSchedule::Cosine { final_fraction } => {
+                let t = if total_steps <= 1 {
+                    1.0
+                } else {
+                    (step.min(total_steps - 1) as f64) / ((total_steps - 1) as f64)
+                };
+                let f = *final_fraction;
+                base * (f + (1.0 - f) * 0.5 * (1.0 + (std::f64::consts::PI * t).cos()))
+            }
+        }
+    }
+}
+
 /// Everything a training run needs besides the data; saved as `config.json` in every run.
 #[derive(Config, Debug, PartialEq)]
 pub struct TrainConfig {
@@ -127,6 +160,9 @@ pub struct TrainConfig {
     pub epochs: usize,
     /// Optimizer and learning rate.
     pub optimizer: OptimizerConfig,
+    /// Learning-rate schedule over the run (the paper: constant).
+    #[config(default = "LrSchedule::Constant")]
+    pub lr_schedule: LrSchedule,
     /// Weights of the loss terms.
     pub loss: LossWeights,
     /// Seed of initialisation, shuffling and background anchor draws.
@@ -223,6 +259,13 @@ impl TrainConfig {
         }
         if self.epochs == 0 {
             return Err("epochs must be at least 1".into());
+        }
+        if let LrSchedule::Cosine { final_fraction } = self.lr_schedule
+            && !(0.0..=1.0).contains(&final_fraction)
+        {
+            return Err(format!(
+                "lr_schedule.final_fraction {final_fraction} must be in [0, 1]"
+            ));
         }
         if self.log_every_steps == 0 {
             return Err("log_every_steps must be at least 1".into());
@@ -353,6 +396,20 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("multiple of 16"), "{err}");
+    }
+
+    #[test]
+    fn cosine_schedule_runs_from_the_rate_to_its_final_fraction() {
+        let c = LrSchedule::Cosine {
+            final_fraction: 0.1,
+        };
+        // 5 steps, t = step / 4: step 0 -> lr; step 2 (t = 1/2, cos = 0) -> lr * (0.1 + 0.9 *
+        // 0.5) = 0.55 lr; step 4 (t = 1, cos = -1) -> 0.1 lr; later steps stay there.
+        assert!((c.at(2.0, 0, 5) - 2.0).abs() < 1e-12);
+        assert!((c.at(2.0, 2, 5) - 1.1).abs() < 1e-12);
+        assert!((c.at(2.0, 4, 5) - 0.2).abs() < 1e-12);
+        assert!((c.at(2.0, 9, 5) - 0.2).abs() < 1e-12);
+        assert_eq!(LrSchedule::Constant.at(2.0, 3, 5), 2.0);
     }
 
     #[test]

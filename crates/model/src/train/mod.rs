@@ -7,5 +7,5 @@ pub mod data;
 pub mod trainer;
 pub mod validate;
 
-pub use config::{Ablation, OptimizerConfig, TrainConfig};
+pub use config::{Ablation, LrSchedule, OptimizerConfig, TrainConfig};
 pub use trainer::{TrainOptions, TrainSummary, train};

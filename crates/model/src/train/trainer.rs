@@ -379,7 +379,8 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     } else {
         ProgressBar::hidden()
     };
-    let lr = config.optimizer.learning_rate();
+    let base_lr = config.optimizer.learning_rate();
+    let total_steps = (config.epochs * steps_per_epoch) as u64;
     let mut images_seen = 0usize;
     let train_started = Instant::now();
     let mut final_metrics = None;
@@ -408,6 +409,9 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             let terms = loss::compute(&output, &b, &config.loss);
             let grads = terms.total.backward();
             let grads = GradientsParams::from_grads(grads, &model);
+            let lr = config
+                .lr_schedule
+                .at(base_lr, state.global_step, total_steps);
             model = optim.step(lr, model, grads);
             state.global_step += 1;
             images_seen += chunk.len();
