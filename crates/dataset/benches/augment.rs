@@ -54,11 +54,13 @@ fn main() {
         seed: 7,
         width_px: 1280,
         height_px: 1024,
+        ..SynthConfig::default()
     };
+    let wardrobe = synth::wardrobe::Wardrobe::new(synth_cfg.seed, synth_cfg.garments_per_class);
     let t = Instant::now();
     let sources: Vec<RgbImage> = synth::plan(&synth_cfg)
         .par_iter()
-        .map(|p| synth::render_sample(&synth_cfg, p).colour)
+        .map(|p| synth::render_sample(&synth_cfg, &wardrobe, p).colour)
         .collect();
     println!(
         "source_images=8 render_secs={:.3}",

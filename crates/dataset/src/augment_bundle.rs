@@ -194,6 +194,10 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
 
     bundle::write_tables(writer.dir(), &samples, true)?;
     bundle::write_split(&writer.dir().join(bundle::SPLIT_FILE), &split)?;
+    // The split's description travels with it (same validation samples).
+    if let Some(info) = &src.split_info {
+        bundle::write_json(&writer.dir().join(bundle::SPLIT_INFO_FILE), info)?;
+    }
     let meta = BundleMeta {
         format_version: bundle::FORMAT_VERSION,
         kind: BundleKind::Augmented,
@@ -436,6 +440,50 @@ mod tests {
         let t = train[0];
         let c0 = aug.sample(&format!("{}-c0", t.id)).unwrap();
         assert_ne!(aug.load_image(c0).unwrap(), src.load_image(t).unwrap());
+    }
+
+    #[test]
+    fn copies_keep_their_source_garment_and_the_split_kind_travels() {
+        let tmp = tempfile::tempdir().unwrap();
+        let ctu = tmp.path().join("ctu");
+        for group in crate::ctu::GROUPS {
+            let dst = ctu.join(group);
+            std::fs::create_dir_all(&dst).unwrap();
+            for e in std::fs::read_dir(Path::new(TREE).join(group)).unwrap() {
+                let e = e.unwrap();
+                std::fs::copy(e.path(), dst.join(e.file_name())).unwrap();
+            }
+        }
+        std::fs::write(
+            ctu.join(crate::synth::wardrobe::WARDROBE_FILE),
+            r#"{"samples": {"cloA00023": "pants-01", "cloA02321": "pants-02", "cloA01158": "polo-01"}}"#,
+        )
+        .unwrap();
+        let dir = tmp.path().join("bundle");
+        import_ctu(&ImportConfig {
+            ctu_dir: ctu,
+            out_dir: dir.clone(),
+            size_px: 16,
+            skip_invalid: false,
+            force: false,
+            progress: false,
+        })
+        .unwrap();
+        let kind = crate::split::SplitKind::UnseenGarments;
+        crate::split::split_bundle_as(&dir, 1, 3, kind, false).unwrap();
+        let out = tmp.path().join("aug");
+        augment_bundle(&config(&dir, &out, 0.5)).unwrap();
+        let src = Bundle::open(&dir).unwrap();
+        let aug = Bundle::open(&out).unwrap();
+        assert_eq!(aug.split_kind(), Some(kind));
+        assert_eq!(aug.split_info, src.split_info);
+        for c in &aug.samples {
+            let source = src.sample(c.source_id.as_deref().unwrap()).unwrap();
+            assert!(source.garment_instance.is_some());
+            assert_eq!(c.garment_instance, source.garment_instance, "{}", c.id);
+        }
+        // The polo is its class's only garment: it stays in training.
+        assert_eq!(src.split_of("cloA01158"), Some(Split::Train));
     }
 
     #[test]

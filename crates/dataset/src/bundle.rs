@@ -13,6 +13,9 @@
 //!   images/<id>.png      the colour image resized to image_size_px^2 (RGB 8-bit,
 //!                        aspect ratio ignored as in the original GarmNet)
 //!   split.parquet        optional: id, split ("train" | "val"), sorted by id
+//!   split.json           with split.parquet (written since split kinds exist):
+//!                        {"kind": "random"|"stratified"|"unseen-garments",
+//!                         "seed": u64, "val_count": usize}
 //!   import-report.json   imported bundles: counts and skipped files
 //!   augment.json         augmented bundles: the exact options used
 //! ```
@@ -27,7 +30,10 @@
 //! sample's landmark points, paper eq. 3-4). Augmented bundles add `source_id`
 //! (str: the imported sample a copy was made from; the sample's own id for
 //! carried-through validation samples), `copy` (u32, null for validation
-//! samples, which are not augmented) and `flipped` (bool).
+//! samples, which are not augmented) and `flipped` (bool). Every bundle written
+//! now also has `garment_instance` (nullable str: the physical garment, such as
+//! `polo-03`, from the CTU tree's `wardrobe.json`; null for the real CTU set);
+//! reading a bundle without the column gives `None`.
 //!
 //! `landmarks.parquet` columns: `id` (str), `index` (u32, vertex order of
 //! `poly_c`), `landmark` (str, canonical name), `landmark_id` (u32, 1..=27 in
@@ -55,6 +61,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::DataError;
 use crate::sample::{Facing, LandmarkPoint, SampleRecord, Shape, Split};
+use crate::split::{SplitInfo, SplitKind};
 
 /// Version written to `bundle.json`.
 pub const FORMAT_VERSION: u32 = 1;
@@ -66,6 +73,8 @@ pub const MANIFEST_FILE: &str = "manifest.parquet";
 pub const LANDMARKS_FILE: &str = "landmarks.parquet";
 /// The optional train/val split.
 pub const SPLIT_FILE: &str = "split.parquet";
+/// How the split was made ([`crate::split::SplitInfo`]), next to [`SPLIT_FILE`].
+pub const SPLIT_INFO_FILE: &str = "split.json";
 /// The folder of resized images.
 pub const IMAGES_DIR: &str = "images";
 /// Import counts and skipped files.
@@ -108,6 +117,8 @@ pub struct Bundle {
     pub samples: Vec<SampleRecord>,
     /// `split.parquet`, if the bundle has one: every sample id to its split.
     pub split: Option<BTreeMap<String, Split>>,
+    /// `split.json`, if the bundle has one (bundles split before it existed do not).
+    pub split_info: Option<SplitInfo>,
 }
 
 impl Bundle {
@@ -146,12 +157,43 @@ impl Bundle {
         } else {
             None
         };
+        let info_path = dir.join(SPLIT_INFO_FILE);
+        let split_info = match &split {
+            Some(split) if info_path.is_file() => {
+                let info: SplitInfo = read_json(&info_path)?;
+                let val = split.values().filter(|s| **s == Split::Val).count();
+                if info.val_count != val {
+                    return Err(DataError::InvalidBundle {
+                        reason: format!(
+                            "split.json says {} validation samples but split.parquet has {val}",
+                            info.val_count
+                        ),
+                        path: info_path,
+                    });
+                }
+                Some(info)
+            }
+            _ => None,
+        };
         Ok(Bundle {
             dir,
             meta,
             samples,
             split,
+            split_info,
         })
+    }
+
+    /// How the bundle's split was made (`split.json`): `None` without a split or
+    /// for splits written before `split.json` existed. `kind.as_str()` is
+    /// `random`, `stratified` or `unseen-garments`.
+    pub fn split_kind(&self) -> Option<SplitKind> {
+        self.split_info.as_ref().map(|i| i.kind)
+    }
+
+    /// Whether any sample names its garment instance (`garment_instance`).
+    pub fn has_garment_instances(&self) -> bool {
+        self.samples.iter().any(|s| s.garment_instance.is_some())
     }
 
     /// Whether the bundle was written by `augment`.
@@ -233,6 +275,24 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError>
     })?;
     text.push('\n');
     std::fs::write(path, text).map_err(|e| DataError::io("write", path, e))
+}
+
+/// Writes a value as pretty JSON through a temporary file renamed into place.
+pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError> {
+    let tmp = path.with_file_name(format!(
+        "{}.tmp-{}",
+        path.file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default(),
+        std::process::id()
+    ));
+    let result = write_json(&tmp, value).and_then(|()| {
+        std::fs::rename(&tmp, path).map_err(|e| DataError::io("rename into place", path, e))
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
 }
 
 /// Reads a JSON file.
@@ -355,6 +415,13 @@ fn manifest_frame(samples: &[SampleRecord], augmented: bool) -> PolarsResult<Dat
         Column::new("box_y1_px".into(), f32s(1)),
         Column::new("box_x2_px".into(), f32s(2)),
         Column::new("box_y2_px".into(), f32s(3)),
+        Column::new(
+            "garment_instance".into(),
+            samples
+                .iter()
+                .map(|s| s.garment_instance.clone())
+                .collect::<Vec<Option<String>>>(),
+        ),
     ];
     if augmented {
         let source_ids: Vec<Option<String>> = samples.iter().map(|s| s.source_id.clone()).collect();
@@ -413,6 +480,11 @@ fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, Data
         f32_column(&df, "box_y2_px", path)?,
     ];
     let n = df.height();
+    let instances = if df.column("garment_instance").is_ok() {
+        opt_str_column(&df, "garment_instance", path)?
+    } else {
+        vec![None; n]
+    };
     let (source_ids, copies, flipped) = if augmented {
         (
             opt_str_column(&df, "source_id", path)?,
@@ -448,6 +520,7 @@ fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, Data
             source_id: source_ids[i].clone(),
             copy: copies[i],
             flipped: flipped[i],
+            garment_instance: instances[i].clone(),
         });
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
@@ -540,6 +613,13 @@ fn opt_str_column(
     path: &Path,
 ) -> Result<Vec<Option<String>>, DataError> {
     let col = df.column(name).map_err(|e| column_error(name, path, e))?;
+    // An all-null column may come back typed Null: read it as String.
+    let col = if col.dtype() == &DataType::Null {
+        col.cast(&DataType::String)
+            .map_err(|e| column_error(name, path, e))?
+    } else {
+        col.clone()
+    };
     let ca = col.str().map_err(|e| column_error(name, path, e))?;
     Ok(ca.iter().map(|v| v.map(str::to_string)).collect())
 }
@@ -754,9 +834,9 @@ fn is_replaceable(dir: &Path) -> bool {
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    names
-        .iter()
-        .all(|n| crate::ctu::GROUPS.contains(&n.as_str()))
+    names.iter().all(|n| {
+        crate::ctu::GROUPS.contains(&n.as_str()) || n == crate::synth::wardrobe::WARDROBE_FILE
+    })
 }
 
 #[cfg(test)]
@@ -786,6 +866,7 @@ mod tests {
             source_id: None,
             copy: None,
             flipped: None,
+            garment_instance: None,
         }
     }
 
@@ -816,6 +897,77 @@ mod tests {
             b.samples_in(Split::Val),
             Err(DataError::NoSplit { .. })
         ));
+    }
+
+    #[test]
+    fn garment_instances_round_trip_and_old_manifests_read_as_none() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut a = record("cloA00001", 2);
+        a.garment_instance = Some("towel-03".into());
+        let b = record("cloA00002", 2);
+        write_bundle(tmp.path(), &[a.clone(), b.clone()], BundleKind::Imported);
+        let opened = Bundle::open(tmp.path()).unwrap();
+        assert_eq!(opened.samples, vec![a.clone(), b.clone()]);
+        assert!(opened.has_garment_instances());
+
+        // A manifest written before the column existed.
+        let path = tmp.path().join(MANIFEST_FILE);
+        let mut old = read_parquet(&path)
+            .unwrap()
+            .drop("garment_instance")
+            .unwrap();
+        write_parquet(&path, &mut old).unwrap();
+        let opened = Bundle::open(tmp.path()).unwrap();
+        assert!(opened.samples.iter().all(|s| s.garment_instance.is_none()));
+        assert_eq!(opened.samples[1], b);
+    }
+
+    #[test]
+    fn split_json_gives_the_split_kind_and_must_match_the_split() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_bundle(
+            tmp.path(),
+            &[record("a", 1), record("b", 1), record("c", 1)],
+            BundleKind::Imported,
+        );
+        let split: BTreeMap<String, Split> =
+            [("a", Split::Val), ("b", Split::Train), ("c", Split::Val)]
+                .into_iter()
+                .map(|(id, s)| (id.to_string(), s))
+                .collect();
+        write_split(&tmp.path().join(SPLIT_FILE), &split).unwrap();
+        assert_eq!(
+            Bundle::open(tmp.path()).unwrap().split_kind(),
+            None,
+            "no split.json"
+        );
+        let info_path = tmp.path().join(SPLIT_INFO_FILE);
+        let info = SplitInfo {
+            kind: SplitKind::UnseenGarments,
+            seed: 7,
+            val_count: 2,
+        };
+        write_json_atomic(&info_path, &info).unwrap();
+        let text = std::fs::read_to_string(&info_path).unwrap();
+        assert!(text.contains(r#""kind": "unseen-garments""#), "{text}");
+        let b = Bundle::open(tmp.path()).unwrap();
+        assert_eq!(b.split_kind(), Some(SplitKind::UnseenGarments));
+        assert_eq!(b.split_kind().unwrap().as_str(), "unseen-garments");
+        assert_eq!(b.split_info, Some(info.clone()));
+        write_json(
+            &info_path,
+            &SplitInfo {
+                val_count: 1,
+                ..info
+            },
+        )
+        .unwrap();
+        let err = Bundle::open(tmp.path()).unwrap_err().to_string();
+        assert!(
+            err.contains("split.json says 1 validation samples but split.parquet has 2"),
+            "{err}"
+        );
+        assert!(err.ends_with("split.json"), "{err}");
     }
 
     #[test]

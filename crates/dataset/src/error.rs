@@ -207,6 +207,20 @@ pub enum DataError {
         /// The bundle directory.
         path: PathBuf,
     },
+    /// A bundle whose samples name no garment instance (e.g. the real CTU set).
+    #[error("bundle has no garment_instance (import a synthetic tree with wardrobe.json) {path}")]
+    NoGarmentInstances {
+        /// The bundle directory.
+        path: PathBuf,
+    },
+    /// A `wardrobe.json` that does not fit the CTU tree it lies in.
+    #[error("invalid wardrobe: {reason} in {path}")]
+    InvalidWardrobe {
+        /// What is wrong.
+        reason: String,
+        /// The `wardrobe.json` file.
+        path: PathBuf,
+    },
     /// A sample id that the bundle does not contain.
     #[error("no sample with id {id:?} in {path}")]
     UnknownId {

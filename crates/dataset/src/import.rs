@@ -7,6 +7,12 @@
 //! colour images. Without `skip_invalid` the first problem aborts the import and
 //! nothing is left on disk; with it the sample is skipped and listed in
 //! `import-report.json`. The source tree is only read.
+//!
+//! A `wardrobe.json` at the root of the tree (written by `garm-data synth`; the
+//! real CTU set has none) gives each sample its `garment_instance`; samples it
+//! does not list, and every sample without the file, get null. A malformed file,
+//! an id that is not in the tree or an empty instance name is an error naming
+//! the file (never skipped).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -20,6 +26,7 @@ use crate::bundle::{self, BundleKind, BundleMeta, BundleWriter};
 use crate::ctu::{self, Annotation, AnnotationFile};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Shape, box_of};
+use crate::synth::wardrobe::{WARDROBE_FILE, WardrobeFile};
 
 /// The resampling filter of the bundle images: Catmull-Rom (bicubic), whose
 /// support `image` widens with the scale factor so that downscaling averages
@@ -71,6 +78,10 @@ pub struct ImportReport {
     pub per_group: BTreeMap<String, usize>,
     /// Skipped files with their reasons, in path order.
     pub skipped: Vec<SkippedFile>,
+    /// Distinct garment instances among the samples written (0 without
+    /// `wardrobe.json`).
+    #[serde(default)]
+    pub garment_instances: usize,
 }
 
 /// Imports a CTU tree into a new bundle; returns the report also written to
@@ -84,6 +95,7 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     }
     bundle::check_output(&config.out_dir, config.force, &[&config.ctu_dir])?;
     let files = ctu::discover(&config.ctu_dir)?;
+    let wardrobe = read_wardrobe(&config.ctu_dir, &files)?;
     let mut skipped = Vec::new();
 
     // Duplicate ids: the later file (in path order) is the invalid one.
@@ -130,7 +142,11 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     let mut samples = Vec::with_capacity(annotations.len());
     for (a, result) in annotations.iter().zip(written) {
         match result {
-            Ok(()) => samples.push(record_of(a, &config.ctu_dir)),
+            Ok(()) => {
+                let mut record = record_of(a, &config.ctu_dir);
+                record.garment_instance = wardrobe.as_ref().and_then(|w| w.get(&a.id).cloned());
+                samples.push(record);
+            }
             Err(e) => handle(e, &a.path, config.skip_invalid, &mut skipped)?,
         }
     }
@@ -160,6 +176,35 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     bundle::write_json(&writer.dir().join(bundle::IMPORT_REPORT_FILE), &report)?;
     writer.finish()?;
     Ok(report)
+}
+
+/// The sample id -> garment instance map of `ctu_dir/wardrobe.json`, checked
+/// against the tree's annotation files; `None` when the file does not exist.
+pub fn read_wardrobe(
+    ctu_dir: &Path,
+    files: &[AnnotationFile],
+) -> Result<Option<BTreeMap<String, String>>, DataError> {
+    let path = ctu_dir.join(WARDROBE_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let file: WardrobeFile = bundle::read_json(&path)?;
+    let ids: std::collections::BTreeSet<&str> = files.iter().map(|f| f.id.as_str()).collect();
+    for (id, instance) in &file.samples {
+        if !ids.contains(id.as_str()) {
+            return Err(DataError::InvalidWardrobe {
+                reason: format!("sample {id} is not in the tree"),
+                path,
+            });
+        }
+        if instance.trim().is_empty() {
+            return Err(DataError::InvalidWardrobe {
+                reason: format!("sample {id} has an empty garment instance"),
+                path,
+            });
+        }
+    }
+    Ok(Some(file.samples))
 }
 
 /// A progress bar on stderr (hidden when `visible` is false or stderr is not a terminal).
@@ -245,6 +290,7 @@ fn record_of(a: &Annotation, ctu_dir: &Path) -> SampleRecord {
         source_id: None,
         copy: None,
         flipped: None,
+        garment_instance: None,
     }
 }
 
@@ -268,7 +314,12 @@ fn report_of(
         *per_shape.entry(s.shape.as_str().to_string()).or_default() += 1;
         *per_group.entry(s.group.clone()).or_default() += 1;
     }
+    let instances: std::collections::BTreeSet<&str> = samples
+        .iter()
+        .filter_map(|s| s.garment_instance.as_deref())
+        .collect();
     ImportReport {
+        garment_instances: instances.len(),
         source: config.ctu_dir.clone(),
         image_size_px: config.size_px,
         annotations_found,
@@ -394,6 +445,53 @@ mod tests {
 
         let img = b.load_image(folded).unwrap();
         assert_eq!(img.dimensions(), (32, 32));
+        // The real CTU set has no wardrobe.json: no garment instances.
+        assert!(b.samples.iter().all(|s| s.garment_instance.is_none()));
+        assert!(!b.has_garment_instances());
+        assert_eq!(report.garment_instances, 0);
+    }
+
+    #[test]
+    fn wardrobe_json_gives_garment_instances_and_nulls_for_unlisted_samples() {
+        let tmp = fixture_copy();
+        let ctu_dir = tmp.path().join("ctu");
+        std::fs::write(
+            ctu_dir.join(WARDROBE_FILE),
+            r#"{"samples": {"cloA00023": "pants-02", "cloA02321": "pants-01"}}"#,
+        )
+        .unwrap();
+        let out = tmp.path().join("bundle");
+        let report = import_ctu(&config(&ctu_dir, &out)).unwrap();
+        assert_eq!(report.garment_instances, 2);
+        let b = Bundle::open(&out).unwrap();
+        let got: Vec<Option<&str>> = b
+            .samples
+            .iter()
+            .map(|s| s.garment_instance.as_deref())
+            .collect();
+        assert_eq!(got, vec![Some("pants-02"), None, Some("pants-01")]);
+    }
+
+    #[test]
+    fn a_bad_wardrobe_fails_naming_the_file() {
+        let cases = [
+            (
+                r#"{"samples": {"cloA00023": "pants-01", "cloA99999": "pants-02"}}"#,
+                "invalid wardrobe: sample cloA99999 is not in the tree",
+            ),
+            (
+                r#"{"samples": {"cloA00023": " "}}"#,
+                "sample cloA00023 has an empty garment instance",
+            ),
+            (r#"{"samples": {"cloA00023": "#, "cannot parse json"),
+            (r#"{"garments_per_class": 4}"#, "missing field `samples`"),
+        ];
+        for (text, want) in cases {
+            let (err, tmp) = broken(|d| std::fs::write(d.join(WARDROBE_FILE), text).unwrap());
+            assert!(err.contains(want), "{text}: {err}");
+            let file = tmp.path().join("ctu").join(WARDROBE_FILE);
+            assert!(err.contains(file.to_str().unwrap()), "{err}");
+        }
     }
 
     /// Runs an import of a broken copy of the fixture tree and returns the error.

@@ -26,7 +26,9 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Write a synthetic dataset in the exact CTU layout (FlatAndWrinkled/ and
-    /// Folded/ with cloA*.yaml, cloC*.png colour and cloD*.png depth images).
+    /// Folded/ with cloA*.yaml, cloC*.png colour and cloD*.png depth images),
+    /// plus wardrobe.json at the root: which garment instance (e.g. polo-03) each
+    /// sample shows.
     Synth {
         /// Output directory (a CTU tree).
         #[arg(long)]
@@ -43,6 +45,16 @@ enum Command {
         /// Height of the colour images in pixels.
         #[arg(long, default_value_t = 1024)]
         height: u32,
+        /// Physical garments per class (1..=1000). Each keeps its colours,
+        /// pattern, size, proportions and details in all its photos; only pose,
+        /// wrinkles, folds, lighting and noise change. The k-th sample of a class
+        /// shows its garment k mod N.
+        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS)]
+        garments_per_class: usize,
+        /// Share of folded samples, in [0, 1]; the default is the real set's
+        /// 1280/3330, so --count 3330 gives 2050 flat and wrinkled and 1280 folded.
+        #[arg(long, default_value_t = synth::CTU_FOLDED_SHARE)]
+        folded_share: f64,
         /// Replace an existing output directory.
         #[arg(long)]
         force: bool,
@@ -70,7 +82,8 @@ enum Command {
         force: bool,
     },
     /// Write BUNDLE/split.parquet: a seeded random train/val split, a pure
-    /// function of the sample ids and the seed.
+    /// function of the sample ids and the seed, and BUNDLE/split.json
+    /// ({"kind": "random"|"stratified"|"unseen-garments", "seed", "val_count"}).
     Split {
         /// The bundle.
         bundle: PathBuf,
@@ -82,8 +95,15 @@ enum Command {
         seed: u64,
         /// Keep the class proportions in the validation set (every class with at
         /// least 2 samples gets at least 1 validation sample).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "unseen_garments")]
         stratify: bool,
+        /// Put whole garments in validation (no garment instance on both sides):
+        /// shuffled garments are moved until the count reaches --val, so the
+        /// final count is at least --val (short of --val plus the last garment's
+        /// photos); every class keeps a training garment. Needs a bundle with
+        /// garment_instance (imported from a synthetic tree with wardrobe.json).
+        #[arg(long)]
+        unseen_garments: bool,
         /// Replace an existing split.
         #[arg(long)]
         force: bool,
@@ -170,8 +190,20 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             width,
             height,
+            garments_per_class,
+            folded_share,
             force,
-        } => run_synth(&out, count, seed, width, height, force),
+        } => {
+            let config = synth::SynthConfig {
+                count,
+                seed,
+                width_px: width,
+                height_px: height,
+                garments_per_class,
+                folded_share,
+            };
+            run_synth(&out, &config, force)
+        }
         Command::Import {
             ctu,
             out,
@@ -191,8 +223,18 @@ fn run(cli: Cli) -> Result<()> {
             val,
             seed,
             stratify,
+            unseen_garments,
             force,
-        } => run_split(&bundle, val, seed, stratify, force),
+        } => {
+            let kind = if unseen_garments {
+                split::SplitKind::UnseenGarments
+            } else if stratify {
+                split::SplitKind::Stratified
+            } else {
+                split::SplitKind::Random
+            };
+            run_split(&bundle, val, seed, kind, force)
+        }
         Command::Stats { bundle } => run_stats(&bundle),
         Command::Augment {
             bundle,
@@ -235,23 +277,11 @@ fn rate(n: usize, secs: f64) -> f64 {
     if secs > 0.0 { n as f64 / secs } else { 0.0 }
 }
 
-fn run_synth(
-    out: &Path,
-    count: usize,
-    seed: u64,
-    width: u32,
-    height: u32,
-    force: bool,
-) -> Result<()> {
-    let config = synth::SynthConfig {
-        count,
-        seed,
-        width_px: width,
-        height_px: height,
-    };
+fn run_synth(out: &Path, config: &synth::SynthConfig, force: bool) -> Result<()> {
+    config.validate().context("invalid synth options")?;
     let writer = BundleWriter::create_empty(out, force, &[])
         .with_context(|| format!("cannot write the synthetic dataset {}", out.display()))?;
-    let summary = synth::generate(&config, writer.dir(), true)
+    let summary = synth::generate(config, writer.dir(), true)
         .with_context(|| format!("synthetic generation into {} failed", out.display()))?;
     let written = writer.finish()?;
     println!("{summary}");
@@ -282,6 +312,13 @@ fn run_import(config: ImportConfig) -> Result<()> {
             report.per_class.get(name).copied().unwrap_or(0)
         );
     }
+    if report.garment_instances > 0 {
+        println!(
+            "garment instances: {} (from {})",
+            report.garment_instances,
+            garm_data::synth::wardrobe::WARDROBE_FILE
+        );
+    }
     if !report.skipped.is_empty() {
         println!("skipped {} invalid samples:", report.skipped.len());
         for s in &report.skipped {
@@ -291,15 +328,15 @@ fn run_import(config: ImportConfig) -> Result<()> {
     Ok(())
 }
 
-fn run_split(dir: &Path, val: usize, seed: u64, stratify: bool, force: bool) -> Result<()> {
-    let map = split::split_bundle(dir, val, seed, stratify, force)
+fn run_split(dir: &Path, val: usize, seed: u64, kind: split::SplitKind, force: bool) -> Result<()> {
+    let map = split::split_bundle_as(dir, val, seed, kind, force)
         .with_context(|| format!("cannot split {}", dir.display()))?;
     let n_val = map
         .values()
         .filter(|s| **s == garm_data::sample::Split::Val)
         .count();
     println!(
-        "wrote {} ({} train, {n_val} val)",
+        "wrote {} ({kind} split: {} train, {n_val} val)",
         dir.join(bundle::SPLIT_FILE).display(),
         map.len() - n_val
     );
@@ -316,7 +353,16 @@ fn run_stats(dir: &Path) -> Result<()> {
         b.image_size_px(),
         if b.is_augmented() { ", augmented" } else { "" }
     );
+    if let Some(info) = &b.split_info {
+        println!(
+            "split: {} (seed {}, {} val)",
+            info.kind, info.seed, info.val_count
+        );
+    }
     println!("{}", stats::class_table(&b)?);
+    if let Some(t) = stats::garment_table(&b)? {
+        println!("{t}");
+    }
     println!("{}", stats::group_table(&b)?);
     Ok(())
 }

@@ -153,6 +153,10 @@ pub struct SampleRecord {
     pub copy: Option<u32>,
     /// Augmented bundles: whether the copy was mirrored left-right.
     pub flipped: Option<bool>,
+    /// The physical garment photographed (`polo-03`), from the CTU tree's
+    /// `wardrobe.json`; `None` for the real CTU set (which has no such file) and
+    /// in bundles written before the column existed. Copies keep their source's.
+    pub garment_instance: Option<String>,
 }
 
 impl SampleRecord {
@@ -240,6 +244,7 @@ mod tests {
             source_id: None,
             copy: None,
             flipped: None,
+            garment_instance: None,
         };
         // 224/1280 = 0.175 and 224/1024 = 0.21875: 640*0.175 = 112, 256*0.21875 = 56,
         // box 128*0.175 = 22.4, 512*0.21875 = 112, 640*0.175 = 112, 1024*0.21875 = 224.

@@ -11,25 +11,97 @@
 //!   every class with two or more samples, and never all of a class's samples
 //!   (as long as `val` leaves room for that); then each class's sorted ids are
 //!   shuffled and its first share go to validation.
+//! * Unseen garments: whole physical garments (the manifest's
+//!   `garment_instance`) go to validation, so no garment is on both sides. The
+//!   sorted garment names are shuffled; in that order a garment is moved to
+//!   validation unless it is the last training garment of its class (every class
+//!   keeps at least one garment for training, so a class with a single garment
+//!   never goes to validation), until the validation count reaches `val`. The
+//!   final count is therefore the first one `>= val`: at least `val` and less
+//!   than `val` plus the photos of the last garment moved. A request that whole
+//!   garments cannot meet is an error, and so is a bundle without garment
+//!   instances (the real CTU set). Not combinable with stratification (the CLI
+//!   refuses `--stratify --unseen-garments`); the classes stay represented in
+//!   training by the one-garment-per-class rule.
+//!
+//! Every split also writes `split.json` ([`SplitInfo`]: kind, seed, final
+//! validation count) next to `split.parquet`.
 
 use std::collections::BTreeMap;
 
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::bundle::{self, Bundle};
 use crate::error::DataError;
 use crate::sample::Split;
 
-/// Splits a bundle and writes `BUNDLE/split.parquet`; refuses to replace an
-/// existing split without `force` and refuses augmented bundles (their split
-/// comes from `augment`).
+/// How a split was made; the `kind` of `split.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SplitKind {
+    /// Random samples (`random`).
+    Random,
+    /// Random samples in proportion to the class sizes (`stratified`).
+    Stratified,
+    /// Whole garment instances (`unseen-garments`).
+    UnseenGarments,
+}
+
+impl SplitKind {
+    /// `random`, `stratified` or `unseen-garments` (the spelling of `split.json`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SplitKind::Random => "random",
+            SplitKind::Stratified => "stratified",
+            SplitKind::UnseenGarments => "unseen-garments",
+        }
+    }
+}
+
+impl std::fmt::Display for SplitKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The content of `BUNDLE/split.json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SplitInfo {
+    /// How the split was made.
+    pub kind: SplitKind,
+    /// The seed of the shuffle.
+    pub seed: u64,
+    /// Number of validation samples in `split.parquet`.
+    pub val_count: usize,
+}
+
+/// Splits a bundle (random or stratified); see [`split_bundle_as`].
 pub fn split_bundle(
     dir: &std::path::Path,
     val: usize,
     seed: u64,
     stratify: bool,
+    force: bool,
+) -> Result<BTreeMap<String, Split>, DataError> {
+    let kind = if stratify {
+        SplitKind::Stratified
+    } else {
+        SplitKind::Random
+    };
+    split_bundle_as(dir, val, seed, kind, force)
+}
+
+/// Splits a bundle and writes `BUNDLE/split.parquet` and `BUNDLE/split.json`;
+/// refuses to replace an existing split without `force` and refuses augmented
+/// bundles (their split comes from `augment`).
+pub fn split_bundle_as(
+    dir: &std::path::Path,
+    val: usize,
+    seed: u64,
+    kind: SplitKind,
     force: bool,
 ) -> Result<BTreeMap<String, Split>, DataError> {
     let path = dir.join(bundle::SPLIT_FILE);
@@ -51,9 +123,110 @@ pub fn split_bundle(
         .iter()
         .map(|s| (s.id.clone(), s.garment_id))
         .collect();
-    let map = split_ids(&items, val, seed, stratify)?;
+    let map = match kind {
+        SplitKind::Random => split_ids(&items, val, seed, false)?,
+        SplitKind::Stratified => split_ids(&items, val, seed, true)?,
+        SplitKind::UnseenGarments => {
+            if !b.has_garment_instances() {
+                return Err(DataError::NoGarmentInstances {
+                    path: b.dir.clone(),
+                });
+            }
+            let mut garments = Vec::with_capacity(b.samples.len());
+            for s in &b.samples {
+                let instance =
+                    s.garment_instance
+                        .clone()
+                        .ok_or_else(|| DataError::InvalidBundle {
+                            reason: format!("sample {} has no garment_instance", s.id),
+                            path: dir.join(bundle::MANIFEST_FILE),
+                        })?;
+                garments.push((s.id.clone(), s.garment_id, instance));
+            }
+            split_garments(&garments, val, seed)?
+        }
+    };
+    // No stale split.json can describe the new split.parquet, even if writing
+    // the new one fails.
+    let info_path = dir.join(bundle::SPLIT_INFO_FILE);
+    if info_path.exists() {
+        std::fs::remove_file(&info_path).map_err(|e| DataError::io("remove", &info_path, e))?;
+    }
     bundle::write_split(&path, &map)?;
+    let info = SplitInfo {
+        kind,
+        seed,
+        val_count: map.values().filter(|s| **s == Split::Val).count(),
+    };
+    bundle::write_json_atomic(&info_path, &info)?;
     Ok(map)
+}
+
+/// Splits `(id, garment_id, garment_instance)` triples by whole garment
+/// instances (see the module documentation): at least `val` validation samples
+/// (the first count `>= val` reached), every class keeping a training garment.
+pub fn split_garments(
+    items: &[(String, usize, String)],
+    val: usize,
+    seed: u64,
+) -> Result<BTreeMap<String, Split>, DataError> {
+    let samples = items.len();
+    let bad = |reason: String| DataError::BadSplit { samples, reason };
+    let mut sorted: Vec<(&str, usize, &str)> = items
+        .iter()
+        .map(|(id, c, g)| (id.as_str(), *c, g.as_str()))
+        .collect();
+    sorted.sort();
+    if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
+        return Err(bad(format!("id {} appears twice", w[0].0)));
+    }
+    if val >= samples {
+        return Err(bad(format!("--val {val} leaves no training sample")));
+    }
+    // Garment instance -> (class, ids), in name order.
+    let mut garments: BTreeMap<&str, (usize, Vec<&str>)> = BTreeMap::new();
+    for &(id, class, garment) in &sorted {
+        let entry = garments.entry(garment).or_insert((class, Vec::new()));
+        if entry.0 != class {
+            return Err(bad(format!(
+                "garment {garment} has samples of classes {} and {class}",
+                entry.0
+            )));
+        }
+        entry.1.push(id);
+    }
+    let mut train_garments = [0usize; garm_taxonomy::N_GARMENTS];
+    for (class, _) in garments.values() {
+        train_garments[*class] += 1;
+    }
+    let mut order: Vec<(&str, &(usize, Vec<&str>))> =
+        garments.iter().map(|(g, v)| (*g, v)).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    let mut out: BTreeMap<String, Split> = sorted
+        .iter()
+        .map(|(id, _, _)| (id.to_string(), Split::Train))
+        .collect();
+    let mut val_count = 0;
+    for (_, (class, ids)) in order {
+        if val_count >= val {
+            break;
+        }
+        if train_garments[*class] <= 1 {
+            continue;
+        }
+        train_garments[*class] -= 1;
+        val_count += ids.len();
+        for id in ids {
+            out.insert(id.to_string(), Split::Val);
+        }
+    }
+    if val_count < val {
+        return Err(bad(format!(
+            "whole garments give at most {val_count} validation samples while every class \
+             keeps a training garment, --val {val}"
+        )));
+    }
+    Ok(out)
 }
 
 /// Splits `(id, garment_id)` pairs into `val` validation samples and the rest.
@@ -179,6 +352,8 @@ pub fn stratified_quotas(sizes: &[(usize, usize)], val: usize) -> Result<Vec<usi
 
 #[cfg(test)]
 mod tests {
+    use std::collections::BTreeSet;
+
     use super::*;
 
     fn items(counts: &[usize]) -> Vec<(String, usize)> {
@@ -252,6 +427,110 @@ mod tests {
         // classes 4..=7 give 37; the two missing go to the largest shortfalls, class 3
         // (0.995) then class 2 (0.987). Class 8 keeps its single sample for training.
         assert_eq!(per_class, [19, 9, 5, 2, 1, 1, 1, 1, 0]);
+    }
+
+    /// `garments[c]` garments of class `c`, garment `k` with `5 + k` photos.
+    fn garment_items(garments: &[usize]) -> Vec<(String, usize, String)> {
+        let mut out = Vec::new();
+        for (c, &n) in garments.iter().enumerate() {
+            for k in 0..n {
+                for p in 0..5 + k {
+                    out.push((format!("s{c}-{k}-{p:02}"), c, format!("g{c}-{k:02}")));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn unseen_garments_split_whole_garments_and_keep_one_per_class_for_training() {
+        let all = garment_items(&[4, 4, 3, 2, 1]);
+        let garment_of: BTreeMap<&str, (usize, &str)> = all
+            .iter()
+            .map(|(id, c, g)| (id.as_str(), (*c, g.as_str())))
+            .collect();
+        for (val, seed) in [(20, 0), (40, 1), (1, 2), (45, 3)] {
+            let split = split_garments(&all, val, seed).unwrap();
+            assert_eq!(split.len(), all.len());
+            let mut sides: BTreeMap<&str, BTreeSet<Split>> = BTreeMap::new();
+            let mut train_garments: BTreeMap<usize, BTreeSet<&str>> = BTreeMap::new();
+            for (id, s) in &split {
+                let (c, g) = garment_of[id.as_str()];
+                sides.entry(g).or_default().insert(*s);
+                if *s == Split::Train {
+                    train_garments.entry(c).or_default().insert(g);
+                }
+            }
+            assert!(
+                sides.values().all(|s| s.len() == 1),
+                "val {val}: a garment is on both sides"
+            );
+            assert_eq!(
+                train_garments.len(),
+                5,
+                "val {val}: a class lost all training garments"
+            );
+            // At least val, and the last garment moved (at most 8 photos) crossed it.
+            let n_val = val_ids(&split).len();
+            assert!(n_val >= val && n_val < val + 8, "val {val}: {n_val}");
+            assert_eq!(split, split_garments(&all, val, seed).unwrap());
+        }
+        let a = split_garments(&all, 20, 0).unwrap();
+        assert!((1..6).any(|seed| split_garments(&all, 20, seed).unwrap() != a));
+        let mut shuffled = all.clone();
+        shuffled.reverse();
+        assert_eq!(split_garments(&shuffled, 20, 0).unwrap(), a);
+    }
+
+    #[test]
+    fn unseen_garment_requests_that_whole_garments_cannot_meet_are_errors() {
+        // Classes of 2 and 1 garments: only one garment of class 0 may go (5 or 6
+        // photos), the single garment of class 1 never.
+        let all = garment_items(&[2, 1]);
+        let err = split_garments(&all, 7, 0).unwrap_err().to_string();
+        assert!(err.contains("whole garments give at most"), "{err}");
+        assert!(split_garments(&all, 5, 0).is_ok());
+        let err = split_garments(&all, all.len(), 0).unwrap_err().to_string();
+        assert!(err.contains("leaves no training sample"), "{err}");
+        let mut mixed = all.clone();
+        mixed.push(("s9".into(), 1, "g0-00".into()));
+        let err = split_garments(&mixed, 1, 0).unwrap_err().to_string();
+        assert!(
+            err.contains("garment g0-00 has samples of classes 0 and 1"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn unseen_garments_refuse_a_bundle_without_instances_and_every_split_writes_split_json() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("bundle");
+        crate::import::import_ctu(&crate::import::ImportConfig {
+            ctu_dir: concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ctu").into(),
+            out_dir: dir.clone(),
+            size_px: 8,
+            skip_invalid: false,
+            force: false,
+            progress: false,
+        })
+        .unwrap();
+        let err = split_bundle_as(&dir, 1, 0, SplitKind::UnseenGarments, false).unwrap_err();
+        assert!(matches!(err, DataError::NoGarmentInstances { .. }), "{err}");
+        assert!(err.to_string().ends_with(dir.to_str().unwrap()), "{err}");
+        assert!(!dir.join(bundle::SPLIT_FILE).exists());
+        for (kind, stratify) in [(SplitKind::Random, false), (SplitKind::Stratified, true)] {
+            split_bundle(&dir, 1, 4, stratify, true).unwrap();
+            let b = Bundle::open(&dir).unwrap();
+            assert_eq!(b.split_kind(), Some(kind));
+            assert_eq!(
+                b.split_info,
+                Some(SplitInfo {
+                    kind,
+                    seed: 4,
+                    val_count: 1
+                })
+            );
+        }
     }
 
     #[test]

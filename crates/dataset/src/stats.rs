@@ -1,7 +1,8 @@
 //! `garm-data stats`: sample counts of a bundle per class and shape (and per
-//! split when the bundle has one), as polars tables.
+//! split when the bundle has one), and garment instances per class when the
+//! bundle names them, as polars tables.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use polars::prelude::*;
 
@@ -42,6 +43,61 @@ pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
         columns.push(Column::new("val".into(), col(&|r| split_counts[r][1])));
     }
     DataFrame::new(n_rows, columns).map_err(|e| DataError::parquet("tabulate", &bundle.dir, e))
+}
+
+/// Garment instances per class, `None` when no sample names its instance: one
+/// row per class plus `total`; columns `garment`, `garments` (distinct
+/// instances), `photos_per_garment` (samples / garments, 0 without garments),
+/// and with a split `train_garments`, `val_garments` (instances with samples on
+/// that side; an unseen-garments split has no instance on both).
+pub fn garment_table(bundle: &Bundle) -> Result<Option<DataFrame>, DataError> {
+    if !bundle.has_garment_instances() {
+        return Ok(None);
+    }
+    let n_rows = garm_taxonomy::N_GARMENTS + 1;
+    // Per row: all instances, those with training samples, those with validation ones.
+    let mut instances: Vec<[BTreeSet<&str>; 3]> = vec![Default::default(); n_rows];
+    let mut photos = vec![0u32; n_rows];
+    for s in &bundle.samples {
+        let Some(g) = s.garment_instance.as_deref() else {
+            continue;
+        };
+        for row in [s.garment_id, garm_taxonomy::N_GARMENTS] {
+            photos[row] += 1;
+            instances[row][0].insert(g);
+            match bundle.split_of(&s.id) {
+                Some(Split::Train) => instances[row][1].insert(g),
+                Some(Split::Val) => instances[row][2].insert(g),
+                None => false,
+            };
+        }
+    }
+    let mut names: Vec<&str> = garm_taxonomy::GARMENT_NAMES.to_vec();
+    names.push("total");
+    let count = |k: usize| -> Vec<u32> { instances.iter().map(|i| i[k].len() as u32).collect() };
+    let per: Vec<f64> = photos
+        .iter()
+        .zip(&instances)
+        .map(|(&p, i)| {
+            if i[0].is_empty() {
+                0.0
+            } else {
+                p as f64 / i[0].len() as f64
+            }
+        })
+        .collect();
+    let mut columns = vec![
+        Column::new("garment".into(), names),
+        Column::new("garments".into(), count(0)),
+        Column::new("photos_per_garment".into(), per),
+    ];
+    if bundle.split.is_some() {
+        columns.push(Column::new("train_garments".into(), count(1)));
+        columns.push(Column::new("val_garments".into(), count(2)));
+    }
+    DataFrame::new(n_rows, columns)
+        .map(Some)
+        .map_err(|e| DataError::parquet("tabulate", &bundle.dir, e))
 }
 
 /// One row per CTU group with its shape counts.
@@ -118,6 +174,7 @@ mod tests {
             },
             samples,
             split: None,
+            split_info: None,
         };
         let t = class_table(&bundle).unwrap();
         assert_eq!(t.height(), 10);
@@ -134,6 +191,19 @@ mod tests {
         let t = class_table(&bundle).unwrap();
         assert_eq!(u32s(&t, "val"), vec![1, 0, 0, 0, 0, 0, 0, 0, 0, 1]);
         assert_eq!(u32s(&t, "train"), vec![1, 0, 0, 0, 0, 0, 0, 0, 1, 2]);
+
+        assert!(garment_table(&bundle).unwrap().is_none(), "no instances");
+        bundle.samples[0].garment_instance = Some("pants-01".into());
+        bundle.samples[1].garment_instance = Some("pants-02".into());
+        bundle.samples[2].garment_instance = Some("bluse-01".into());
+        let t = garment_table(&bundle).unwrap().unwrap();
+        assert_eq!(u32s(&t, "garments"), vec![2, 0, 0, 0, 0, 0, 0, 0, 1, 3]);
+        // a (pants-01) is val, b (pants-02) and c (bluse-01) train.
+        assert_eq!(u32s(&t, "val_garments"), vec![1, 0, 0, 0, 0, 0, 0, 0, 0, 1]);
+        assert_eq!(
+            u32s(&t, "train_garments"),
+            vec![1, 0, 0, 0, 0, 0, 0, 0, 1, 2]
+        );
 
         let g = group_table(&bundle).unwrap();
         assert_eq!(u32s(&g, "total"), vec![2, 1]);

@@ -314,6 +314,14 @@ fn help_documents_every_command() {
     for cmd in ["synth", "import", "split", "stats", "augment", "show"] {
         assert!(help.contains(cmd), "--help lacks {cmd}");
     }
+    let synth = ok(&["synth", "--help"]);
+    for word in ["--garments-per-class", "--folded-share", "wardrobe.json"] {
+        assert!(synth.contains(word), "synth --help lacks {word}");
+    }
+    let split = ok(&["split", "--help"]);
+    for word in ["--unseen-garments", "split.json", "--stratify"] {
+        assert!(split.contains(word), "split --help lacks {word}");
+    }
     let augment = ok(&["augment", "--help"]);
     for word in [
         "channel-offset",
@@ -323,6 +331,149 @@ fn help_documents_every_command() {
         "--flip",
     ] {
         assert!(augment.contains(word), "augment --help lacks {word}");
+    }
+}
+
+#[test]
+fn the_wardrobe_flows_from_synth_to_an_unseen_garments_split() {
+    use garm_data::split::SplitKind;
+    use std::collections::{BTreeMap, BTreeSet};
+    let tmp = tempfile::tempdir().unwrap();
+    let ctu_dir = tmp.path().join("ctu");
+    let bundle_dir = tmp.path().join("bundle");
+    let synth = [
+        "synth",
+        "--out",
+        s(&ctu_dir),
+        "--count",
+        "24",
+        "--seed",
+        "5",
+        "--width",
+        "160",
+        "--height",
+        "128",
+        "--garments-per-class",
+        "2",
+    ];
+    let stdout = ok(&synth);
+    assert!(stdout.contains("garments: 2 per class"), "{stdout}");
+    let text = std::fs::read_to_string(ctu_dir.join("wardrobe.json")).unwrap();
+    let wardrobe: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(wardrobe["garments_per_class"], 2);
+    let listed = wardrobe["samples"].as_object().unwrap();
+    assert_eq!(listed.len(), 24);
+
+    ok(&[
+        "import",
+        "--ctu",
+        s(&ctu_dir),
+        "--out",
+        s(&bundle_dir),
+        "--size",
+        "32",
+    ]);
+    let b = Bundle::open(&bundle_dir).unwrap();
+    for rec in &b.samples {
+        let instance = rec.garment_instance.as_deref().unwrap();
+        assert_eq!(listed[&rec.id], instance, "{}", rec.id);
+        let name = rec.garment_name();
+        assert!(
+            instance == format!("{name}-01") || instance == format!("{name}-02"),
+            "{} is a {name} but shows {instance}",
+            rec.id
+        );
+    }
+
+    let err = fails(&["split", s(&bundle_dir), "--stratify", "--unseen-garments"]);
+    assert!(err.contains("cannot be used with"), "{err}");
+    let stdout = ok(&[
+        "split",
+        s(&bundle_dir),
+        "--val",
+        "6",
+        "--seed",
+        "2",
+        "--unseen-garments",
+    ]);
+    assert!(stdout.contains("unseen-garments split"), "{stdout}");
+    let b = Bundle::open(&bundle_dir).unwrap();
+    assert_eq!(b.split_kind(), Some(SplitKind::UnseenGarments));
+    let mut sides: BTreeMap<&str, BTreeSet<Split>> = BTreeMap::new();
+    for rec in &b.samples {
+        let side = b.split_of(&rec.id).unwrap();
+        sides
+            .entry(rec.garment_instance.as_deref().unwrap())
+            .or_default()
+            .insert(side);
+    }
+    assert!(sides.values().all(|s| s.len() == 1), "{sides:?}");
+    let n_val = b.samples_in(Split::Val).unwrap().len();
+    assert!(n_val >= 6, "{n_val}");
+    assert_eq!(b.split_info.as_ref().unwrap().val_count, n_val);
+    let info = std::fs::read_to_string(bundle_dir.join(bundle::SPLIT_INFO_FILE)).unwrap();
+    assert!(info.contains(r#""kind": "unseen-garments""#), "{info}");
+
+    let stdout = ok(&["stats", s(&bundle_dir)]);
+    for word in ["garments", "val_garments", "unseen-garments"] {
+        assert!(stdout.contains(word), "stats lacks {word}:\n{stdout}");
+    }
+
+    let aug_dir = tmp.path().join("aug");
+    ok(&[
+        "augment",
+        s(&bundle_dir),
+        "--out",
+        s(&aug_dir),
+        "--seed",
+        "1",
+    ]);
+    let aug = Bundle::open(&aug_dir).unwrap();
+    assert_eq!(aug.split_kind(), Some(SplitKind::UnseenGarments));
+    for c in &aug.samples {
+        let source = b.sample(c.source_id.as_deref().unwrap()).unwrap();
+        assert_eq!(c.garment_instance, source.garment_instance, "{}", c.id);
+    }
+
+    // The real CTU samples have no wardrobe: imported with nulls, and refused.
+    let real = tmp.path().join("real");
+    ok(&["import", "--ctu", TREE, "--out", s(&real), "--size", "16"]);
+    assert!(!Bundle::open(&real).unwrap().has_garment_instances());
+    let err = fails(&["split", s(&real), "--val", "1", "--unseen-garments"]);
+    assert!(err.contains("bundle has no garment_instance"), "{err}");
+    assert!(err.contains(s(&real)), "{err}");
+}
+
+#[test]
+fn synth_rejects_bad_wardrobe_and_shape_options() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ctu");
+    for (flag, value, want) in [
+        (
+            "--garments-per-class",
+            "0",
+            "garments per class must be 1..=1000, got 0",
+        ),
+        (
+            "--garments-per-class",
+            "1001",
+            "garments per class must be 1..=1000, got 1001",
+        ),
+        (
+            "--folded-share",
+            "1.5",
+            "folded share must be in [0, 1], got 1.5",
+        ),
+        (
+            "--folded-share",
+            "-0.1",
+            "folded share must be in [0, 1], got -0.1",
+        ),
+    ] {
+        let arg = format!("{flag}={value}");
+        let err = fails(&["synth", "--out", s(&out), "--count", "2", &arg]);
+        assert!(err.contains(want), "{flag} {value}: {err}");
+        assert!(!out.exists(), "{flag} {value} left {}", out.display());
     }
 }
 
@@ -337,6 +488,7 @@ fn synth_import_round_trip_keeps_the_drawn_landmarks() {
         seed: 4,
         width_px: 128,
         height_px: 96,
+        ..SynthConfig::default()
     };
     let summary = generate(&config, &ctu_dir, false).unwrap();
     let bundle_dir = tmp.path().join("bundle");
@@ -359,6 +511,12 @@ fn synth_import_round_trip_keeps_the_drawn_landmarks() {
         assert_eq!(rec.group, drawn.group, "{}", drawn.id);
         assert_eq!(rec.shape.as_str(), drawn.shape.as_str(), "{}", drawn.id);
         assert_eq!(rec.facing.as_str(), drawn.facing, "{}", drawn.id);
+        assert_eq!(
+            rec.garment_instance.as_deref(),
+            Some(drawn.garment_instance.as_str()),
+            "{}",
+            drawn.id
+        );
         // Both sides round the generator's f64 points to f32 the same way.
         assert_eq!(rec.landmarks, drawn.landmarks, "{}", drawn.id);
     }

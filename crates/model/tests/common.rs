@@ -26,6 +26,7 @@ pub fn tiny_bundle(dir: &Path, count: usize) -> PathBuf {
             seed: 3,
             width_px: 160,
             height_px: 128,
+            ..SynthConfig::default()
         },
         &ctu,
         false,

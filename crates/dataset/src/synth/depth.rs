@@ -118,7 +118,8 @@ mod tests {
     #[test]
     fn depth_is_a_metre_away_with_the_garment_above_the_floor() {
         let mut rng = ChaCha8Rng::seed_from_u64(31);
-        let scene = build(6, Shape::Flat, true, 1280, 1024, &mut rng);
+        let towel = super::super::wardrobe::Wardrobe::new(31, 1);
+        let scene = build(towel.garment(6, 0), Shape::Flat, true, 1280, 1024, &mut rng);
         let with = render_depth(&scene, 1280, 1024, &mut ChaCha8Rng::seed_from_u64(7));
         // The same plane without the garment (same generator seed, same draws).
         let mut bare = scene.clone();

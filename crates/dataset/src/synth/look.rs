@@ -1,5 +1,6 @@
-//! Garment appearance: colours, fabric pattern and the wrinkle field (shading for
-//! the colour image, height for the depth map), all in garment coordinates.
+//! Garment appearance: the fabric (colours, pattern, grain: part of a garment's
+//! identity, see [`super::wardrobe`]) and the wrinkle field of one photo (shading
+//! for the colour image, height for the depth map), all in garment coordinates.
 
 use rand::Rng;
 
@@ -80,32 +81,53 @@ pub(crate) fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     [(r + m) * 255.0, (g + m) * 255.0, (b + m) * 255.0]
 }
 
-impl Look {
-    /// A random look for garment class `garment_id`; `wrinkled` selects strong folds.
-    pub fn random(garment_id: usize, wrinkled: bool, rng: &mut impl Rng) -> Look {
+/// The fabric of one physical garment: the same in every photo of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fabric {
+    /// Main fabric colour (0-255 units).
+    pub base: [f32; 3],
+    /// Secondary colour (stripes, bands, buttons, prints).
+    pub second: [f32; 3],
+    /// Thread colour of seams.
+    pub stitch: [f32; 3],
+    /// Fabric pattern.
+    pub pattern: Pattern,
+    /// Per-pixel fabric grain amplitude.
+    pub grain: f32,
+}
+
+/// A random main colour for garment class `garment_id` (jeans colours for most
+/// pants, some near-neutral garments, the rest any hue).
+pub fn random_base(garment_id: usize, rng: &mut impl Rng) -> [f32; 3] {
+    if garment_id == 0 && rng.random::<f32>() < 0.8 {
+        // Jeans and trousers: navy, black, grey, khaki, washed blue.
+        let palette = [
+            [32.0, 36.0, 58.0],
+            [26.0, 26.0, 30.0],
+            [92.0, 92.0, 98.0],
+            [168.0, 148.0, 108.0],
+            [64.0, 84.0, 124.0],
+        ];
+        let p = palette[rng.random_range(0..palette.len())];
+        let f = 0.85 + 0.3 * rng.random::<f32>();
+        [p[0] * f, p[1] * f, p[2] * f]
+    } else if rng.random::<f32>() < 0.2 {
+        let v = 0.2 + 0.7 * rng.random::<f32>();
+        hsv(rng.random(), 0.05 * rng.random::<f32>(), v)
+    } else {
+        hsv(
+            rng.random(),
+            0.15 + 0.55 * rng.random::<f32>(),
+            0.2 + 0.65 * rng.random::<f32>(),
+        )
+    }
+}
+
+impl Fabric {
+    /// A random fabric for garment class `garment_id` with main colour `base`
+    /// (see [`random_base`]).
+    pub fn random(garment_id: usize, base: [f32; 3], rng: &mut impl Rng) -> Fabric {
         let pants = garment_id == 0;
-        let base = if pants && rng.random::<f32>() < 0.8 {
-            // Jeans and trousers: navy, black, grey, khaki, washed blue.
-            let palette = [
-                [32.0, 36.0, 58.0],
-                [26.0, 26.0, 30.0],
-                [92.0, 92.0, 98.0],
-                [168.0, 148.0, 108.0],
-                [64.0, 84.0, 124.0],
-            ];
-            let p = palette[rng.random_range(0..palette.len())];
-            let f = 0.85 + 0.3 * rng.random::<f32>();
-            [p[0] * f, p[1] * f, p[2] * f]
-        } else if rng.random::<f32>() < 0.2 {
-            let v = 0.2 + 0.7 * rng.random::<f32>();
-            hsv(rng.random(), 0.05 * rng.random::<f32>(), v)
-        } else {
-            hsv(
-                rng.random(),
-                0.15 + 0.55 * rng.random::<f32>(),
-                0.2 + 0.65 * rng.random::<f32>(),
-            )
-        };
         let second = if rng.random::<f32>() < 0.5 {
             let l = if base.iter().sum::<f32>() > 380.0 {
                 0.35
@@ -156,6 +178,20 @@ impl Look {
                 period: 0.03 + 0.05 * rng.random::<f32>(),
             }
         };
+        Fabric {
+            base,
+            second,
+            stitch,
+            pattern,
+            grain: 0.02 + 0.05 * rng.random::<f32>(),
+        }
+    }
+}
+
+impl Look {
+    /// The look of one photo of a garment made of `fabric`: its colours and
+    /// pattern, with random wrinkle waves (`wrinkled` selects strong folds).
+    pub fn new(fabric: &Fabric, wrinkled: bool, rng: &mut impl Rng) -> Look {
         let (n, amp) = if wrinkled {
             (rng.random_range(8..14), 0.14 + 0.12 * rng.random::<f32>())
         } else {
@@ -183,12 +219,12 @@ impl Look {
             })
             .collect();
         Look {
-            base,
-            second,
-            stitch,
-            pattern,
+            base: fabric.base,
+            second: fabric.second,
+            stitch: fabric.stitch,
+            pattern: fabric.pattern,
             waves,
-            grain: 0.02 + 0.05 * rng.random::<f32>(),
+            grain: fabric.grain,
         }
     }
 
@@ -268,8 +304,10 @@ mod tests {
         let mut flat = 0.0;
         let mut wrinkled = 0.0;
         for _ in 0..20 {
-            flat += spread(&Look::random(3, false, &mut rng));
-            wrinkled += spread(&Look::random(3, true, &mut rng));
+            let base = random_base(3, &mut rng);
+            let fabric = Fabric::random(3, base, &mut rng);
+            flat += spread(&Look::new(&fabric, false, &mut rng));
+            wrinkled += spread(&Look::new(&fabric, true, &mut rng));
         }
         assert!(wrinkled > 2.0 * flat, "wrinkled {wrinkled} flat {flat}");
     }

@@ -255,6 +255,7 @@ mod tests {
     use super::super::Shape;
     use super::super::raster::coverage_mask;
     use super::super::scene::build;
+    use super::super::wardrobe::Wardrobe;
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -267,9 +268,14 @@ mod tests {
         // under a flap, but every landmark still lies on the edge of some layer.
         let (w, h) = (320usize, 256usize);
         let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let wardrobe = Wardrobe::new(21, 3);
         for g in 0..garm_taxonomy::N_GARMENTS {
-            for shape in [Shape::Flat, Shape::Wrinkled, Shape::Folded] {
-                let scene = build(g, shape, true, w as u32, h as u32, &mut rng);
+            for (k, shape) in [Shape::Flat, Shape::Wrinkled, Shape::Folded]
+                .into_iter()
+                .enumerate()
+            {
+                let garment = wardrobe.garment(g, k);
+                let scene = build(garment, shape, true, w as u32, h as u32, &mut rng);
                 let masks: Vec<Vec<f32>> = scene
                     .layers
                     .iter()
@@ -305,7 +311,14 @@ mod tests {
         // inside it are blue, pixels well away from it are the warm floor.
         let (w, h) = (160u32, 128u32);
         let mut rng = ChaCha8Rng::seed_from_u64(22);
-        let mut scene = build(6, Shape::Flat, true, w, h, &mut rng);
+        let mut scene = build(
+            Wardrobe::new(22, 1).garment(6, 0),
+            Shape::Flat,
+            true,
+            w,
+            h,
+            &mut rng,
+        );
         scene.look.base = [20.0, 30.0, 200.0];
         scene.look.pattern = super::super::look::Pattern::Plain;
         scene.look.waves.clear();

@@ -1,6 +1,7 @@
-//! One synthetic scene: a garment template, perturbed (wrinkled) or folded, posed
-//! on the image (rotation, mirror for face-down garments, scale, translation), with
-//! its appearance. The annotation is read off the posed outline, so the YAML holds
+//! One synthetic scene: a photo of one garment of the wardrobe (its template,
+//! perturbed (wrinkled) or folded, posed on the image: rotation, mirror for
+//! face-down garments, its own size, translation), with its fabric and this
+//! photo's wrinkles. The annotation is read off the posed outline, so the YAML holds
 //! exactly the points the renderer draws.
 
 use rand::Rng;
@@ -10,6 +11,7 @@ use super::fold::{Layer, random_fold};
 use super::geom::{Affine, Pt, bounds, self_intersects};
 use super::look::Look;
 use super::shapes::{Detail, Vertex, template};
+use super::wardrobe::Garment;
 
 /// A fabric layer posed in the image.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,17 +109,19 @@ fn u(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.random::<f64>()
 }
 
-/// Builds a random scene of the given class and shape for a `width x height` image.
+/// Builds a random photo of `garment` in the given shape for a `width x height`
+/// image; `rng` draws only what changes between photos.
 pub fn build(
-    garment_id: usize,
+    garment: &Garment,
     shape: Shape,
     front: bool,
     width: u32,
     height: u32,
     rng: &mut impl Rng,
 ) -> Scene {
+    let garment_id = garment.class_id;
     let (outline, layers, details) = loop {
-        let t = template(garment_id, front, rng);
+        let t = template(garment_id, front, &garment.cut_key, rng);
         let mut amp = match shape {
             Shape::Wrinkled => u(rng, 0.012, 0.026),
             _ => u(rng, 0.0, 0.005),
@@ -152,14 +156,16 @@ pub fn build(
     };
 
     // Pose: random rotation (any angle, like the real photos), mirror when the
-    // garment lies face down, then the largest scale that fits times a random factor.
+    // garment lies face down, then the garment's own size (a hair of jitter for
+    // how it lies), made smaller only where it would not fit.
     let angle = rng.random::<f64>() * std::f64::consts::TAU;
     let (w, h) = (width as f64, height as f64);
     let margin = 0.03 * w.min(h);
     let unit = Affine::pose(angle, 1.0, !front, [0.0, 0.0]);
     let b = bounds(outline.iter().map(|v| unit.apply(v.p)));
     let fit = ((w - 2.0 * margin) / (b[2] - b[0])).min((h - 2.0 * margin) / (b[3] - b[1]));
-    let scale = fit * u(rng, 0.62, 0.95);
+    let own = (w.min(h) - 2.0 * margin) * garment.size_norm * u(rng, 0.98, 1.02);
+    let scale = own.min(fit * 0.97);
     let tx = u(rng, margin - scale * b[0], w - margin - scale * b[2]);
     let ty = u(rng, margin - scale * b[1], h - margin - scale * b[3]);
     let pose = Affine::pose(angle, scale, !front, [tx, ty]);
@@ -191,7 +197,7 @@ pub fn build(
             creases: l.creases,
         })
         .collect();
-    let look = Look::random(garment_id, shape == Shape::Wrinkled, rng);
+    let look = Look::new(&garment.fabric, shape == Shape::Wrinkled, rng);
     let shadow_len = scale * u(rng, 0.006, 0.014);
     let shadow_dir = rng.random::<f64>() * std::f64::consts::TAU;
     Scene {
@@ -230,6 +236,7 @@ impl Scene {
 
 #[cfg(test)]
 mod tests {
+    use super::super::wardrobe::Wardrobe;
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
@@ -237,9 +244,18 @@ mod tests {
     #[test]
     fn folded_scenes_have_two_pairs_of_fold_points_and_every_landmark() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let wardrobe = Wardrobe::new(11, 4);
         for g in 0..garm_taxonomy::N_GARMENTS {
             for _ in 0..5 {
-                let s = build(g, Shape::Folded, true, 320, 256, &mut rng);
+                let k = rng.random_range(0..4);
+                let s = build(
+                    wardrobe.garment(g, k),
+                    Shape::Folded,
+                    true,
+                    320,
+                    256,
+                    &mut rng,
+                );
                 let ann = s.annotation();
                 let count = |n: &str| ann.iter().filter(|(m, _)| *m == n).count();
                 assert_eq!(count("fold_1"), 2, "garment {g}");
@@ -255,9 +271,18 @@ mod tests {
     #[test]
     fn scenes_fit_inside_the_image() {
         let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let wardrobe = Wardrobe::new(12, 2);
         for g in 0..garm_taxonomy::N_GARMENTS {
             for shape in [Shape::Flat, Shape::Wrinkled, Shape::Folded] {
-                let s = build(g, shape, rng.random(), 200, 150, &mut rng);
+                let k = rng.random_range(0..2);
+                let s = build(
+                    wardrobe.garment(g, k),
+                    shape,
+                    rng.random(),
+                    200,
+                    150,
+                    &mut rng,
+                );
                 for v in &s.outline_px {
                     assert!(v.p[0] > 0.0 && v.p[0] < 200.0 && v.p[1] > 0.0 && v.p[1] < 150.0);
                 }
@@ -268,7 +293,14 @@ mod tests {
     #[test]
     fn annotation_starts_like_the_real_files() {
         let mut rng = ChaCha8Rng::seed_from_u64(13);
-        let s = build(0, Shape::Flat, true, 320, 256, &mut rng);
+        let s = build(
+            Wardrobe::new(13, 1).garment(0, 0),
+            Shape::Flat,
+            true,
+            320,
+            256,
+            &mut rng,
+        );
         let names: Vec<&str> = s.annotation().iter().map(|(n, _)| *n).collect();
         assert_eq!(names, garm_taxonomy::garment_landmarks(0));
     }

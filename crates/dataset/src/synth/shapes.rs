@@ -2,12 +2,18 @@
 //! (in the CTU polygon order) plus front/back details (pockets, plackets, collars,
 //! hood opening, bands) that make the class and its orientation recognisable.
 //!
+//! Two generators feed a template: the garment's *cut* (sizes, proportions,
+//! details such as prints, buttons and pleats: the same in every photo of one
+//! physical garment, see [`super::wardrobe`]) and the *pose* of one photo (how
+//! the sleeves, legs, hood and strings happen to lie).
+//!
 //! Garment frame: x to the right, y down, the garment lying face up and upright,
 //! about one unit tall, centred on the origin. Facing the camera with its front, the
 //! wearer's left is at +x, which makes the CTU polygon order turn clockwise on screen
 //! (positive [`signed_area`]), as in the real annotations.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use super::geom::{Pt, dist, lerp, self_intersects, signed_area};
 
@@ -228,27 +234,66 @@ fn disc(c: Pt, r: f64, paint: Paint, side: Side) -> Detail {
     }
 }
 
-/// Builds the template of garment class `garment_id` (0..9), with random proportions.
-/// `front` is whether the garment lies face up (it changes the neckline depth).
-pub fn template(garment_id: usize, front: bool, rng: &mut impl Rng) -> Template {
-    // Retry the random proportions until the outline is simple (it nearly always is).
-    loop {
-        let t = match garment_id {
-            0 => pants(rng),
-            1 => top(rng, TopKind::Polo, false, front),
-            2 => top(rng, TopKind::Hoody, true, front),
-            3 => top(rng, TopKind::Tshirt, false, front),
-            4 => top(rng, TopKind::Tshirt, true, front),
-            5 => top(rng, TopKind::Polo, true, front),
-            6 => towel(rng),
-            7 => skirt(rng),
-            _ => bluse(rng, front),
-        };
-        let pts: Vec<Pt> = t.outline.iter().map(|v| v.p).collect();
-        if !self_intersects(&pts) && signed_area(&pts) > 0.0 {
+/// Pose attempts before [`template`] falls back to the cut's checked pose.
+const POSE_ATTEMPTS: usize = 32;
+
+/// Builds the template of garment class `garment_id` (0..9): proportions and
+/// details from the cut generator seeded by `cut_key` (restarted on every
+/// attempt, so they never change), the pose from `pose`. `front` is whether the
+/// garment lies face up (it selects the front or back neckline depth).
+///
+/// Retries the pose until the outline is simple (it nearly always is); after
+/// [`POSE_ATTEMPTS`] failures it uses the pose seeded by `cut_key` itself, which
+/// [`cut_is_drawable`] has checked when the garment was made.
+pub fn template(
+    garment_id: usize,
+    front: bool,
+    cut_key: &[u8; 32],
+    pose: &mut impl Rng,
+) -> Template {
+    for _ in 0..POSE_ATTEMPTS {
+        if let Some(t) = try_template(garment_id, front, cut_key, pose) {
             return t;
         }
     }
+    try_template(garment_id, front, cut_key, &mut fallback_pose(cut_key))
+        .expect("the wardrobe only keeps cuts whose fallback pose is drawable")
+}
+
+/// Whether the cut's fallback pose gives a simple outline both face up and face
+/// down (the wardrobe redraws cuts until it does).
+pub fn cut_is_drawable(garment_id: usize, cut_key: &[u8; 32]) -> bool {
+    [true, false].into_iter().all(|front| {
+        try_template(garment_id, front, cut_key, &mut fallback_pose(cut_key)).is_some()
+    })
+}
+
+fn fallback_pose(cut_key: &[u8; 32]) -> ChaCha8Rng {
+    let mut key = *cut_key;
+    key.iter_mut().for_each(|b| *b ^= 0x5a);
+    ChaCha8Rng::from_seed(key)
+}
+
+fn try_template(
+    garment_id: usize,
+    front: bool,
+    cut_key: &[u8; 32],
+    pose: &mut impl Rng,
+) -> Option<Template> {
+    let c = &mut ChaCha8Rng::from_seed(*cut_key);
+    let t = match garment_id {
+        0 => pants(c, pose),
+        1 => top(c, pose, TopKind::Polo, false, front),
+        2 => top(c, pose, TopKind::Hoody, true, front),
+        3 => top(c, pose, TopKind::Tshirt, false, front),
+        4 => top(c, pose, TopKind::Tshirt, true, front),
+        5 => top(c, pose, TopKind::Polo, true, front),
+        6 => towel(c),
+        7 => skirt(c),
+        _ => bluse(c, front),
+    };
+    let pts: Vec<Pt> = t.outline.iter().map(|v| v.p).collect();
+    (!self_intersects(&pts) && signed_area(&pts) > 0.0).then_some(t)
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -270,7 +315,13 @@ fn sleeve(armpit: Pt, shoulder: Pt, angle: f64, length: f64, half_cuff: f64) -> 
     (inner, outer, d)
 }
 
-fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
+fn top(
+    rng: &mut impl Rng,
+    pose: &mut impl Rng,
+    kind: TopKind,
+    long: bool,
+    front: bool,
+) -> Template {
     let y_sh = -0.38;
     let y_b = 0.4;
     let aw = u(rng, 0.25, 0.31);
@@ -285,33 +336,34 @@ fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
     let armpit = [-aw, y_a];
     let shoulder = [-sw, y_sh + u(rng, 0.03, 0.05)];
     let span = dist(armpit, shoulder);
-    // Each sleeve has its own pose (real garments lie unevenly).
-    let sleeve_pose = |rng: &mut _| {
-        if long {
-            (
-                u(rng, 0.2, 0.95),
-                u(rng, 0.5, 0.64),
-                span * 0.5 * u(rng, 0.45, 0.6),
-            )
-        } else {
-            (
-                u(rng, 0.2, 0.9),
-                u(rng, 0.15, 0.24),
-                span * 0.5 * u(rng, 0.75, 0.95),
-            )
-        }
+    // Sleeve length and cuff width belong to the cut; each sleeve has its own
+    // pose (angle, and a little shortening where it lies bunched up).
+    let (length, cuff) = if long {
+        (u(rng, 0.5, 0.64), span * 0.5 * u(rng, 0.45, 0.6))
+    } else {
+        (u(rng, 0.15, 0.24), span * 0.5 * u(rng, 0.75, 0.95))
     };
-    let (ar, lr, cr) = sleeve_pose(rng);
-    let (al, ll, cl) = sleeve_pose(rng);
+    let max_angle = if long { 0.95 } else { 0.9 };
+    let mut sleeve_pose = || {
+        (
+            u(pose, 0.2, max_angle),
+            length * u(pose, 0.93, 1.0),
+            cuff * u(pose, 0.95, 1.05),
+        )
+    };
+    let (ar, lr, cr) = sleeve_pose();
+    let (al, ll, cl) = sleeve_pose();
     let (r_in, r_out, r_dir) = sleeve(armpit, shoulder, ar, lr, cr);
     let (l_in_m, l_out_m, l_dir_m) = sleeve(armpit, shoulder, al, ll, cl);
     let (l_in, l_out) = (mirror(l_in_m), mirror(l_out_m));
     let l_dir = mirror(l_dir_m);
     let neck_r = [-nw, y_sh];
+    let front_neck_depth = u(rng, 0.05, 0.09);
+    let back_neck_depth = u(rng, 0.015, 0.03);
     let neck_depth = if front {
-        u(rng, 0.05, 0.09)
+        front_neck_depth
     } else {
-        u(rng, 0.015, 0.03)
+        back_neck_depth
     };
 
     let mut o = Outline::start("bottom-left", [bw, y_b]);
@@ -398,7 +450,7 @@ fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
         TopKind::Hoody => {
             let hw = nw * u(rng, 1.25, 1.6);
             let hh = u(rng, 0.17, 0.25);
-            let top = [u(rng, -0.03, 0.03), y_sh - hh];
+            let top = [u(pose, -0.03, 0.03), y_sh - hh];
             let hood_r = [-hw, y_sh + 0.005];
             o.line(hood_r, Some("hood-right"))
                 .curve([-hw * 1.05, y_sh - hh * 1.05], top, Some("hood-top"))
@@ -419,7 +471,7 @@ fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
             details.push(poly(open, Paint::Shade(0.62), Side::Front));
             for sx in [-1.0, 1.0] {
                 let a = [sx * 0.035, y_sh + 0.05];
-                let b = [sx * u(rng, 0.03, 0.06), y_sh + u(rng, 0.17, 0.25)];
+                let b = [sx * u(pose, 0.03, 0.06), y_sh + u(pose, 0.17, 0.25)];
                 details.push(seg(a, b, 0.006, Paint::Secondary, Side::Front));
             }
             let py = u(rng, 0.1, 0.17);
@@ -475,7 +527,7 @@ fn top(rng: &mut impl Rng, kind: TopKind, long: bool, front: bool) -> Template {
     }
 }
 
-fn pants(rng: &mut impl Rng) -> Template {
+fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
     let y_w = -0.5;
     let ww = u(rng, 0.19, 0.24);
     let y_c = y_w + u(rng, 0.27, 0.34);
@@ -490,8 +542,8 @@ fn pants(rng: &mut impl Rng) -> Template {
         (outer, inner)
     };
     // Legs spread a little at least, so the crotch is a visible corner.
-    let (lo, li) = leg_end(u(rng, 0.1, 0.45));
-    let (ro_m, ri_m) = leg_end(u(rng, 0.1, 0.45));
+    let (lo, li) = leg_end(u(pose, 0.1, 0.45));
+    let (ro_m, ri_m) = leg_end(u(pose, 0.1, 0.45));
     let (ro, ri) = (mirror(ro_m), mirror(ri_m));
     let hip = ww + u(rng, 0.005, 0.025);
     let mut o = Outline::start("left-leg-outer", lo);
@@ -743,7 +795,8 @@ mod tests {
         for g in 0..garm_taxonomy::N_GARMENTS {
             for front in [true, false] {
                 for _ in 0..20 {
-                    let t = template(g, front, &mut rng);
+                    let cut: [u8; 32] = rng.random();
+                    let t = template(g, front, &cut, &mut rng);
                     let names: Vec<&str> = t.outline.iter().filter_map(|v| v.landmark).collect();
                     assert_eq!(names, garm_taxonomy::garment_landmarks(g), "garment {g}");
                     let pts: Vec<Pt> = t.outline.iter().map(|v| v.p).collect();
