@@ -145,6 +145,7 @@ mod tests {
             source_id: None,
             copy: None,
             flipped: None,
+            garment_instance: None,
         }
     }
 
