@@ -303,7 +303,16 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         start_time_unix_ns: garm_runlog::now_unix_ns(),
         backend: crate::backend::describe(&device),
         threads: rayon::current_num_threads() as u32,
-        extra: BTreeMap::from([("data".to_string(), options.data.display().to_string())]),
+        extra: {
+            let mut extra =
+                BTreeMap::from([("data".to_string(), options.data.display().to_string())]);
+            // How the validation set was drawn (`random`, `stratified`, `unseen-garments`):
+            // the report keeps unseen-garment runs apart from the paper's random split.
+            if let Some(kind) = bundle.split_kind() {
+                extra.insert("split".to_string(), kind.as_str().to_string());
+            }
+            extra
+        },
     };
     let (mut writer, mut state) = match resume_state {
         Some(state) => {
