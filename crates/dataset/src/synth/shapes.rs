@@ -243,7 +243,7 @@ const POSE_ATTEMPTS: usize = 32;
 /// garment lies face up (it selects the front or back neckline depth).
 ///
 /// Retries the pose until the outline is simple (it nearly always is); after
-/// [`POSE_ATTEMPTS`] failures it uses the pose seeded by `cut_key` itself, which
+/// `POSE_ATTEMPTS` (32) failures it uses the pose seeded by `cut_key` itself, which
 /// [`cut_is_drawable`] has checked when the garment was made.
 pub fn template(
     garment_id: usize,
