@@ -1,6 +1,7 @@
 //! Metrics of the GarmNet paper, computed from plain JSON files so that predictions of any
 //! model can be scored: garment classification error, classification + localization error,
-//! landmark average precision (per class and mean, 11-point and all-point) and PCK.
+//! landmark average precision (per class and mean, 11-point and all-point), PCK and the
+//! number of duplicate landmarks.
 //!
 //! This crate does not link burn. The training loop and the report call these functions;
 //! nothing else in the workspace computes a metric.
@@ -67,6 +68,14 @@
 //!   distance `threshold * max(w, h)` (inclusive), `w` and `h` being the width and height of
 //!   that image's ground-truth garment box; no prediction of the class counts as a miss;
 //!   `null` when the ground truth has no landmarks.
+//! * **Duplicates** (`duplicates`, [`duplicates::duplicates`]): for each ground-truth image
+//!   and landmark class, the predicted landmarks of that class in excess of
+//!   `max(1, ground-truth landmarks of that class in that image)`, summed over images and
+//!   classes (the allowance is the ground-truth count because `fold_1` and `fold_2`
+//!   legitimately appear twice); `duplicates_per_image` is that sum divided by the number of
+//!   ground-truth images. Every predicted landmark counts whatever its score: predictions
+//!   are expected to be what the model kept after its own score threshold (the training
+//!   loop passes the landmarks decoded above `score_threshold`).
 //!
 //! # Output
 //!
@@ -76,7 +85,7 @@
 //! {"images": 300, "classification_error": 0.0, "cls_loc_error": 0.178,
 //!  "map_11pt": 0.361, "map_all": 0.372,
 //!  "ap_11pt": {"crotch": 0.343, "...": 0.0}, "ap_all": {"crotch": 0.351, "...": 0.0},
-//!  "pck": {"0.05": 0.61, "0.1": 0.83}}
+//!  "pck": {"0.05": 0.61, "0.1": 0.83}, "duplicates": 12, "duplicates_per_image": 0.04}
 //! ```
 //!
 //! with the maps sorted by key; [`table::render`] prints the same as tables, the landmark
@@ -86,6 +95,7 @@
 
 pub mod ap;
 pub mod classification;
+pub mod duplicates;
 mod error;
 mod format;
 pub mod iou;

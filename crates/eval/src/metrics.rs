@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::classification::garment_errors;
+use crate::duplicates::duplicates;
 use crate::matching::landmark_ap;
 use crate::pck::pck;
 use crate::{EvalError, EvalSet};
@@ -58,7 +59,7 @@ impl Default for EvalConfig {
 
 /// All metrics of a prediction set; serialises to
 /// `{"images", "classification_error", "cls_loc_error", "map_11pt", "map_all", "ap_11pt",
-/// "ap_all", "pck"}` in that order, maps sorted by key.
+/// "ap_all", "pck", "duplicates", "duplicates_per_image"}` in that order, maps sorted by key.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// Number of ground-truth images.
@@ -79,6 +80,12 @@ pub struct Metrics {
     /// PCK per threshold, keyed by [`pck_key`] (`"0.05"`, `"0.1"`); `None` when the ground
     /// truth has no landmarks.
     pub pck: BTreeMap<String, Option<f64>>,
+    /// Duplicate landmark predictions summed over images and classes
+    /// ([`crate::duplicates::duplicates`]): per image and class, the predictions beyond
+    /// `max(1, ground-truth landmarks of the class in the image)`.
+    pub duplicates: usize,
+    /// `duplicates / images`.
+    pub duplicates_per_image: f64,
 }
 
 impl Metrics {
@@ -101,6 +108,7 @@ pub fn evaluate(gt: &EvalSet, pred: &EvalSet, config: &EvalConfig) -> Result<Met
     gt.validate_ground_truth("<ground truth>")?;
     pred.validate_predictions(gt, "<predictions>")?;
     let garment = garment_errors(gt, pred);
+    let n_duplicates = duplicates(gt, pred);
     let per_class = landmark_ap(gt, pred, config.landmark_box);
     let mean = |f: fn(&crate::ClassAp) -> f64| {
         (!per_class.is_empty())
@@ -125,6 +133,8 @@ pub fn evaluate(gt: &EvalSet, pred: &EvalSet, config: &EvalConfig) -> Result<Met
             .iter()
             .map(|&t| (pck_key(t), pck(gt, pred, t)))
             .collect(),
+        duplicates: n_duplicates,
+        duplicates_per_image: n_duplicates as f64 / garment.images as f64,
     })
 }
 
@@ -195,10 +205,28 @@ mod tests {
         let text = serde_json::to_string(&m).unwrap();
         assert_eq!(
             text,
-            r#"{"images":2,"classification_error":0.0,"cls_loc_error":0.0,"map_11pt":1.0,"map_all":1.0,"ap_11pt":{"crotch":1.0,"top-left":1.0},"ap_all":{"crotch":1.0,"top-left":1.0},"pck":{"0.05":1.0,"0.1":1.0}}"#
+            r#"{"images":2,"classification_error":0.0,"cls_loc_error":0.0,"map_11pt":1.0,"map_all":1.0,"ap_11pt":{"crotch":1.0,"top-left":1.0},"ap_all":{"crotch":1.0,"top-left":1.0},"pck":{"0.05":1.0,"0.1":1.0},"duplicates":0,"duplicates_per_image":0.0}"#
         );
         let back: Metrics = serde_json::from_str(&text).unwrap();
         assert_eq!(back, m);
+    }
+
+    #[test]
+    fn duplicates_are_counted_and_divided_by_the_images() {
+        // GT a: crotch, top-left; GT b: top-left (2 images).
+        // Pred a: crotch x3 -> 3 - max(1, 1) = 2 duplicates, top-left once -> 0;
+        // pred b: none. duplicates = 2, per image 2 / 2 = 1.0.
+        let gt = set(GT);
+        let pred = set(
+            r#"{"images":[{"id":"a","garment":{"class":"pants","box":[0,0,200,100]},
+            "landmarks":[{"class":"crotch","x":100,"y":50,"score":0.9},
+                         {"class":"crotch","x":140,"y":50,"score":0.8},
+                         {"class":"crotch","x":180,"y":50,"score":0.7},
+                         {"class":"top-left","x":0,"y":0,"score":0.9}]}]}"#,
+        );
+        let m = evaluate(&gt, &pred, &EvalConfig::paper()).unwrap();
+        assert_eq!(m.duplicates, 2);
+        assert_eq!(m.duplicates_per_image, 1.0);
     }
 
     #[test]

@@ -9,7 +9,8 @@ fn percent(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_string(), |v| format!("{:.1}", 100.0 * v))
 }
 
-/// The summary: image count, the two garment error rates, both mAPs and each PCK, in percent.
+/// The summary: image count, the two garment error rates, both mAPs and each PCK, in
+/// percent, then the duplicate landmarks (count and per image, two decimals).
 pub fn summary_table(m: &Metrics) -> String {
     let mut rows = vec![
         ("images".to_string(), m.images.to_string()),
@@ -34,6 +35,11 @@ pub fn summary_table(m: &Metrics) -> String {
         pck.into_iter()
             .map(|(_, k, v)| (format!("PCK@{k} (%)"), percent(v))),
     );
+    rows.push(("duplicate landmarks".into(), m.duplicates.to_string()));
+    rows.push((
+        "duplicate landmarks per image".into(),
+        format!("{:.2}", m.duplicates_per_image),
+    ));
     let width = rows.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
     let mut out = String::new();
     for (k, v) in rows {
@@ -90,6 +96,8 @@ mod tests {
             ap_11pt: BTreeMap::from([("crotch".into(), 0.343), ("left-leg-outer".into(), 0.657)]),
             ap_all: BTreeMap::from([("crotch".into(), 0.351), ("left-leg-outer".into(), 0.149)]),
             pck: BTreeMap::from([("0.1".into(), Some(0.83)), ("0.05".into(), Some(0.61))]),
+            duplicates: 7,
+            duplicates_per_image: 7.0 / 300.0,
         }
     }
 
@@ -97,13 +105,18 @@ mod tests {
     fn summary_lists_values_in_percent_with_pck_in_numeric_order() {
         let s = summary_table(&metrics());
         let lines: Vec<&str> = s.lines().collect();
-        assert_eq!(lines.len(), 7);
+        assert_eq!(lines.len(), 9);
         assert!(
             lines[2].starts_with("classification+localization error (%)")
                 && lines[2].ends_with("17.8")
         );
         assert!(lines[5].starts_with("PCK@0.05 (%)") && lines[5].ends_with("61.0"));
         assert!(lines[6].starts_with("PCK@0.1 (%)") && lines[6].ends_with("83.0"));
+        assert!(lines[7].starts_with("duplicate landmarks ") && lines[7].ends_with(" 7"));
+        // 7 / 300 = 0.0233... -> "0.02".
+        assert!(
+            lines[8].starts_with("duplicate landmarks per image") && lines[8].ends_with("0.02")
+        );
     }
 
     #[test]

@@ -66,6 +66,8 @@ fn json_output_has_the_hand_computed_values() {
         "ap_11pt",
         "ap_all",
         "pck",
+        "duplicates",
+        "duplicates_per_image",
     ];
     let positions: Vec<usize> = keys
         .iter()
@@ -88,6 +90,10 @@ fn json_output_has_the_hand_computed_values() {
     // away with box side 200: radius 10 at 0.05 (hit), 20 at 0.1 (hit) -> 1 and 1.
     assert_eq!(v["pck"]["0.05"], 1.0);
     assert_eq!(v["pck"]["0.1"], 1.0);
+    // Duplicates: a has crotch twice against one in the ground truth -> 2 - max(1, 1) = 1;
+    // top-left once in a and once in b -> 0. 1 duplicate over 2 images -> 0.5 per image.
+    assert_eq!(v["duplicates"], 1);
+    assert_eq!(v["duplicates_per_image"], 0.5);
 
     // A 10-px landmark box: a's top-left 8 px away overlaps 2*10 = 20 of union 180 -> FP.
     // top-left ranked TP (.7), FP (.6) with 2 GT: precision 1, 1/2; recall 1/2, 1/2.
@@ -116,6 +122,11 @@ fn table_output_lists_the_paper_rows() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("classification error (%)"));
+    let per_image = text
+        .lines()
+        .find(|l| l.starts_with("duplicate landmarks per image"))
+        .unwrap();
+    assert!(per_image.ends_with("0.50"), "{per_image}");
     let crotch = text.lines().find(|l| l.starts_with("Crotch")).unwrap();
     assert_eq!(
         crotch.split_whitespace().collect::<Vec<_>>(),

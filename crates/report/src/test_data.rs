@@ -19,6 +19,7 @@ pub fn metrics(epoch: u32, classification_error: f64, cls_loc_error: f64, map: f
         ap_all: BTreeMap::new(),
         pck: BTreeMap::new(),
         images: 10,
+        duplicates_per_image: None,
     }
 }
 

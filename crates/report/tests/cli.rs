@@ -61,6 +61,7 @@ mod fixtures {
                 .collect(),
             pck: BTreeMap::from([("0.1".to_owned(), 0.5)]),
             images: 2,
+            duplicates_per_image: Some(1.0 - 0.2 * a + 0.1 * s),
         }
     }
 

@@ -53,6 +53,12 @@ pub struct ValMetrics {
     pub pck: BTreeMap<String, f64>,
     /// Number of validation images evaluated.
     pub images: u32,
+    /// Duplicate landmark predictions per validation image (`garm_eval::Metrics`'
+    /// `duplicates_per_image`: per image and landmark class, the predictions beyond
+    /// `max(1, ground-truth landmarks of the class)`, summed, divided by `images`). `None` in
+    /// logs written before the field existed; left out of the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duplicates_per_image: Option<f64>,
 }
 
 /// An axis-aligned box in pixels of the logged image (origin at the top-left corner of the

@@ -183,7 +183,7 @@ fn train_loss() -> Value {
 }
 
 fn val_metrics() -> Value {
-    object(
+    let mut doc = object(
         "Validation metrics after one epoch; errors, AP and PCK are fractions in [0, 1]",
         json!({
             "epoch": integer("Epoch just finished, numbered from 1"),
@@ -196,7 +196,16 @@ fn val_metrics() -> Value {
             "pck": number_map("Percentage of correct keypoints by threshold"),
             "images": integer("Number of validation images"),
         }),
-    )
+    );
+    // Optional: logs written before it existed lack it, so it is not in `required`.
+    doc["properties"]["duplicates_per_image"] = json!({
+        "type": "number",
+        "minimum": 0,
+        "description": "Duplicate landmark predictions per validation image: per image and \
+                        landmark class, the predictions beyond max(1, ground-truth landmarks \
+                        of the class), summed, divided by the images (optional)",
+    });
+    doc
 }
 
 fn box_px(description: &str) -> Value {
@@ -622,6 +631,7 @@ mod tests {
             ap_all: BTreeMap::from([("crotch".into(), 0.31)]),
             pck: BTreeMap::from([("0.1".into(), 0.6)]),
             images: 300,
+            duplicates_per_image: Some(0.25),
         });
         check(&sample());
         check(&ClassCounts {
@@ -643,6 +653,32 @@ mod tests {
             t,
             &OverlayStyle::default(),
         ));
+    }
+
+    #[test]
+    fn duplicates_per_image_is_optional_in_schema_and_json() {
+        let schema: Value = serde_json::from_str(ValMetrics::schema_json()).unwrap();
+        let required = schema["required"].as_array().unwrap();
+        assert!(required.contains(&json!("images")));
+        assert!(!required.contains(&json!("duplicates_per_image")));
+        assert_eq!(
+            schema["properties"]["duplicates_per_image"]["type"],
+            "number"
+        );
+        // An old message without the field reads as None and validates.
+        let old = json!({"epoch": 1, "classification_error": 0.0, "cls_loc_error": 0.5,
+                         "map_11pt": 0.3, "map_all": 0.3, "ap_11pt": {}, "ap_all": {},
+                         "pck": {}, "images": 10});
+        validate(&schema, &old, "old").unwrap();
+        let m: ValMetrics = serde_json::from_value(old.clone()).unwrap();
+        assert_eq!(m.duplicates_per_image, None);
+        // None is left out when writing, so such a message serialises as it was read.
+        assert_eq!(serde_json::to_value(&m).unwrap(), old);
+        let mut new = old;
+        new["duplicates_per_image"] = json!(0.5);
+        validate(&schema, &new, "new").unwrap();
+        let m: ValMetrics = serde_json::from_value(new).unwrap();
+        assert_eq!(m.duplicates_per_image, Some(0.5));
     }
 
     #[test]

@@ -167,6 +167,7 @@ pub fn val_metrics_message(epoch: u32, m: &garm_eval::Metrics) -> ValMetrics {
             .map(|(k, v)| (k.clone(), v.unwrap_or(0.0)))
             .collect(),
         images: m.images as u32,
+        duplicates_per_image: Some(m.duplicates_per_image),
     }
 }
 

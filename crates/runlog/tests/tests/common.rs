@@ -73,6 +73,7 @@ pub fn val_metrics(epoch: u32) -> ValMetrics {
         ap_all: BTreeMap::from([("crotch".into(), 0.21 * e), ("top-left".into(), 0.1)]),
         pck: BTreeMap::from([("0.05".into(), 0.3), ("0.1".into(), 0.6)]),
         images: 20,
+        duplicates_per_image: Some(0.05 * e),
     }
 }
 
