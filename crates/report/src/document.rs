@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use base64::Engine;
 
-use crate::table::{TextTable, escape_html};
+use crate::table::{TextTable, escape_html, inline_html};
 
 /// One block of a document. Text may hold `code` spans in backticks.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,20 +65,6 @@ fn svg_name(png: &str) -> String {
     format!("{}.svg", png.trim_end_matches(".png"))
 }
 
-/// HTML of a text with `code` spans.
-fn inline_html(text: &str) -> String {
-    text.split('`')
-        .enumerate()
-        .map(|(i, part)| {
-            if i % 2 == 1 {
-                format!("<code>{}</code>", escape_html(part))
-            } else {
-                escape_html(part)
-            }
-        })
-        .collect()
-}
-
 const STYLE: &str = "body{font-family:sans-serif;max-width:1400px;margin:2em auto;padding:0 1em;\
 line-height:1.4}table{border-collapse:collapse;margin:1em 0}th,td{border:1px solid #bbb;\
 padding:.2em .5em}td.r,th.r{text-align:right}td.l,th.l{text-align:left}thead{background:#eee}\
@@ -113,7 +99,7 @@ pub fn to_html(title: &str, blocks: &[Block], pngs: &BTreeMap<&'static str, Vec<
                 out.push_str(&format!(
                     "<figure>\n<img alt=\"{}\" src=\"data:image/png;base64,{data}\">\n\
                      <figcaption>{}</figcaption>\n</figure>\n",
-                    escape_html(caption),
+                    escape_html(&caption.replace('`', "")),
                     inline_html(caption)
                 ));
             }
@@ -150,5 +136,21 @@ mod tests {
         assert!(html.contains("src=\"data:image/png;base64,AQID\""));
         assert!(html.starts_with("<!DOCTYPE html>"));
         assert!(html.ends_with("</html>\n"));
+    }
+
+    #[test]
+    fn html_image_caption_renders_code_and_alt_text_is_plain() {
+        let blocks = vec![Block::Image {
+            file: "val_grid.png",
+            caption: "run `sc-s0`".into(),
+            svg: false,
+        }];
+        let html = to_html("t", &blocks, &BTreeMap::new());
+        assert!(html.contains("alt=\"run sc-s0\""), "{html}");
+        assert!(
+            html.contains("<figcaption>run <code>sc-s0</code></figcaption>"),
+            "{html}"
+        );
+        assert!(!html.contains('`'));
     }
 }

@@ -48,7 +48,8 @@ impl TextTable {
         out
     }
 
-    /// An HTML `<table>` with escaped cells.
+    /// An HTML `<table>` with escaped cells; `code` spans in backticks become `<code>`
+    /// elements ([`inline_html`]), as they are in the Markdown.
     pub fn to_html(&self) -> String {
         let class = |a: &Align| match a {
             Align::Left => "l",
@@ -59,7 +60,7 @@ impl TextTable {
             out.push_str(&format!(
                 "<th class=\"{}\">{}</th>",
                 class(a),
-                escape_html(h)
+                inline_html(h)
             ));
         }
         out.push_str("</tr></thead>\n<tbody>\n");
@@ -69,7 +70,7 @@ impl TextTable {
                 out.push_str(&format!(
                     "<td class=\"{}\">{}</td>",
                     class(a),
-                    escape_html(c)
+                    inline_html(c)
                 ));
             }
             out.push_str("</tr>\n");
@@ -77,6 +78,31 @@ impl TextTable {
         out.push_str("</tbody>\n</table>\n");
         out
     }
+}
+
+/// HTML of one line of text with Markdown `code` spans: the text between a pair of
+/// backticks becomes a `<code>` element, everything is escaped ([`escape_html`]), and a
+/// backtick without a partner is kept as a literal backtick (as Markdown does).
+pub fn inline_html(text: &str) -> String {
+    let parts: Vec<&str> = text.split('`').collect();
+    // An odd number of backticks leaves the last one unpaired: its part is plain text.
+    let paired = if parts.len() % 2 == 0 {
+        parts.len() - 2
+    } else {
+        parts.len() - 1
+    };
+    let mut out = String::new();
+    for (i, part) in parts.iter().enumerate() {
+        if i > paired {
+            out.push('`');
+            out.push_str(&escape_html(part));
+        } else if i % 2 == 1 {
+            out.push_str(&format!("<code>{}</code>", escape_html(part)));
+        } else {
+            out.push_str(&escape_html(part));
+        }
+    }
+    out
 }
 
 /// Escapes `&`, `<`, `>` and `"` for HTML text and attribute values.
@@ -136,6 +162,38 @@ mod tests {
         let html = table().to_html();
         assert!(html.contains("<td class=\"l\">&lt;c&gt;</td><td class=\"r\">-</td>"));
         assert!(html.contains("<th class=\"r\">error (%)</th>"));
+    }
+
+    #[test]
+    fn html_renders_code_spans_without_backticks() {
+        let t = TextTable {
+            header: vec!["`run`".into()],
+            align: vec![Align::Left],
+            rows: vec![vec!["`base-s0` & <x>".into()], vec!["odd ` tick".into()]],
+        };
+        let html = t.to_html();
+        assert!(
+            html.contains("<th class=\"l\"><code>run</code></th>"),
+            "{html}"
+        );
+        assert!(
+            html.contains("<td class=\"l\"><code>base-s0</code> &amp; &lt;x&gt;</td>"),
+            "{html}"
+        );
+        // An unpaired backtick stays literal.
+        assert!(html.contains("<td class=\"l\">odd ` tick</td>"), "{html}");
+    }
+
+    #[test]
+    fn inline_html_pairs_backticks_left_to_right() {
+        assert_eq!(inline_html("plain"), "plain");
+        assert_eq!(
+            inline_html("`a` and `b`"),
+            "<code>a</code> and <code>b</code>"
+        );
+        assert_eq!(inline_html("`a` and `b"), "<code>a</code> and `b");
+        assert_eq!(inline_html("x`"), "x`");
+        assert_eq!(inline_html(""), "");
     }
 
     #[test]

@@ -7,7 +7,10 @@
 //! Drawing: the PNG is scaled (triangle filter) so its longer side is [`CELL_PX`]; boxes and
 //! landmark points, given in pixels of the logged PNG (origin at the top-left corner, `y`
 //! down), are multiplied by the same scale. Predicted boxes are drawn in the ablation's
-//! colour, ground-truth boxes in black; landmarks are dots coloured by landmark class.
+//! colour, ground-truth boxes in black; landmarks are dots coloured by landmark class. Boxes
+//! and dots are clipped to their own image: each cell's shapes are drawn into a buffer the
+//! size of its scaled image, so a predicted box that leaves the image never reaches the
+//! neighbouring cells.
 
 use image::imageops::FilterType;
 use plotters::prelude::*;
@@ -191,16 +194,6 @@ fn blit(
     warning
 }
 
-fn box_corners(b: &BoxPx, s: f64, at: (u32, u32)) -> [(i32, i32); 2] {
-    let p = |x: f64, y: f64| {
-        (
-            at.0 as i32 + (x * s).round() as i32,
-            at.1 as i32 + (y * s).round() as i32,
-        )
-    };
-    [p(b.x_min, b.y_min), p(b.x_max, b.y_max)]
-}
-
 fn box_array(b: &BoxPx) -> [f64; 4] {
     [b.x_min, b.y_min, b.x_max, b.y_max]
 }
@@ -224,12 +217,89 @@ pub fn render_val_grid(
             }
         }
     }
+    for (r, row) in grid.rows.iter().enumerate() {
+        for (c, cell) in row.cells.iter().enumerate() {
+            if let Some(vs) = cell {
+                draw_cell_shapes(&mut rgb, w, cell_origin(r, c), row.kind, vs)?;
+            }
+        }
+    }
     {
         let root = CrispText::with_buffer(&mut rgb, (w, h))?.into_drawing_area();
         draw_overlays(grid, &root).map_err(|e| ReportError::plot(NAME, e))?;
         root.present().map_err(|e| ReportError::plot(NAME, e))?;
     }
     encode_png(NAME, &rgb, w, h)
+}
+
+/// How far outside its image a shape's coordinates are clamped to (pixels): more than a
+/// dot's radius plus a stroke, so clamping never changes a visible pixel, and drawing a box
+/// a million pixels away costs no more than one at the edge.
+const CLAMP_MARGIN: i32 = 16;
+
+/// Draws the box and landmark dots of `vs` (the prediction of a prediction row, the ground
+/// truth of the ground-truth row) into the scaled image at `at` of `canvas`, clipped to that
+/// image: the image's pixels are copied into a buffer of its own size, drawn on there in
+/// image coordinates (the bitmap backend drops pixels outside its buffer) and copied back.
+fn draw_cell_shapes(
+    canvas: &mut [u8],
+    canvas_w: u32,
+    at: (u32, u32),
+    kind: RowKind,
+    vs: &VisualSample,
+) -> Result<(), ReportError> {
+    let (s, w, h) = cell_scale(vs.sample.width_px, vs.sample.height_px);
+    let row_bytes = w as usize * 3;
+    let offset = |y: u32| ((at.1 + y) as usize * canvas_w as usize + at.0 as usize) * 3;
+    let mut tile = vec![0u8; row_bytes * h as usize];
+    for y in 0..h {
+        let i = offset(y);
+        tile[y as usize * row_bytes..][..row_bytes].copy_from_slice(&canvas[i..i + row_bytes]);
+    }
+    {
+        let root = CrispText::with_buffer(&mut tile, (w, h))?.into_drawing_area();
+        let point = |x_px: f64, y_px: f64| {
+            let clamp = |v: f64, side: u32| {
+                (v * s).round().clamp(
+                    -f64::from(CLAMP_MARGIN),
+                    f64::from(side) + f64::from(CLAMP_MARGIN),
+                ) as i32
+            };
+            (clamp(x_px, w), clamp(y_px, h))
+        };
+        let corners = |b: &BoxPx| [point(b.x_min, b.y_min), point(b.x_max, b.y_max)];
+        let drawn = match kind {
+            RowKind::Prediction(a) => {
+                let p = &vs.sample.pred;
+                root.draw(&Rectangle::new(
+                    corners(&p.box_px),
+                    ablation_color(a).stroke_width(2),
+                ))
+                .and_then(|()| {
+                    p.landmarks
+                        .iter()
+                        .try_for_each(|l| draw_dot(&root, point(l.x_px, l.y_px), &l.class))
+                })
+            }
+            RowKind::GroundTruth => {
+                let g = &vs.sample.gt;
+                root.draw(&Rectangle::new(corners(&g.box_px), BLACK.stroke_width(2)))
+                    .and_then(|()| {
+                        g.landmarks
+                            .iter()
+                            .try_for_each(|l| draw_dot(&root, point(l.x_px, l.y_px), &l.class))
+                    })
+            }
+        };
+        drawn
+            .and_then(|()| root.present())
+            .map_err(|e| ReportError::plot("val_grid", e))?;
+    }
+    for y in 0..h {
+        let i = offset(y);
+        canvas[i..i + row_bytes].copy_from_slice(&tile[y as usize * row_bytes..][..row_bytes]);
+    }
+    Ok(())
 }
 
 type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
@@ -287,35 +357,14 @@ fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
                 ))?;
                 continue;
             };
-            let (s, _, _) = cell_scale(vs.sample.width_px, vs.sample.height_px);
-            let dot = |x_px: f64, y_px: f64| {
-                (
-                    at.0 as i32 + (x_px * s).round() as i32,
-                    at.1 as i32 + (y_px * s).round() as i32,
-                )
-            };
             let caption = match row.kind {
-                RowKind::Prediction(a) => {
+                RowKind::Prediction(_) => {
                     let p = &vs.sample.pred;
-                    root.draw(&Rectangle::new(
-                        box_corners(&p.box_px, s, at),
-                        ablation_color(a).stroke_width(2),
-                    ))?;
-                    for l in &p.landmarks {
-                        draw_dot(root, dot(l.x_px, l.y_px), &l.class)?;
-                    }
                     let overlap = iou(box_array(&p.box_px), box_array(&vs.sample.gt.box_px));
                     format!("{} {:.2}, box IoU {:.2}", p.class, p.score, overlap)
                 }
                 RowKind::GroundTruth => {
                     let g = &vs.sample.gt;
-                    root.draw(&Rectangle::new(
-                        box_corners(&g.box_px, s, at),
-                        BLACK.stroke_width(2),
-                    ))?;
-                    for l in &g.landmarks {
-                        draw_dot(root, dot(l.x_px, l.y_px), &l.class)?;
-                    }
                     let n = g.landmarks.len();
                     format!("{}, {n} landmark{}", g.class, if n == 1 { "" } else { "s" })
                 }
@@ -431,6 +480,68 @@ mod tests {
     fn scale_fits_the_longer_side() {
         // 16 x 8 -> scale 220 / 16 = 13.75; 220 x 110.
         assert_eq!(cell_scale(16, 8), (13.75, 220, 110));
+    }
+
+    /// The pixels of the scaled image of cell (`row`, `col`) of a rendered grid of 16 x 8
+    /// samples (220 x 110 pixels each).
+    fn tile_pixels(img: &image::RgbImage, row: usize, col: usize) -> Vec<[u8; 3]> {
+        let (x0, y0) = cell_origin(row, col);
+        let mut out = Vec::new();
+        for y in y0..y0 + 110 {
+            for x in x0..x0 + 220 {
+                out.push(img.get_pixel(x, y).0);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn shapes_outside_the_image_do_not_reach_the_neighbouring_cells() {
+        // Two columns (a, b) of 16 x 8 samples, scale 13.75, each image 220 x 110 pixels.
+        // Column 0 starts at x = 170, column 1 at x = 170 + 230 = 400. Run sc's prediction
+        // for `a` once with a box inside its image and once with x 10..40, y 2..40 (scaled
+        // 137.5..550 and 27.5..550: unclipped it crossed column 1 at x 400..550 and the
+        // ground-truth row below) and a landmark at (30, 20) (scaled 412, 275: inside
+        // column 1 / the row below). The neighbouring cells must be pixel-identical.
+        let render = |far: bool| {
+            let mut run = run("sc", Ablation::Sc, &["a", "b"]);
+            if far {
+                let p = &mut run.samples[0].sample.pred;
+                p.box_px = BoxPx {
+                    x_min: 10.0,
+                    y_min: 2.0,
+                    x_max: 40.0,
+                    y_max: 40.0,
+                };
+                p.landmarks.push(garm_runlog::PredLandmark {
+                    class: "crotch".into(),
+                    x_px: 30.0,
+                    y_px: 20.0,
+                    score: 0.9,
+                });
+            }
+            let runs = [run];
+            let grid = ValGrid::choose(&runs, 2);
+            let png = render_val_grid(&grid, &mut Vec::new()).unwrap();
+            image::load_from_memory(&png).unwrap().to_rgb8()
+        };
+        let (near, far) = (render(false), render(true));
+        // Rows: 0 = sc predictions, 1 = ground truth.
+        assert!(tile_pixels(&near, 0, 1) == tile_pixels(&far, 0, 1));
+        assert!(tile_pixels(&near, 1, 0) == tile_pixels(&far, 1, 0));
+        assert!(tile_pixels(&near, 1, 1) == tile_pixels(&far, 1, 1));
+        // The gap between the columns (x 390..399) is untouched too.
+        let (x0, y0) = cell_origin(0, 0);
+        for x in x0 + 220..x0 + 230 {
+            for y in y0..y0 + 110 {
+                assert_eq!(far.get_pixel(x, y).0, [255, 255, 255], "({x}, {y})");
+            }
+        }
+        // The visible part of the box is drawn: its top edge (y = 2 * 13.75 = 27.5 -> 28)
+        // crosses x = x0 + 180 inside cell (0, 0) in sc's colour.
+        let sc = ablation_color(Ablation::Sc);
+        let on_edge = (26..31).any(|dy| far.get_pixel(x0 + 180, y0 + dy).0 == [sc.0, sc.1, sc.2]);
+        assert!(on_edge);
     }
 
     #[test]
