@@ -43,6 +43,22 @@ pub enum ReportError {
         /// The `run.mcap` file.
         path: PathBuf,
     },
+    /// A run's config has a `departures_from_paper` that is not an array of strings.
+    #[error("cannot read the departures from the paper: {reason} in {path}")]
+    Departures {
+        /// What is wrong.
+        reason: String,
+        /// The `run.mcap` file.
+        path: PathBuf,
+    },
+    /// The runs folder's `ceiling.json` is unreadable or malformed.
+    #[error("malformed detector ceiling file: {reason} in {path}")]
+    Ceiling {
+        /// What is wrong.
+        reason: String,
+        /// The `ceiling.json` file.
+        path: PathBuf,
+    },
     /// The output folder holds files and `--force` was not given.
     #[error("output folder is not empty (pass --force to overwrite the report files in it) {path}")]
     OutputExists {

@@ -8,7 +8,11 @@
 //! A runs folder whose sub-folders each hold one `run.mcap` ([`runs::find_run_logs`]; one
 //! level deep, sorted by name). The `run` metadata record gives each run's ablation (`base`,
 //! `sc`, `bridge`, `ad`) and seed; several seeds per ablation are averaged. Truncated logs are
-//! used up to their cut and reported as warnings.
+//! used up to their cut and reported as warnings. Runs whose `run` record has `split` =
+//! `unseen-garments` ([`runs::UNSEEN_SPLIT`]) are kept out of every paper comparison and
+//! shown in their own section ([`unseen`]); a config's `departures_from_paper` list is
+//! printed ([`departures`]); `RUNS/ceiling.json`, if present, adds the detector ceiling
+//! table to the appendix ([`ceiling`]).
 //!
 //! # Output
 //!
@@ -16,6 +20,7 @@
 //!
 //! | file | content |
 //! |---|---|
+//! | `claims.md`, `claims.csv` | the paper's claims (a)–(d) judged on our runs ([`claims()`]): the paper's numbers, ours as mean ± sd over seeds, a verdict by the rule of [`claims::CLAIMS_RULE`] |
 //! | `table1.md`, `table1.csv` | Table 1 ([`table1()`]): classification error and classif.+local. error of the last finished epoch, ours (mean ± sample std over seeds, `runs` = n) and the paper's; rows GarmNet, GarmNet (S.C.) (not in the paper's table: paper cells empty), GarmNet-B, GarmNet-B (A.D.) |
 //! | `appendix.md`, `appendix.csv`, `appendix_all_point.csv` | the appendix table ([`appendix()`]): mean AP then the 27 landmarks in `garm_taxonomy::PAPER_LANDMARK_ROWS` order, four ablations, ours and the paper's; `.md` holds both interpolations |
 //! | `loss.png/svg` | training loss (total) per global step, one line per run |
@@ -49,6 +54,9 @@
 
 pub mod ablation;
 pub mod appendix;
+pub mod ceiling;
+pub mod claims;
+pub mod departures;
 pub mod document;
 pub mod error;
 pub mod output;
@@ -61,14 +69,17 @@ pub mod table;
 pub mod table1;
 #[cfg(test)]
 mod test_data;
+pub mod unseen;
 
 use std::path::{Path, PathBuf};
 
 pub use ablation::Ablation;
 pub use appendix::{Appendix, AppendixRow, Interpolation, appendix};
+pub use ceiling::{CEILING_FILE, Ceiling, Ceilings};
+pub use claims::{Claim, Claims, Verdict, claims};
 pub use error::ReportError;
 pub use report::{REPORT_FILES, Report, ReportOptions, build_report};
-pub use runs::{RunSummary, VisualSample, load_runs};
+pub use runs::{RunSummary, UNSEEN_SPLIT, VisualSample, load_runs};
 pub use stats::Spread;
 pub use table::TextTable;
 pub use table1::{Table1, Table1Row, table1};
@@ -86,14 +97,16 @@ pub struct ReportSummary {
     pub warnings: Vec<String>,
 }
 
-/// Reads every run log under `runs_dir` and writes the report into `out_dir`.
+/// Reads every run log under `runs_dir` (and its `ceiling.json`, if any) and writes the
+/// report into `out_dir`.
 pub fn generate(
     runs_dir: &Path,
     out_dir: &Path,
     options: &ReportOptions,
 ) -> Result<ReportSummary, ReportError> {
     let (runs, warnings) = load_runs(runs_dir)?;
-    let report = build_report(&runs, warnings, options)?;
+    let ceiling = Ceilings::load(runs_dir)?;
+    let report = build_report(&runs, ceiling.as_ref(), warnings, options)?;
     output::prepare_out_dir(out_dir, runs_dir, options.force)?;
     for (name, bytes) in &report.files {
         let path = out_dir.join(name);

@@ -6,6 +6,9 @@ use std::collections::BTreeMap;
 
 use crate::ablation::Ablation;
 use crate::appendix::{Appendix, Interpolation, appendix, appendix_markdown};
+use crate::ceiling::{CEILING_NOTE, Ceilings};
+use crate::claims::{CLAIMS_RULE, Claims, claims};
+use crate::departures::departure_blocks;
 use crate::document::{Block, to_html, to_markdown};
 use crate::error::ReportError;
 use crate::plot::balance::ClassBalancePlot;
@@ -17,6 +20,7 @@ use crate::runs::{RunSummary, runs_of};
 use crate::stats::pct1;
 use crate::table::{Align, TextTable};
 use crate::table1::{TABLE1_NOTE, Table1, table1};
+use crate::unseen::{unseen_note, unseen_table};
 
 /// Options of a report.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -48,15 +52,19 @@ pub struct Report {
     pub appendix: Appendix,
     /// The appendix table, all-point AP.
     pub appendix_all_point: Appendix,
+    /// The paper's claims judged on the ordinary runs.
+    pub claims: Claims,
     /// Problems that degraded the report, each naming its run.
     pub warnings: Vec<String>,
 }
 
 /// The names of every file a report consists of, sorted.
-pub const REPORT_FILES: [&str; 20] = [
+pub const REPORT_FILES: [&str; 22] = [
     "appendix.csv",
     "appendix.md",
     "appendix_all_point.csv",
+    "claims.csv",
+    "claims.md",
     "class_balance.png",
     "class_balance.svg",
     "index.html",
@@ -87,13 +95,22 @@ fn add_plot<P: Plot>(
     Ok(())
 }
 
-/// Builds the report of `runs` (sorted as [`crate::runs::sort_runs`] does);
-/// `warnings` are the loader's, to which the report adds its own.
+/// Builds the report of `all_runs` (sorted as [`crate::runs::sort_runs`] does) and the
+/// runs folder's detector `ceiling`, if any; `warnings` are the loader's, to which the report
+/// adds its own.
+///
+/// Runs on unseen garments ([`RunSummary::is_unseen`]) appear in the runs table, the
+/// departures and their own section only; every table, plot and claim about the paper uses
+/// the other runs.
 pub fn build_report(
-    runs: &[RunSummary],
+    all_runs: &[RunSummary],
+    ceiling: Option<&Ceilings>,
     mut warnings: Vec<String>,
     options: &ReportOptions,
 ) -> Result<Report, ReportError> {
+    let (unseen, ordinary): (Vec<RunSummary>, Vec<RunSummary>) =
+        all_runs.iter().cloned().partition(RunSummary::is_unseen);
+    let runs = ordinary.as_slice();
     for a in Ablation::ALL {
         if runs_of(runs, a).next().is_none() {
             warnings.push(format!(
@@ -106,13 +123,20 @@ pub fn build_report(
     let t1 = table1(runs);
     let ap11 = appendix(runs, Interpolation::ElevenPoint);
     let ap_all = appendix(runs, Interpolation::AllPoint);
+    let judged = claims(runs);
     let mut files: BTreeMap<&'static str, Vec<u8>> = BTreeMap::new();
     files.insert("table1.md", t1.markdown().into_bytes());
     files.insert("table1.csv", t1.csv()?);
-    files.insert(
-        "appendix.md",
-        appendix_markdown(&ap11, &ap_all).into_bytes(),
-    );
+    files.insert("claims.md", judged.markdown().into_bytes());
+    files.insert("claims.csv", judged.csv()?);
+    let mut appendix_md = appendix_markdown(&ap11, &ap_all);
+    if let Some(c) = ceiling {
+        appendix_md.push_str(&format!(
+            "\n## Detector ceiling\n\n{}\n{CEILING_NOTE}\n",
+            c.text_table().to_markdown()
+        ));
+    }
+    files.insert("appendix.md", appendix_md.into_bytes());
     files.insert("appendix.csv", ap11.csv()?);
     files.insert("appendix_all_point.csv", ap_all.csv()?);
 
@@ -155,7 +179,17 @@ pub fn build_report(
     let grid = ValGrid::choose(runs, options.grid_samples);
     files.insert("val_grid.png", render_val_grid(&grid, &mut warnings)?);
 
-    let blocks = index_blocks(runs, &t1, &ap11, &ap_all, &grid, &warnings);
+    let blocks = index_blocks(&Index {
+        all_runs,
+        unseen: &unseen,
+        t1: &t1,
+        claims: &judged,
+        ap11: &ap11,
+        ap_all: &ap_all,
+        ceiling,
+        grid: &grid,
+        warnings: &warnings,
+    });
     files.insert("index.md", to_markdown(&blocks).into_bytes());
     let pngs: BTreeMap<&'static str, Vec<u8>> = files
         .iter()
@@ -169,6 +203,7 @@ pub fn build_report(
         table1: t1,
         appendix: ap11,
         appendix_all_point: ap_all,
+        claims: judged,
         warnings,
     })
 }
@@ -181,18 +216,22 @@ fn runs_table(runs: &[RunSummary]) -> TextTable {
             "run",
             "model",
             "seed",
+            "split",
             "epochs",
             "val images",
             "loss messages",
             "classif. error (%)",
             "classif.+local. error (%)",
             "mAP 11-pt (%)",
+            "duplicates per image",
             "log",
         ]
         .map(String::from)
         .to_vec(),
         align: vec![
             Align::Left,
+            Align::Left,
+            Align::Right,
             Align::Left,
             Align::Right,
             Align::Right,
@@ -214,12 +253,17 @@ fn runs_table(runs: &[RunSummary]) -> TextTable {
                     format!("`{}`", r.name),
                     r.ablation.paper_name().to_owned(),
                     r.seed.to_string(),
+                    r.split.clone().unwrap_or_else(|| "-".to_owned()),
                     r.epochs_done().to_string(),
                     or_dash(&|m| m.images.to_string()),
                     r.train_loss.len().to_string(),
                     or_dash(&|m| pct1(m.classification_error)),
                     or_dash(&|m| pct1(m.cls_loc_error)),
                     or_dash(&|m| pct1(m.map_11pt)),
+                    or_dash(&|m| {
+                        m.duplicates_per_image
+                            .map_or_else(|| "-".to_owned(), |d| format!("{d:.2}"))
+                    }),
                     if r.truncated { "cut short" } else { "complete" }.to_owned(),
                 ]
             })
@@ -248,15 +292,34 @@ fn grid_caption(grid: &ValGrid<'_>) -> String {
     }
 }
 
-fn index_blocks(
-    runs: &[RunSummary],
-    t1: &Table1,
-    ap11: &Appendix,
-    ap_all: &Appendix,
-    grid: &ValGrid<'_>,
-    warnings: &[String],
-) -> Vec<Block> {
+/// Everything the index page shows.
+struct Index<'a> {
+    /// Every run, unseen-garment ones included.
+    all_runs: &'a [RunSummary],
+    /// The unseen-garment runs.
+    unseen: &'a [RunSummary],
+    t1: &'a Table1,
+    claims: &'a Claims,
+    ap11: &'a Appendix,
+    ap_all: &'a Appendix,
+    ceiling: Option<&'a Ceilings>,
+    grid: &'a ValGrid<'a>,
+    warnings: &'a [String],
+}
+
+fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
     use Block::*;
+    let Index {
+        all_runs,
+        unseen,
+        t1,
+        claims,
+        ap11,
+        ap_all,
+        ceiling,
+        grid,
+        warnings,
+    } = *ix;
     let img = |file: &'static str, caption: &str, svg: bool| Image {
         file,
         caption: caption.to_owned(),
@@ -270,7 +333,7 @@ fn index_blocks(
              Global with Local Perception for Robotic Laundry Folding\" (TAROS 2019); its \
              numbers come from the CTU Color and Depth Image Dataset of Spread Garments \
              (300 validation images).",
-            runs.len()
+            all_runs.len()
         )),
         Para(
             "Data: unless the runs' configuration says otherwise, these runs were trained \
@@ -279,19 +342,44 @@ fn index_blocks(
              ablations with the paper's, not the values."
                 .to_owned(),
         ),
+    ];
+    let departures = departure_blocks(all_runs);
+    if !departures.is_empty() {
+        blocks.push(Heading(
+            2,
+            "How this reproduction departs from the paper".to_owned(),
+        ));
+        blocks.extend(departures);
+    }
+    blocks.extend([
         Heading(2, "Runs".to_owned()),
-        Table(runs_table(runs)),
+        Table(runs_table(all_runs)),
         Heading(
             2,
             "Table 1: garment classification and localization".to_owned(),
         ),
         Table(t1.text_table()),
         Para(TABLE1_NOTE.to_owned()),
+    ]);
+    if !unseen.is_empty() {
+        blocks.push(Para(format!(
+            "The {} run{} on unseen garments (`split` = `unseen-garments`) {} left out of \
+             this table, the appendix, the plots and the claims; see \"Unseen garments (our \
+             extension)\" below.",
+            unseen.len(),
+            if unseen.len() == 1 { "" } else { "s" },
+            if unseen.len() == 1 { "is" } else { "are" },
+        )));
+    }
+    blocks.extend([
         img(
             "table1.png",
             "Table 1 as bars: ours (solid) beside the paper (pale)",
             true,
         ),
+        Heading(2, "Claims of the paper".to_owned()),
+        Table(claims.text_table()),
+        Para(CLAIMS_RULE.to_owned()),
         Heading(2, "Appendix: landmark AP per class".to_owned()),
         Heading(3, ap11.interpolation.describe().to_owned()),
         Table(ap11.text_table()),
@@ -304,6 +392,22 @@ fn index_blocks(
         Heading(3, ap_all.interpolation.describe().to_owned()),
         Table(ap_all.text_table()),
         Para(ap_all.note()),
+    ]);
+    if let Some(c) = ceiling {
+        blocks.extend([
+            Heading(3, "Detector ceiling".to_owned()),
+            Table(c.text_table()),
+            Para(CEILING_NOTE.to_owned()),
+        ]);
+    }
+    if !unseen.is_empty() {
+        blocks.extend([
+            Heading(2, "Unseen garments (our extension)".to_owned()),
+            Table(unseen_table(unseen)),
+            Para(unseen_note(unseen)),
+        ]);
+    }
+    blocks.extend([
         Heading(2, "Training and validation curves".to_owned()),
         img(
             "loss.png",
@@ -347,6 +451,14 @@ fn index_blocks(
              (VOC 2010) are both given. mAP: mean over the landmark classes with ground truth \
              in the validation set; classes without are shown as `-`."
                 .to_owned(),
+            "Duplicates per image (`garm-eval`): for each validation image and landmark \
+             class, the predicted landmarks (those above the model's score threshold) beyond \
+             max(1, ground-truth landmarks of that class in the image), summed over images \
+             and classes and divided by the images; `-` for logs that predate the measure."
+                .to_owned(),
+            "Split: the `split` key of a run's `run` record; `unseen-garments` marks runs \
+             validated on garments never seen in training, shown only in their own section."
+                .to_owned(),
             "Several runs (seeds) of one model: mean ± sample standard deviation (divisor \
              n - 1) over the runs."
                 .to_owned(),
@@ -364,6 +476,9 @@ fn index_blocks(
         List(vec![
             "`table1.md`, `table1.csv`: Table 1 (percent; CSV with std and paper columns)."
                 .to_owned(),
+            "`claims.md`, `claims.csv`: the paper's claims with our numbers and verdicts \
+             (CSV: one row per test)."
+                .to_owned(),
             "`appendix.md`, `appendix.csv`, `appendix_all_point.csv`: per-landmark AP, \
              11-point and all-point."
                 .to_owned(),
@@ -372,7 +487,7 @@ fn index_blocks(
                 .to_owned(),
             "`index.md`, `index.html`: this page; the HTML embeds the PNG plots.".to_owned(),
         ]),
-    ];
+    ]);
     if !warnings.is_empty() {
         blocks.push(Heading(2, "Warnings".to_owned()));
         blocks.push(List(warnings.to_vec()));
@@ -391,7 +506,7 @@ mod tests {
             run_with_epochs("base-1", Ablation::Base, 1, &[metrics(1, 0.1, 0.5, 0.2)]),
             run_with_epochs("ad-1", Ablation::Ad, 1, &[metrics(1, 0.0, 0.25, 0.3)]),
         ];
-        let a = build_report(&runs, vec![], &ReportOptions::default()).unwrap();
+        let a = build_report(&runs, None, vec![], &ReportOptions::default()).unwrap();
         let names: Vec<&str> = a.files.keys().copied().collect();
         assert_eq!(names, REPORT_FILES);
         assert!(
@@ -399,13 +514,76 @@ mod tests {
                 .contains(&"no run of GarmNet (S.C.) (sc) in the logs".to_owned())
         );
         let index = String::from_utf8(a.files["index.md"].clone()).unwrap();
-        assert!(
-            index.contains(
-                "| `base-1` | GarmNet | 1 | 1 | 10 | 0 | 10.0 | 50.0 | 20.0 | complete |"
-            )
-        );
+        assert!(index.contains(
+            "| `base-1` | GarmNet | 1 | - | 1 | 10 | 0 | 10.0 | 50.0 | 20.0 | - | complete |"
+        ));
         assert!(index.contains("## Warnings"));
-        let b = build_report(&runs, vec![], &ReportOptions::default()).unwrap();
+        // The HTML renders the run names' code spans, not their Markdown backticks.
+        let html = String::from_utf8(a.files["index.html"].clone()).unwrap();
+        assert!(html.contains("<td class=\"l\"><code>base-1</code></td>"));
+        assert!(
+            !html.contains('`'),
+            "a Markdown backtick reached index.html"
+        );
+        let b = build_report(&runs, None, vec![], &ReportOptions::default()).unwrap();
         assert_eq!(a.files, b.files);
+        // No unseen runs, no ceiling, no departures: none of their sections.
+        assert!(!index.contains("Unseen garments"));
+        assert!(!index.contains("Detector ceiling"));
+        assert!(!index.contains("departs from the paper"));
+        assert!(index.contains("## Claims of the paper"));
+    }
+
+    #[test]
+    fn unseen_runs_stay_out_of_table1_and_the_claims() {
+        // Ordinary base: cls_loc 0.5. Unseen base: cls_loc 0.9, in its own section only.
+        let mut unseen = run_with_epochs("base-u", Ablation::Base, 2, &[metrics(1, 0.0, 0.9, 0.1)]);
+        unseen.split = Some(crate::runs::UNSEEN_SPLIT.to_owned());
+        let mut stratified =
+            run_with_epochs("base-1", Ablation::Base, 1, &[metrics(1, 0.1, 0.5, 0.2)]);
+        stratified.split = Some("stratified".to_owned());
+        let runs = vec![stratified, unseen];
+        let r = build_report(&runs, None, vec![], &ReportOptions::default()).unwrap();
+        let base = r.table1.row(Ablation::Base);
+        assert_eq!(base.seeds, vec![1]);
+        assert_eq!(base.cls_loc_error.unwrap().mean, 0.5);
+        let a = &r.claims.claims[0].tests[0];
+        assert_eq!(a.b.unwrap().mean, 0.5);
+        let index = String::from_utf8(r.files["index.md"].clone()).unwrap();
+        assert!(index.contains("## Unseen garments (our extension)"));
+        assert!(
+            index.contains("| GarmNet | 1 | 10 | 0.0 | 90.0 | 10.0 | - |"),
+            "{index}"
+        );
+        // Both runs are listed with their split.
+        assert!(index.contains("| `base-u` | GarmNet | 2 | unseen-garments |"));
+        assert!(index.contains("| `base-1` | GarmNet | 1 | stratified |"));
+    }
+
+    #[test]
+    fn ceiling_and_departures_are_shown_when_present() {
+        let mut run = run_with_epochs("base-1", Ablation::Base, 1, &[metrics(1, 0.1, 0.5, 0.2)]);
+        run.departures = vec!["detector on conv3_x instead of conv4_x".to_owned()];
+        let ceiling = Ceilings::from_json_str(
+            r#"{"ceilings": [{"profile": "quick", "image_size_px": 128, "grid": 14,
+               "stride_px": 8.65, "box_px": 14.86, "detector_map": "conv3", "images": 300,
+               "map_11pt": 0.97, "map_all": 0.98, "classification_error": 0.0,
+               "cls_loc_error": 0.0}]}"#,
+            std::path::Path::new("ceiling.json"),
+        )
+        .unwrap();
+        let r = build_report(&[run], Some(&ceiling), vec![], &ReportOptions::default()).unwrap();
+        let index = String::from_utf8(r.files["index.md"].clone()).unwrap();
+        assert!(index.contains(
+            "## How this reproduction departs from the paper\n\nFrom the \
+             `departures_from_paper` list of the runs' configuration (the same in every run):\n\n\
+             - detector on conv3_x instead of conv4_x\n"
+        ));
+        assert!(index.contains("### Detector ceiling"));
+        assert!(index.contains("| quick | 128 | 14 x 14 | 8.65 | 14.86 | `conv3` | 300 | 97.0 |"));
+        let appendix = String::from_utf8(r.files["appendix.md"].clone()).unwrap();
+        assert!(appendix.contains("## Detector ceiling"));
+        let html = String::from_utf8(r.files["index.html"].clone()).unwrap();
+        assert!(html.contains("<td class=\"l\"><code>conv3</code></td>"));
     }
 }

@@ -12,6 +12,15 @@ use crate::error::ReportError;
 /// The file name of a run log inside its run folder.
 pub const RUN_LOG_FILE: &str = "run.mcap";
 
+/// The `split` value (key of the `run` record's extra keys) of runs validated on garments
+/// never seen in training: shown in their own section, never mixed into Table 1, the
+/// appendix, the plots or the claims. Any other value (`random`, `stratified`) or none marks
+/// an ordinary run.
+pub const UNSEEN_SPLIT: &str = "unseen-garments";
+
+/// The top-level key of a training config that lists how the run departs from the paper.
+pub const DEPARTURES_KEY: &str = "departures_from_paper";
+
 /// One validation sample of the last logged epoch: its ground truth and prediction, with the
 /// PNG it refers to when the log has it.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,6 +51,10 @@ pub struct RunSummary {
     pub class_counts: Vec<ClassCounts>,
     /// The validation samples of the highest epoch that has any, sorted by sample id.
     pub samples: Vec<VisualSample>,
+    /// The `split` key of the `run` record, if any ([`UNSEEN_SPLIT`] marks unseen garments).
+    pub split: Option<String>,
+    /// The config's `departures_from_paper` list (empty when the config has none).
+    pub departures: Vec<String>,
 }
 
 impl RunSummary {
@@ -56,6 +69,8 @@ impl RunSummary {
             val_metrics: Vec::new(),
             class_counts: Vec::new(),
             samples: Vec::new(),
+            split: None,
+            departures: Vec::new(),
         }
     }
 
@@ -105,7 +120,14 @@ impl RunSummary {
             val_metrics: by_epoch.into_values().cloned().collect(),
             class_counts: log.class_counts.clone(),
             samples,
+            split: meta.extra.get("split").cloned(),
+            departures: departures(log, path)?,
         })
+    }
+
+    /// Whether the run was validated on garments never seen in training ([`UNSEEN_SPLIT`]).
+    pub fn is_unseen(&self) -> bool {
+        self.split.as_deref() == Some(UNSEEN_SPLIT)
     }
 
     /// The metrics of the last finished epoch.
@@ -116,6 +138,38 @@ impl RunSummary {
     /// The last finished epoch (0 when none).
     pub fn epochs_done(&self) -> u32 {
         self.final_metrics().map_or(0, |m| m.epoch)
+    }
+}
+
+/// The config's [`DEPARTURES_KEY`] list: from the `config.json` attachment (the config file
+/// as given) when the log has one, else from the `config` metadata record, where the
+/// trainer's flattening stores an array as its JSON text. Absent: empty. Present but not an
+/// array of strings, or an attachment that is not JSON: an error naming the log.
+fn departures(log: &RunLog, path: &Path) -> Result<Vec<String>, ReportError> {
+    let bad = |reason: String| ReportError::Departures {
+        reason,
+        path: path.to_path_buf(),
+    };
+    let value: Option<serde_json::Value> =
+        match log.attachment(garm_runlog::schema::ATTACHMENT_CONFIG) {
+            Some(attachment) => {
+                let config: serde_json::Value = serde_json::from_slice(&attachment.data)
+                    .map_err(|e| bad(format!("the config.json attachment is not json ({e})")))?;
+                config.get(DEPARTURES_KEY).cloned()
+            }
+            None => match log.config().and_then(|c| c.get(DEPARTURES_KEY)) {
+                Some(text) => Some(serde_json::from_str(text).map_err(|e| {
+                    bad(format!(
+                        "the config record's {DEPARTURES_KEY} is not a json array ({e})"
+                    ))
+                })?),
+                None => None,
+            },
+        };
+    match value {
+        None | Some(serde_json::Value::Null) => Ok(Vec::new()),
+        Some(v) => serde_json::from_value(v)
+            .map_err(|e| bad(format!("{DEPARTURES_KEY} is not an array of strings ({e})"))),
     }
 }
 

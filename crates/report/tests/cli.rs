@@ -115,6 +115,18 @@ mod fixtures {
 
     /// Writes one run log into `runs/folder/run.mcap`.
     pub fn write_run(runs: &Path, folder: &str, ablation: &str, seed: u64) {
+        write_run_with(runs, folder, ablation, seed, &[], r#"{"epochs": 3}"#);
+    }
+
+    /// [`write_run`] with extra `run` record keys and a given `config.json` text.
+    pub fn write_run_with(
+        runs: &Path,
+        folder: &str,
+        ablation: &str,
+        seed: u64,
+        extra: &[(&str, &str)],
+        config_json: &str,
+    ) {
         let dir = runs.join(folder);
         std::fs::create_dir_all(&dir).unwrap();
         let meta = RunMeta {
@@ -124,11 +136,14 @@ mod fixtures {
             start_time_unix_ns: 1_700_000_000_000_000_000,
             backend: "flex".into(),
             threads: 1,
-            extra: BTreeMap::new(),
+            extra: extra
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+                .collect(),
         };
         let config = BTreeMap::from([("epochs".to_owned(), EPOCHS.to_string())]);
-        let mut w = RunLogWriter::create(&dir.join("run.mcap"), &meta, r#"{"epochs": 3}"#, &config)
-            .unwrap();
+        let mut w =
+            RunLogWriter::create(&dir.join("run.mcap"), &meta, config_json, &config).unwrap();
         let train = BTreeMap::from([("pants".to_owned(), 6), ("towel".to_owned(), 2)]);
         if ablation == "ad" {
             w.log_class_counts(&ClassCounts {
@@ -469,6 +484,96 @@ fn errors_name_the_path_and_exit_non_zero() {
     );
 }
 
+#[test]
+fn claims_files_hold_the_tests_of_the_logged_numbers() {
+    let (_runs, out) = report_of_fixture();
+    let rows = read_csv(&out.join("claims.csv"));
+    // Tests: (a) 1, (b) 2, (c) 3, (d) one per ablation that ran: 4.
+    let claims: Vec<&str> = rows.iter().map(|r| r["claim"].as_str()).collect();
+    assert_eq!(claims, ["a", "b", "b", "c", "c", "c", "d", "d", "d", "d"]);
+    // (a) bridge (index 2, seed 1): cls_loc 0.9 - 0.2 - 0.3 + 0.03 = 0.43; base seeds 1, 2:
+    // 0.63, 0.66 -> mean 0.645, sd 0.02121. d = -0.215. Two validation images:
+    // σ² = 0.00045/2 + 0.43*0.57/2 + 0.645*0.355/2 = 0.2372625, σ = 0.48710 -> 2σ 97.4
+    // points > 21.5: within noise.
+    let a = &rows[0];
+    assert_eq!(a["a"], "bridge");
+    assert_close(&a["a_mean"], 43.0);
+    assert_eq!(a["a_sd"], "");
+    assert_close(&a["b_mean"], 64.5);
+    assert_close(&a["b_sd"], 2.121);
+    assert_close(&a["difference"], -21.5);
+    assert_close(&a["sigma"], 48.710);
+    assert_eq!(a["test_verdict"], "within noise");
+    // (b) duplicates: sc has one seed -> no seed spread -> not testable.
+    assert_eq!(rows[2]["measure"], "duplicates_per_image");
+    // sc (index 1, seed 1): 1.0 - 0.2 + 0.1 = 0.9 duplicates per image.
+    assert_close(&rows[2]["a_mean"], 0.9);
+    assert_eq!(rows[2]["test_verdict"], "not testable");
+    let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
+    assert!(md.contains("| (a) the bridge lowers"), "{md}");
+    assert!(md.contains("How the verdicts are reached"));
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    assert!(index.contains("## Claims of the paper"));
+}
+
+#[test]
+fn unseen_runs_ceiling_and_departures_reach_the_report() {
+    let runs = runs_dir();
+    write_run_with(
+        runs.path(),
+        "base-unseen-s1",
+        "base",
+        1,
+        &[("split", "unseen-garments")],
+        r#"{"epochs": 3, "departures_from_paper": ["detector on conv3_x (stride 8)", "128 px"]}"#,
+    );
+    std::fs::write(
+        runs.path().join("ceiling.json"),
+        r#"{"ceilings": [{"profile": "quick", "image_size_px": 128, "grid": 14,
+            "stride_px": 8.65, "box_px": 14.86, "detector_map": "conv3", "images": 300,
+            "map_11pt": 0.97, "map_all": 0.98, "classification_error": 0.0,
+            "cls_loc_error": 0.0}]}"#,
+    )
+    .unwrap();
+    let out = runs.path().join("report");
+    assert_success(&generate_into(runs.path(), &out, &[]));
+    // Table 1 still averages the two ordinary base seeds only.
+    let rows = read_csv(&out.join("table1.csv"));
+    assert_eq!(rows[0]["runs"], "2");
+    assert_eq!(rows[0]["cls_loc_error_pct"], "64.500");
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    // Unseen base seed 1, epoch 3: classification 0.2/3 + 0.01 = 7.7 %, cls_loc 63.0 %,
+    // mAP 0.01 + 0.3 = 31.0 %, duplicates 1.0 + 0.1 = 1.10.
+    assert!(
+        index.contains("## Unseen garments (our extension)"),
+        "{index}"
+    );
+    assert!(
+        index.contains("| GarmNet | 1 | 2 | 7.7 | 63.0 | 31.0 | 1.10 |"),
+        "{index}"
+    );
+    assert!(index.contains(
+        "From the `departures_from_paper` list of the configuration of run `base-unseen-s1`:\n\n\
+         - detector on conv3_x (stride 8)\n- 128 px\n"
+    ));
+    assert!(
+        index.contains("| quick | 128 | 14 x 14 | 8.65 | 14.86 | `conv3` | 300 | 97.0 | 98.0 |")
+    );
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("<code>base-unseen-s1</code>"));
+
+    // A malformed ceiling file stops the report, naming the file.
+    std::fs::write(runs.path().join("ceiling.json"), r#"{"ceilings": [{}]}"#).unwrap();
+    let failed = generate_into(runs.path(), &runs.path().join("report-2"), &[]);
+    assert!(!failed.status.success());
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(
+        stderr.contains("malformed detector ceiling file"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("ceiling.json"), "{stderr}");
+}
+
 /// The committed quick reproduction (`runs/quick/`): its report must be exactly what the
 /// report code makes of its logs, so that a change to either is noticed.
 #[test]
@@ -481,9 +586,14 @@ fn committed_quick_report_is_up_to_date() {
         committed.display()
     );
     let (summaries, warnings) = garm_report::load_runs(&runs).unwrap();
-    let report =
-        garm_report::build_report(&summaries, warnings, &garm_report::ReportOptions::default())
-            .unwrap();
+    let ceiling = garm_report::Ceilings::load(&runs).unwrap();
+    let report = garm_report::build_report(
+        &summaries,
+        ceiling.as_ref(),
+        warnings,
+        &garm_report::ReportOptions::default(),
+    )
+    .unwrap();
     for (name, bytes) in &report.files {
         let on_disk = std::fs::read(committed.join(name)).unwrap_or_default();
         assert!(
