@@ -86,7 +86,7 @@ impl TextTable {
 pub fn inline_html(text: &str) -> String {
     let parts: Vec<&str> = text.split('`').collect();
     // An odd number of backticks leaves the last one unpaired: its part is plain text.
-    let paired = if parts.len() % 2 == 0 {
+    let paired = if parts.len().is_multiple_of(2) {
         parts.len() - 2
     } else {
         parts.len() - 1
