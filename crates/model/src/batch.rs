@@ -17,7 +17,8 @@ use crate::anchors::AnchorGrid;
 use crate::input::push_chw;
 use crate::targets::{AnchorLabel, InputLandmark, assign};
 
-/// Background anchors kept in the classification mask per image (the paper: 10).
+/// Background anchors kept in the classification mask per image in the paper (the
+/// training config's `background_per_image`).
 pub const BACKGROUND_PER_IMAGE: usize = 10;
 
 /// One training or validation sample in the network input frame.
@@ -46,6 +47,8 @@ pub struct BatchLayout {
     pub n_garments: usize,
     /// Build the spatial-constraint targets.
     pub spatial_constraint: bool,
+    /// Background anchors drawn into the classification mask per image.
+    pub background_per_image: usize,
 }
 
 /// A batch on the device.
@@ -104,7 +107,7 @@ pub fn build_batch(
 
     for (i, (sample, rng)) in samples.iter().zip(rngs.iter_mut()).enumerate() {
         push_chw(&sample.image, size, &mut images);
-        let t = assign(&layout.grid, &sample.landmarks, BACKGROUND_PER_IMAGE, rng);
+        let t = assign(&layout.grid, &sample.landmarks, layout.background_per_image, rng);
         let mut per_class = vec![0usize; c];
         for cell in 0..cells {
             onehot[(i * c + t.class_ids[cell] as usize) * cells + cell] = 1.0;

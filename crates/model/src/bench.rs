@@ -104,6 +104,7 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
         n_landmarks: options.model.n_landmarks,
         n_garments: options.model.n_garments,
         spatial_constraint: options.model.spatial_constraint,
+        background_per_image: crate::batch::BACKGROUND_PER_IMAGE,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let samples = random_samples(options.batch, &grid, &mut rng);

@@ -163,6 +163,7 @@ fn a_few_steps_reduce_the_loss() {
         n_landmarks: 27,
         n_garments: 9,
         spatial_constraint: false,
+        background_per_image: garm_model::batch::BACKGROUND_PER_IMAGE,
     };
     // The same batch (same background draw) every step: the loss must go down.
     let mut losses = Vec::new();

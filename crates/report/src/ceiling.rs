@@ -47,6 +47,10 @@ pub struct Ceiling {
     pub classification_error: f64,
     /// Classification + localization error, fraction in [0, 1].
     pub cls_loc_error: f64,
+    /// Duplicate landmarks per image (a second positive anchor of one landmark decodes to a
+    /// second prediction of its class); absent in older files.
+    #[serde(default)]
+    pub duplicates_per_image: Option<f64>,
 }
 
 impl Ceilings {
@@ -73,6 +77,14 @@ impl Ceilings {
             {
                 return Err(bad(format!(
                     "ceiling {i} ({}): {name} {v} is not a fraction in [0, 1]",
+                    c.profile
+                )));
+            }
+            if let Some(d) = c.duplicates_per_image
+                && !(d.is_finite() && d >= 0.0)
+            {
+                return Err(bad(format!(
+                    "ceiling {i} ({}): duplicates_per_image {d} is not a non-negative number",
                     c.profile
                 )));
             }
@@ -112,6 +124,7 @@ impl Ceilings {
             "mAP all-point (%)",
             "classif. error (%)",
             "classif.+local. error (%)",
+            "duplicates per image",
         ];
         let mut align = vec![Align::Right; header.len()];
         align[0] = Align::Left;
@@ -135,6 +148,8 @@ impl Ceilings {
                         pct1(c.map_all),
                         pct1(c.classification_error),
                         pct1(c.cls_loc_error),
+                        c.duplicates_per_image
+                            .map_or_else(|| "-".to_owned(), |d| format!("{d:.2}")),
                     ]
                 })
                 .collect(),
@@ -146,8 +161,9 @@ impl Ceilings {
 pub const CEILING_NOTE: &str = "Detector ceiling (from `ceiling.json` in the runs folder): \
 the scores of the ground-truth targets themselves, encoded on the landmark grid and decoded \
 as predictions, so the best any model can reach with that grid, stride and landmark box. \
-A ceiling below 100 % means some landmarks cannot be represented (two of one class in one \
-cell, or a decoded point too far from its ground truth for the box IoU).";
+A ceiling below 100 % means some landmarks cannot be represented (their anchors all went to \
+closer landmarks) or get a duplicate (a second anchor above the positive IoU), which counts \
+as a false positive.";
 
 #[cfg(test)]
 mod tests {
@@ -174,9 +190,14 @@ mod tests {
             t.rows[0],
             [
                 "quick", "128", "14 x 14", "8.65", "14.86", "`conv3`", "300", "97.0", "98.0",
-                "0.0", "0.0"
+                "0.0", "0.0", "-"
             ]
         );
+        // `garm ceiling` also writes the duplicates per image; negative is refused.
+        let with = ONE.replace("\"cls_loc_error\": 0.0", "\"cls_loc_error\": 0.0, \"duplicates_per_image\": 0.25");
+        let c = Ceilings::from_json_str(&with, Path::new("ceiling.json")).unwrap();
+        assert_eq!(c.text_table().rows[0][11], "0.25");
+        assert!(err(&with.replace("0.25", "-1.0")).contains("duplicates_per_image -1"));
     }
 
     #[test]

@@ -171,6 +171,10 @@ pub struct TrainConfig {
     /// Optional torchvision ResNet state dict for the trunk (`.pth` or `.safetensors`).
     #[config(default = "None")]
     pub pretrained: Option<String>,
+    /// Background anchors drawn into the landmark classification loss per image, besides
+    /// every positive anchor (the paper: 10).
+    #[config(default = 10)]
+    pub background_per_image: usize,
     /// Minimum landmark probability kept at decoding (the paper: 0.5).
     #[config(default = 0.5)]
     pub score_threshold: f32,

@@ -282,6 +282,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         n_landmarks: config.model.n_landmarks,
         n_garments: config.model.n_garments,
         spatial_constraint: config.model.spatial_constraint,
+        background_per_image: config.background_per_image,
     };
     let decode_options = DecodeOptions {
         spatial_constraint: config.model.spatial_constraint,
