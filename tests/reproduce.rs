@@ -110,8 +110,29 @@ fn tiny_reproduction_end_to_end() {
     assert!(plots >= 6, "only {plots} PNG plots in {}", report.display());
     assert!(read(&report.join("index.html")).contains("data:image/png;base64,"));
 
+    // The detector ceiling of the profile and of the paper's, for the appendix.
+    let ceiling = read(&out.join("ceiling.json"));
+    assert!(
+        ceiling.contains("\"profile\": \"tiny\"") && ceiling.contains("\"profile\": \"paper\""),
+        "{ceiling}"
+    );
+    assert!(read(&report.join("appendix.md")).contains("Detector ceiling"));
+
     // A second run finds every stage up to date and leaves the logs as they were.
     let before = std::fs::read(out.join("base-s0/run.mcap")).unwrap();
     reproduce(&ctx).unwrap();
     assert_eq!(std::fs::read(out.join("base-s0/run.mcap")).unwrap(), before);
+
+    // Training two runs at a time (one thread each, quiet, logs beside the runs) changes no
+    // result: every run's metrics of every epoch equal the sequential run's.
+    let parallel = tmp.path().join("tiny-jobs");
+    let mut p = pipeline(&parallel);
+    p.jobs = Some(2);
+    reproduce(&context(&p).unwrap()).unwrap();
+    for ablation in ["base", "sc", "bridge", "ad"] {
+        let one = RunLog::read(&out.join(format!("{ablation}-s0/run.mcap"))).unwrap();
+        let two = RunLog::read(&parallel.join(format!("{ablation}-s0/run.mcap"))).unwrap();
+        assert_eq!(one.val_metrics, two.val_metrics, "{ablation}");
+        assert!(parallel.join(format!("{ablation}-s0.train.log")).exists());
+    }
 }

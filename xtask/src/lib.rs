@@ -423,7 +423,11 @@ fn run_train_jobs(ctx: &Ctx, jobs: Vec<TrainJob>) -> Result<()> {
             let t = Instant::now();
             println!("== {}", job.stage);
             exec(ctx, "garm", &job.args)?;
-            println!("== {}: done in {:.1} s", job.stage, t.elapsed().as_secs_f64());
+            println!(
+                "== {}: done in {:.1} s",
+                job.stage,
+                t.elapsed().as_secs_f64()
+            );
         }
         return Ok(());
     }
@@ -445,7 +449,11 @@ fn run_train_jobs(ctx: &Ctx, jobs: Vec<TrainJob>) -> Result<()> {
                     let mut args = vec!["--threads".to_string(), threads.to_string()];
                     args.extend(job.args.iter().cloned());
                     args.push("--quiet".into());
-                    println!("== {} ({threads} threads, log {})", job.stage, log_path.display());
+                    println!(
+                        "== {} ({threads} threads, log {})",
+                        job.stage,
+                        log_path.display()
+                    );
                     let t = Instant::now();
                     let result = std::fs::File::create(&log_path)
                         .with_context(|| format!("cannot create {}", log_path.display()))

@@ -107,7 +107,12 @@ pub fn build_batch(
 
     for (i, (sample, rng)) in samples.iter().zip(rngs.iter_mut()).enumerate() {
         push_chw(&sample.image, size, &mut images);
-        let t = assign(&layout.grid, &sample.landmarks, layout.background_per_image, rng);
+        let t = assign(
+            &layout.grid,
+            &sample.landmarks,
+            layout.background_per_image,
+            rng,
+        );
         let mut per_class = vec![0usize; c];
         for cell in 0..cells {
             onehot[(i * c + t.class_ids[cell] as usize) * cells + cell] = 1.0;

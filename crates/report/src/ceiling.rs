@@ -194,7 +194,10 @@ mod tests {
             ]
         );
         // `garm ceiling` also writes the duplicates per image; negative is refused.
-        let with = ONE.replace("\"cls_loc_error\": 0.0", "\"cls_loc_error\": 0.0, \"duplicates_per_image\": 0.25");
+        let with = ONE.replace(
+            "\"cls_loc_error\": 0.0",
+            "\"cls_loc_error\": 0.0, \"duplicates_per_image\": 0.25",
+        );
         let c = Ceilings::from_json_str(&with, Path::new("ceiling.json")).unwrap();
         assert_eq!(c.text_table().rows[0][11], "0.25");
         assert!(err(&with.replace("0.25", "-1.0")).contains("duplicates_per_image -1"));
