@@ -30,6 +30,7 @@ fn pipeline(out: &Path) -> Pipeline {
         seeds: Some(1),
         pretrained: None,
         jobs: None,
+        backend: "cpu".into(),
         force: false,
         bin_dir: Some(bin_dir()),
     }

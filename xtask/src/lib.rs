@@ -42,6 +42,10 @@ pub struct Pipeline {
     /// `.safetensors`; for `--profile paper`, torchvision's ImageNet `resnet50` weights).
     #[arg(long)]
     pub pretrained: Option<PathBuf>,
+    /// Compute backend of the training runs (`garm --backend`): cpu, or wgpu/cuda with
+    /// binaries built with that feature (pass them with --bin-dir).
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
     /// Training runs at a time (default: the pipeline config's `jobs`, else 1); each gets
     /// cores / jobs threads. Results do not depend on it, only the wall time.
     #[arg(long)]
@@ -66,6 +70,7 @@ pub struct Ctx {
     seeds: u64,
     pretrained: Option<PathBuf>,
     jobs: usize,
+    backend: String,
     force: bool,
 }
 
@@ -137,6 +142,7 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         seeds,
         pretrained: p.pretrained.as_ref().map(|f| root_relative(f)),
         jobs,
+        backend: p.backend.clone(),
         force: p.force,
     })
 }
@@ -370,6 +376,8 @@ pub fn train(ctx: &Ctx) -> Result<()> {
             ];
             let stage = format!("train-{ablation}-s{seed}");
             let mut args = vec![
+                "--backend".into(),
+                ctx.backend.clone(),
                 "train".into(),
                 "--data".into(),
                 s(&data),
