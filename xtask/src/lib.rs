@@ -74,7 +74,10 @@ pub struct Ctx {
     force: bool,
 }
 
-const ABLATIONS: [&str; 4] = ["base", "sc", "bridge", "ad"];
+/// The ablations in the order they are trained: `ad`, whose augmented set is about three
+/// times the others', first, so that with `--jobs 2` it runs beside the other three
+/// instead of alone at the end (longest job first).
+const ABLATIONS: [&str; 4] = ["ad", "base", "sc", "bridge"];
 
 /// The workspace folder (the parent of this crate).
 pub fn workspace_root() -> PathBuf {

@@ -21,7 +21,8 @@ use crate::anchors::AnchorGrid;
 use crate::batch::InputSample;
 use crate::config::GarmNetConfig;
 use crate::decode::{LandmarkPrediction, Prediction};
-use crate::targets::{AnchorLabel, InputLandmark, assign};
+use crate::targets::{AnchorLabel, assign};
+use crate::train::data::with_image;
 use crate::train::validate::score;
 
 /// The ceiling of one configuration on one split, as `ceiling.json` stores it (the report
@@ -50,8 +51,8 @@ pub struct Ceiling {
     pub classification_error: f64,
     /// Classification + localization error, a fraction (0 by construction).
     pub cls_loc_error: f64,
-    /// Duplicate landmarks per image: targets give some when two anchors are positive for
-    /// one landmark.
+    /// Duplicate landmarks per image (`garm-eval`'s measure): targets give some when two
+    /// anchors are positive for one landmark.
     pub duplicates_per_image: f64,
 }
 
@@ -113,23 +114,7 @@ pub fn landmark_samples(
     Ok(bundle
         .samples_in(split)?
         .into_iter()
-        .map(|r| {
-            let (points, box_px) = r.to_image_frame(size, size);
-            InputSample {
-                id: r.id.clone(),
-                image: RgbImage::new(0, 0),
-                landmarks: points
-                    .iter()
-                    .map(|p| InputLandmark {
-                        class_id: p.landmark_id,
-                        x_px: p.x_px,
-                        y_px: p.y_px,
-                    })
-                    .collect(),
-                garment_id: r.garment_id,
-                box_px,
-            }
-        })
+        .map(|r| with_image(r, size, RgbImage::new(0, 0)))
         .collect())
 }
 
@@ -155,33 +140,14 @@ pub fn ceiling(
         map_all: m.map_all.unwrap_or(0.0),
         classification_error: m.classification_error,
         cls_loc_error: m.cls_loc_error,
-        duplicates_per_image: duplicates_per_image(&target_predictions(&grid, samples), samples),
+        duplicates_per_image: m.duplicates_per_image,
     }))
-}
-
-/// Predicted landmarks beyond `max(1, ground-truth count)` of their class in their image,
-/// per image (the measure `garm-eval` reports as `duplicates_per_image`).
-fn duplicates_per_image(predictions: &[Prediction], samples: &[InputSample]) -> f64 {
-    let mut excess = 0usize;
-    for (p, s) in predictions.iter().zip(samples) {
-        let mut counts = std::collections::BTreeMap::<usize, (usize, usize)>::new();
-        for l in &p.landmarks {
-            counts.entry(l.class_id).or_default().0 += 1;
-        }
-        for l in &s.landmarks {
-            counts.entry(l.class_id).or_default().1 += 1;
-        }
-        excess += counts
-            .values()
-            .map(|&(pred, gt)| pred.saturating_sub(gt.max(1)))
-            .sum::<usize>();
-    }
-    excess as f64 / samples.len().max(1) as f64
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::targets::InputLandmark;
 
     fn sample(landmarks: &[(usize, f32, f32)]) -> InputSample {
         InputSample {
@@ -212,10 +178,24 @@ mod tests {
         assert_eq!(m.map_11pt, Some(1.0));
         assert_eq!(m.classification_error, 0.0);
         assert_eq!(m.cls_loc_error, 0.0);
-        assert_eq!(
-            duplicates_per_image(&target_predictions(&grid, &s), &s),
-            0.0
-        );
+        assert_eq!(m.duplicates, 0);
+    }
+
+    #[test]
+    fn a_fine_grid_with_a_large_box_duplicates_a_landmark() {
+        // 128 px on the stride-8 map with a 26-px box: G = 14, stride (128 - 26) / 13 =
+        // 7.846, anchor centres 13 + 7.846 j. A landmark half-way between cells (0, 0) and
+        // (0, 1), at x = 13 + 3.923: both anchors overlap its box by 22.08 x 26 = 574,
+        // union 1352 - 574 = 778, IoU 0.738 >= 0.7, so both are positive and decode to the
+        // same exact point: one true positive (AP 1) and one duplicate.
+        let grid = AnchorGrid::new(128, 8, 26.0).unwrap();
+        let x = 13.0 + grid.stride_px / 2.0;
+        let s = [sample(&[(3, x, 13.0)])];
+        assert_eq!(target_predictions(&grid, &s)[0].landmarks.len(), 2);
+        let m = ceiling_metrics(&grid, &s).unwrap();
+        assert_eq!(m.map_11pt, Some(1.0));
+        assert_eq!(m.duplicates, 1);
+        assert_eq!(m.duplicates_per_image, 1.0);
     }
 
     #[test]

@@ -44,8 +44,14 @@ pub fn to_input(
 ) -> Result<InputSample, garm_data::DataError> {
     let image = bundle.load_image(record)?;
     let image: RgbImage = resize_to(&image, size).into_owned();
+    Ok(with_image(record, size, image))
+}
+
+/// The sample of `record` in the `size x size` input frame with the given pixels (the
+/// landmarks and box come from the record, the image is taken as it is).
+pub fn with_image(record: &SampleRecord, size: u32, image: RgbImage) -> InputSample {
     let (points, box_px) = record.to_image_frame(size, size);
-    Ok(InputSample {
+    InputSample {
         id: record.id.clone(),
         image,
         landmarks: points
@@ -58,7 +64,7 @@ pub fn to_input(
             .collect(),
         garment_id: record.garment_id,
         box_px,
-    })
+    }
 }
 
 /// Loads every sample of `split`, in bundle (id) order.
