@@ -1,0 +1,22 @@
+//! Safe outputs and untrusted inputs for every garm binary.
+//!
+//! The house rules this crate enforces in one place:
+//!
+//! - **Nothing overwritten without `--force`** ([`check_output`]), and never an
+//!   input (an output that overlaps an input is refused even with `force`).
+//! - **No partial outputs**: a command writes into a [`Staged`] temporary sibling
+//!   of its output and renames it into place only when complete; the temporary
+//!   path is removed on error (drop) and on Ctrl-C ([`interrupt::install`]).
+//! - **Disk space checked first** where the output size follows from the
+//!   arguments ([`space::ensure_free`]).
+//! - **Images by content, not by extension** ([`sniff::ImageFormat::sniff`]).
+
+pub mod error;
+pub mod interrupt;
+pub mod sniff;
+pub mod space;
+pub mod staged;
+
+pub use error::IoError;
+pub use sniff::ImageFormat;
+pub use staged::{Staged, check_output};
