@@ -39,6 +39,23 @@ pub struct BenchOptions {
     pub infer_iters: usize,
 }
 
+/// The training config a benchmark of `model` at `batch` amounts to (Adadelta 1.0, the
+/// paper's loss weights), so that [`crate::train::TrainConfig::check`] applies the same
+/// ranges to `garm bench --size/--width/--batch` as to a config file.
+pub fn as_train_config(model: &GarmNetConfig, batch: usize) -> crate::train::TrainConfig {
+    crate::train::TrainConfig::new(
+        model.clone(),
+        batch,
+        1,
+        crate::train::OptimizerConfig::Adadelta {
+            learning_rate: 1.0,
+            rho: 0.95,
+            epsilon: 1e-6,
+        },
+        LossWeights::new(),
+    )
+}
+
 /// Parameters that training updates: everything but the batch-norm running statistics
 /// (which burn's `num_params` also counts), so the figure compares with PyTorch's
 /// `sum(p.numel() for p in m.parameters())`.

@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use garm_eval::EvalSet;
 mod runs;
 
+use garm_io::Staged;
 use garm_model::backend;
 use garm_model::bench::{BenchOptions, bench_infer, bench_train};
 use garm_model::predict::{Predictor, read_image};
@@ -30,9 +31,9 @@ struct Cli {
     /// Compute backend: cpu (burn flex), cuda or wgpu (when built with that feature).
     #[arg(long, global = true, default_value = "cpu")]
     backend: String,
-    /// CPU threads (default: all cores, or RAYON_NUM_THREADS).
-    #[arg(long, global = true)]
-    threads: Option<usize>,
+    /// CPU threads, 1 to 1024 (default: all cores, or RAYON_NUM_THREADS).
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    threads: Option<u16>,
     #[command(subcommand)]
     command: Command,
 }
@@ -48,10 +49,14 @@ enum Command {
         /// Which ablation of the paper to train.
         #[arg(long, value_enum)]
         ablation: Ablation,
-        /// Training configuration (JSON, e.g. configs/quick.json).
+        /// Training configuration (JSON, e.g. configs/quick.json); every field's allowed
+        /// range is in configs/README.md, and an out-of-range value is refused before
+        /// anything is written.
         #[arg(long)]
         config: PathBuf,
-        /// Run folder (refused if it exists, unless --resume).
+        /// Run folder (refused if it exists, unless --resume). It is created only once the
+        /// run can start, and removed again if the run fails or is interrupted before its
+        /// first epoch ends.
         #[arg(long)]
         out: PathBuf,
         /// Override the config's seed.
@@ -62,12 +67,14 @@ enum Command {
         /// config's `pretrained`, and the run's saved config records it.
         #[arg(long)]
         pretrained: Option<PathBuf>,
-        /// Continue the run in --out from its last checkpoint.
+        /// Continue the run in --out from its last checkpoint; refused unless the config
+        /// (seed and pretrained weights included), the ablation and the data are those the
+        /// run was started with.
         #[arg(long)]
         resume: bool,
-        /// Stop after this many epochs (the run can be resumed later).
-        #[arg(long)]
-        stop_after: Option<usize>,
+        /// Stop after this many epochs, at least 1 (the run can be resumed later).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        stop_after: Option<u32>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -77,15 +84,21 @@ enum Command {
         /// Trained run folder.
         #[arg(long)]
         run: PathBuf,
-        /// Images (PNG or JPEG).
+        /// Images, PNG or JPEG (recognised by their content, not their name). Each
+        /// prediction's id is the file stem; images whose stems collide get their path
+        /// instead (`a/img.png`, `b/img.png` -> `a_img`, `b_img`).
         #[arg(required = true)]
         images: Vec<PathBuf>,
         /// Write predictions here (garm-eval JSON) instead of stdout.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Write one overlay PNG per image into this folder.
+        /// Write one overlay PNG per image (`ID.png`) into this new folder; it appears only
+        /// when every image has been predicted.
         #[arg(long)]
         overlay: Option<PathBuf>,
+        /// Replace an existing --out file or --overlay folder.
+        #[arg(long)]
+        force: bool,
     },
     /// Write the ground truth and the predictions of a bundle split as garm-eval JSON
     /// (paper frame: 224 x 224 pixels).
@@ -102,10 +115,10 @@ enum Command {
         /// Ground-truth output file.
         #[arg(long)]
         gt: PathBuf,
-        /// Predictions output file.
+        /// Predictions output file (must differ from --gt).
         #[arg(long)]
         pred: PathBuf,
-        /// Overwrite existing output files.
+        /// Overwrite existing output files (both are checked before either is written).
         #[arg(long)]
         force: bool,
     },
@@ -143,21 +156,21 @@ enum Command {
         /// Trunk: resnet18, resnet34, resnet50.
         #[arg(long, default_value = "resnet50")]
         trunk: String,
-        /// Base width of the trunk (64 in torchvision).
-        #[arg(long, default_value_t = 64)]
-        width: usize,
-        /// Input side in pixels.
-        #[arg(long, default_value_t = 224)]
-        size: usize,
-        /// Batch size.
-        #[arg(long, default_value_t = 30)]
-        batch: usize,
-        /// Timed training steps.
-        #[arg(long, default_value_t = 3)]
-        steps: usize,
-        /// Timed batch-1 forward passes.
-        #[arg(long, default_value_t = 10)]
-        iters: usize,
+        /// Base width of the trunk, 1 to 1024 (64 in torchvision).
+        #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u16).range(1..=1024))]
+        width: u16,
+        /// Input side in pixels: a multiple of 16 from 64 to 2048.
+        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u16).range(64..=2048))]
+        size: u16,
+        /// Batch size, 2 to 4096 (batch norm needs two samples to train).
+        #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(2..=4096))]
+        batch: u16,
+        /// Timed training steps, 1 to 10000.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=10000))]
+        steps: u16,
+        /// Timed batch-1 forward passes, 1 to 10000.
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=10000))]
+        iters: u16,
         /// GarmNet-B (the bridge), as the PyTorch reference.
         #[arg(long)]
         bridge: bool,
@@ -192,6 +205,9 @@ enum RunsCommand {
         /// Output file (default: FILE with .recovered.mcap).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace an existing output file (never the input).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -208,6 +224,8 @@ enum BenchWhat {
 }
 
 fn main() {
+    // First, before any thread exists: Ctrl-C then removes staged outputs (garm-io).
+    garm_io::interrupt::install();
     restore_default_sigpipe();
     if let Some(mb) = std::env::var("GARM_ALLOC_CACHE_MB")
         .ok()
@@ -224,17 +242,55 @@ fn main() {
     }
 }
 
-fn write_new(path: &Path, text: &str, force: bool) -> Result<()> {
-    if path.exists() && !force {
-        bail!("refusing to overwrite {} (pass --force)", path.display());
+/// Stages `text` for `path` (refused if it exists without `force`); the caller commits
+/// it once every output of the command is ready.
+fn stage_text(path: &Path, text: &str, force: bool, inputs: &[&Path]) -> Result<Staged> {
+    let staged = Staged::file(path, force, inputs)?;
+    std::fs::write(staged.path(), text)
+        .with_context(|| format!("cannot write {}", staged.path().display()))?;
+    Ok(staged)
+}
+
+/// Prediction ids: the file stem, or for stems that collide the path without its
+/// extension, separators as `_` (and a `-N` suffix if even those collide).
+fn image_ids(images: &[PathBuf]) -> Vec<String> {
+    let stem = |p: &Path| {
+        p.file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| p.display().to_string())
+    };
+    let stems: Vec<String> = images.iter().map(|p| stem(p)).collect();
+    let mut ids: Vec<String> = images
+        .iter()
+        .zip(&stems)
+        .map(|(path, s)| {
+            if stems.iter().filter(|t| *t == s).count() == 1 {
+                return s.clone();
+            }
+            let no_ext = path.with_extension("");
+            no_ext
+                .components()
+                .filter_map(|c| match c {
+                    std::path::Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+                    _ => None,
+                })
+                .collect::<Vec<_>>()
+                .join("_")
+        })
+        .collect();
+    let snapshot = ids.clone();
+    for (i, id) in ids.iter_mut().enumerate() {
+        if snapshot.iter().filter(|t| *t == id).count() > 1 {
+            *id = format!("{id}-{}", i + 1);
+        }
     }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    ids
 }
 
 fn run(cli: Cli) -> Result<()> {
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
+            .num_threads(n as usize)
             .build_global()
             .context("cannot set the thread count")?;
     }
@@ -267,7 +323,7 @@ fn run(cli: Cli) -> Result<()> {
                 config: cfg,
                 out: out.clone(),
                 resume,
-                stop_after_epochs: stop_after,
+                stop_after_epochs: stop_after.map(|n| n as usize),
                 device,
                 progress: !quiet,
             })
@@ -293,33 +349,49 @@ fn run(cli: Cli) -> Result<()> {
             images,
             out,
             overlay,
+            force,
         } => {
+            let inputs: Vec<&Path> = images
+                .iter()
+                .map(PathBuf::as_path)
+                .chain([run.as_path()])
+                .collect();
+            // Both outputs are checked before the (slow) model load and the first image.
+            if let Some(path) = &out {
+                garm_io::check_output(path, force, &inputs)?;
+            }
+            let overlay_dir = match &overlay {
+                Some(dir) => Some(Staged::dir(dir, force, &inputs)?),
+                None => None,
+            };
             let predictor = Predictor::load(&run, &device)
                 .with_context(|| format!("cannot load run {}", run.display()))?;
             let mut set = EvalSet { images: Vec::new() };
-            if let Some(dir) = &overlay {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("cannot create {}", dir.display()))?;
-            }
-            for path in &images {
+            for (path, id) in images.iter().zip(image_ids(&images)) {
                 let image = read_image(path)?;
                 let p = predictor.predict(&[&image]).remove(0);
-                let id = path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| path.display().to_string());
-                if let Some(dir) = &overlay {
+                if let Some(dir) = &overlay_dir {
                     let drawn = garm_model::overlay::draw_prediction(&image, &p);
-                    let file = dir.join(format!("{id}.png"));
+                    let file = dir.path().join(format!("{id}.png"));
                     drawn
-                        .save(&file)
+                        .save_with_format(&file, image::ImageFormat::Png)
                         .with_context(|| format!("cannot write {}", file.display()))?;
                 }
                 set.images.push(prediction_record(&id, &p, 1.0));
             }
             let json = serde_json::to_string_pretty(&set)?;
-            match out {
-                Some(path) => write_new(&path, &json, true)?,
+            let staged_out = match &out {
+                Some(path) => Some(stage_text(path, &(json.clone() + "\n"), force, &inputs)?),
+                None => None,
+            };
+            if let Some(dir) = overlay_dir {
+                let dir = dir.commit()?;
+                eprintln!("{} overlays -> {}", images.len(), dir.display());
+            }
+            match staged_out {
+                Some(staged) => {
+                    staged.commit()?;
+                }
                 None => println!("{json}"),
             }
             Ok(())
@@ -332,6 +404,12 @@ fn run(cli: Cli) -> Result<()> {
             pred,
             force,
         } => {
+            if garm_io::staged::absolute(&gt) == garm_io::staged::absolute(&pred) {
+                bail!("--gt and --pred are the same file {}", gt.display());
+            }
+            let inputs = [run.as_path(), data.as_path()];
+            garm_io::check_output(&gt, force, &inputs)?;
+            garm_io::check_output(&pred, force, &inputs)?;
             let predictor = Predictor::load(&run, &device)
                 .with_context(|| format!("cannot load run {}", run.display()))?;
             let bundle = garm_data::bundle::Bundle::open(&data)?;
@@ -349,12 +427,13 @@ fn run(cli: Cli) -> Result<()> {
                 predictor.config.batch_size,
                 &device,
             );
-            write_new(
+            let gt_file = stage_text(
                 &gt,
                 &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?,
                 force,
+                &inputs,
             )?;
-            write_new(
+            let pred_file = stage_text(
                 &pred,
                 &serde_json::to_string_pretty(&prediction_set(
                     &samples,
@@ -362,7 +441,10 @@ fn run(cli: Cli) -> Result<()> {
                     size as f32,
                 ))?,
                 force,
+                &inputs,
             )?;
+            gt_file.commit()?;
+            pred_file.commit()?;
             println!(
                 "{} images -> {} and {}",
                 samples.len(),
@@ -378,11 +460,13 @@ fn run(cli: Cli) -> Result<()> {
             json,
             force,
         } => {
-            if let Some(path) = &json
-                && path.exists()
-                && !force
-            {
-                bail!("refusing to overwrite {} (pass --force)", path.display());
+            if let Some(path) = &json {
+                let inputs: Vec<&Path> = configs
+                    .iter()
+                    .map(PathBuf::as_path)
+                    .chain([data.as_path()])
+                    .collect();
+                garm_io::check_output(path, force, &inputs)?;
             }
             let bundle = garm_data::bundle::Bundle::open(&data)?;
             let split = match split {
@@ -424,19 +508,19 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(path) = json {
                 let text =
                     serde_json::to_string_pretty(&serde_json::json!({ "ceilings": ceilings }))?;
-                write_new(&path, &(text + "\n"), force)?;
+                let inputs = [data.as_path()];
+                stage_text(&path, &(text + "\n"), force, &inputs)?.commit()?;
             }
             Ok(())
         }
         Command::Runs { command } => match command {
             RunsCommand::List { dir } => runs::list(&dir),
-            RunsCommand::Recover { file, out } => {
+            RunsCommand::Recover { file, out, force } => {
                 let out = out.unwrap_or_else(|| file.with_extension("recovered.mcap"));
-                if out.exists() {
-                    bail!("refusing to overwrite {}", out.display());
-                }
-                let report = garm_runlog::recover(&file, &out)
+                let staged = Staged::file(&out, force, &[file.as_path()])?;
+                let report = garm_runlog::recover(&file, staged.path())
                     .with_context(|| format!("cannot recover {}", file.display()))?;
+                staged.commit()?;
                 println!("{report:?}");
                 println!("wrote {}", out.display());
                 Ok(())
@@ -465,17 +549,23 @@ fn run(cli: Cli) -> Result<()> {
                         .with_context(|| {
                             format!("unknown trunk {trunk} (resnet18, resnet34, resnet50)")
                         })?
-                        .with_base_width(width);
-                    GarmNetConfig::new(trunk)
-                        .with_image_size(size)
-                        .with_bridge(bridge)
+                        .with_base_width(width as usize);
+                    let model = GarmNetConfig::new(trunk)
+                        .with_image_size(size as usize)
+                        .with_bridge(bridge);
+                    // The same ranges as a training config's `model` (e.g. --size a
+                    // multiple of 16 with room for an anchor grid).
+                    garm_model::bench::as_train_config(&model, batch as usize)
+                        .check()
+                        .context("invalid benchmark model")?;
+                    model
                 }
             };
             let options = BenchOptions {
                 model: model.clone(),
-                batch,
-                steps,
-                infer_iters: iters,
+                batch: batch as usize,
+                steps: steps as usize,
+                infer_iters: iters as usize,
             };
             println!("backend={}", backend::describe(&device));
             println!("threads={}", rayon::current_num_threads());

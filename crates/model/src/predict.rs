@@ -115,9 +115,27 @@ impl Predictor {
     }
 }
 
-/// Reads an image file as RGB.
+/// Reads a PNG or JPEG file as RGB, recognised by its content (a PNG named `.jpg` is
+/// read; a text file named `.png` is refused with what it looks like).
 pub fn read_image(path: &Path) -> Result<RgbImage, PredictError> {
-    image::open(path)
+    let format = garm_io::ImageFormat::of_file(path).map_err(|e| PredictError::Image {
+        message: match &e {
+            garm_io::IoError::UnsupportedImage { found, .. } => {
+                format!("not a PNG or JPEG image ({found})")
+            }
+            other => other.to_string(),
+        },
+        path: path.to_path_buf(),
+    })?;
+    let bytes = std::fs::read(path).map_err(|e| PredictError::Image {
+        message: e.to_string(),
+        path: path.to_path_buf(),
+    })?;
+    let format = match format {
+        garm_io::ImageFormat::Png => image::ImageFormat::Png,
+        garm_io::ImageFormat::Jpeg => image::ImageFormat::Jpeg,
+    };
+    image::load_from_memory_with_format(&bytes, format)
         .map(|i| i.to_rgb8())
         .map_err(|e| PredictError::Image {
             message: e.to_string(),

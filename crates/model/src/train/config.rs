@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::GarmNetConfig;
 use crate::loss::LossWeights;
 use crate::optim::adadelta::AdadeltaConfig;
+use crate::train::limits::FieldViolation;
 
 /// The paper's ablations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -209,6 +210,14 @@ pub enum ConfigError {
         /// The cause.
         source: serde_json::Error,
     },
+    /// A field outside its allowed range.
+    #[error("invalid config: {violation} in {}", path.display())]
+    Field {
+        /// The field, its value and its range.
+        violation: FieldViolation,
+        /// The file.
+        path: std::path::PathBuf,
+    },
     /// Parsed but inconsistent.
     #[error("invalid config: {message} in {}", path.display())]
     Invalid {
@@ -243,51 +252,64 @@ impl TrainConfig {
                 path: path.to_path_buf(),
             });
         }
-        config.check().map_err(|message| ConfigError::Invalid {
-            message,
+        config.check().map_err(|violation| ConfigError::Field {
+            violation,
             path: path.to_path_buf(),
         })?;
         Ok(config)
     }
 
-    /// Consistency checks that serde cannot express.
-    pub fn check(&self) -> Result<(), String> {
+    /// Checks every field against its allowed range ([`crate::train::limits::RULES`]) and
+    /// the relations between fields that serde cannot express.
+    pub fn check(&self) -> Result<(), FieldViolation> {
+        let value = serde_json::to_value(self).expect("config serialises");
+        crate::train::limits::check_fields(&value)?;
+        let violation = |key: &str, value: String, allowed: String| FieldViolation {
+            key: key.to_string(),
+            value,
+            allowed,
+        };
         let s = self.model.image_size;
-        if !s.is_multiple_of(16) || s < 64 {
-            return Err(format!(
-                "model.image_size {s} must be a multiple of 16 and at least 64"
+        if !s.is_multiple_of(16) {
+            return Err(violation(
+                "model.image_size",
+                s.to_string(),
+                "a multiple of 16 in [64, 2048]".into(),
             ));
         }
-        if self.batch_size < 2 {
-            return Err("batch_size must be at least 2 (batch norm needs two samples)".into());
-        }
-        if self.epochs == 0 {
-            return Err("epochs must be at least 1".into());
-        }
-        if let LrSchedule::Cosine { final_fraction } = self.lr_schedule
-            && !(0.0..=1.0).contains(&final_fraction)
-        {
-            return Err(format!(
-                "lr_schedule.final_fraction {final_fraction} must be in [0, 1]"
-            ));
-        }
-        if self.log_every_steps == 0 {
-            return Err("log_every_steps must be at least 1".into());
-        }
-        if self.model.trunk.blocks.contains(&0) {
-            return Err("every trunk stage needs at least one block".into());
-        }
-        let stride = self.model.detector_stride;
-        if !crate::config::DETECTOR_STRIDES.contains(&stride) {
-            return Err(format!(
-                "model.detector_stride {stride} must be 8 (conv3_x) or 16 (conv4_x)"
+        let box_px = self.model.landmark_box_px;
+        if box_px > s as f32 {
+            return Err(violation(
+                "model.landmark_box_px",
+                box_px.to_string(),
+                format!("at most model.image_size ({s})"),
             ));
         }
         if self.model.anchor_grid().is_none() {
-            return Err(format!(
-                "model.image_size {s} with detector_stride {stride} and landmark_box_px {} \
-                 leaves no anchor grid of at least 2 x 2 cells",
-                self.model.landmark_box_px
+            return Err(violation(
+                "model.image_size",
+                s.to_string(),
+                format!(
+                    "a size that leaves an anchor grid of at least 2 x 2 cells with \
+                     detector_stride {} and landmark_box_px {box_px}",
+                    self.model.detector_stride
+                ),
+            ));
+        }
+        let l = &self.loss;
+        if [
+            l.landmark_cls,
+            l.landmark_offset,
+            l.garment_cls,
+            l.garment_box,
+        ]
+        .iter()
+        .all(|w| *w == 0.0)
+        {
+            return Err(violation(
+                "loss",
+                "0 for every term".into(),
+                "at least one weight above 0".into(),
             ));
         }
         Ok(())
@@ -400,6 +422,98 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("multiple of 16"), "{err}");
+    }
+
+    /// Values outside each rule: both sides of an integer range, the open or just-past
+    /// ends of a real interval and far beyond them, fractions and negatives for integers,
+    /// and a stride that is not offered.
+    fn hostile_values(allowed: crate::train::limits::Allowed) -> Vec<serde_json::Value> {
+        use crate::train::limits::Allowed;
+        use serde_json::json;
+        match allowed {
+            Allowed::Int { min, max } => {
+                let mut v = vec![
+                    json!(max + 1),
+                    json!(u64::MAX),
+                    json!(-1),
+                    json!(min as f64 + 0.5),
+                ];
+                if min > 0 {
+                    v.push(json!(min - 1));
+                }
+                v
+            }
+            Allowed::Real {
+                min,
+                min_open,
+                max,
+                max_open,
+            } => {
+                let mut v = vec![
+                    json!(max * 1.5 + 1.0),
+                    json!(-1e300),
+                    json!(1e300),
+                    json!("1"),
+                ];
+                v.push(json!(if min_open { min } else { min - 1e-3 }));
+                if max_open {
+                    v.push(json!(max));
+                }
+                v
+            }
+            Allowed::OneOf(_) => vec![json!(12), json!(0), json!(-8)],
+            Allowed::Any => Vec::new(),
+        }
+    }
+
+    #[test]
+    fn every_field_of_every_preset_has_a_rule_and_hostile_values_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let presets = [
+            ("tiny", TINY),
+            ("quick", include_str!("../../../../configs/quick.json")),
+            ("paper", include_str!("../../../../configs/paper.json")),
+        ];
+        for (name, text) in presets {
+            let base: serde_json::Value = serde_json::from_str(text).unwrap();
+            let parsed = TrainConfig::from_file(&write(dir.path(), text))
+                .unwrap_or_else(|e| panic!("preset {name}: {e}"));
+            parsed.check().unwrap();
+            let mut leaves = Vec::new();
+            crate::train::limits::leaves_of("", &base, &mut leaves);
+            let keys: Vec<String> = leaves.iter().map(|(k, _)| k.clone()).collect();
+            let mut refused = 0;
+            for key in &keys {
+                let rule = crate::train::limits::rule(key)
+                    .unwrap_or_else(|| panic!("{name}: `{key}` has no rule"));
+                for bad in hostile_values(rule.allowed) {
+                    let mut config = base.clone();
+                    let mut node = &mut config;
+                    for part in key.split('.') {
+                        node = match part.strip_suffix("[]") {
+                            Some(array) => &mut node[array][0],
+                            None => &mut node[part],
+                        };
+                    }
+                    *node = bad.clone();
+                    let result = TrainConfig::from_file(&write(dir.path(), &config.to_string()));
+                    let err = match result {
+                        Ok(_) => panic!("{name}: `{key}` = {bad} was accepted"),
+                        Err(e) => e,
+                    };
+                    // Type errors come from serde (with the line); range errors name the
+                    // field and its range.
+                    if let ConfigError::Field { violation, .. } = &err {
+                        assert_eq!(violation.key, *key, "{name}: {err}");
+                        assert!(err.to_string().contains("allowed:"), "{err}");
+                    } else {
+                        assert!(matches!(err, ConfigError::Parse { .. }), "{name}: {err}");
+                    }
+                    refused += 1;
+                }
+            }
+            assert!(refused > 80, "{name}: only {refused} hostile values tried");
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod data;
+pub mod limits;
 pub mod trainer;
 pub mod validate;
 

@@ -246,8 +246,14 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     let out = &options.out;
     let log_path = out.join("run.mcap");
     let resume_state = if options.resume {
-        let state = checkpoint::read_state(out)?
-            .ok_or_else(|| refused("nothing to resume: the run has no checkpoint", out))?;
+        let state = checkpoint::read_state(out)?.ok_or_else(|| {
+            refused(
+                "nothing to resume: the run has no checkpoint (it stopped before its first \
+                 epoch ended; remove the folder and start it again)",
+                out,
+            )
+        })?;
+        check_resume(out, &config, options)?;
         Some(state)
     } else {
         if out.exists() {
@@ -258,6 +264,22 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         }
         None
     };
+    if config.model.image_size as u32 > bundle.image_size_px() {
+        return Err(refused(
+            format!(
+                "model.image_size {} is larger than the bundle's images ({} px); import the \
+                 data at that size or lower model.image_size",
+                config.model.image_size,
+                bundle.image_size_px()
+            ),
+            &options.data,
+        ));
+    }
+    if let Some(path) = &config.pretrained
+        && !Path::new(path).is_file()
+    {
+        return Err(refused("pretrained weights not found", Path::new(path)));
+    }
 
     let size = config.model.image_size as u32;
     let train_samples = load_split(&bundle, Split::Train, size)?;
@@ -268,6 +290,16 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
                 "need at least 2 training and 1 validation sample, found {} and {}",
                 train_samples.len(),
                 val_samples.len()
+            ),
+            &options.data,
+        ));
+    }
+    if config.batch_size > train_samples.len() {
+        return Err(refused(
+            format!(
+                "batch_size {} is larger than the training split ({} samples)",
+                config.batch_size,
+                train_samples.len()
             ),
             &options.data,
         ));
@@ -316,6 +348,10 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             extra
         },
     };
+    // A fresh run folder is removed again (on error, panic or Ctrl-C) until its first
+    // checkpoint exists: a run that never finished an epoch can be neither resumed nor
+    // rerun under the same name, so it must not be left behind.
+    let mut fresh_run: Option<FreshRun> = None;
     let (mut writer, mut state) = match resume_state {
         Some(state) => {
             optim = checkpoint::restore(out, &mut model, optim)?;
@@ -333,6 +369,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
                 source,
                 path: out.clone(),
             })?;
+            fresh_run = Some(FreshRun::new(out));
             let path = out.join("config.json");
             std::fs::write(&path, &config_json)
                 .map_err(|source| TrainError::Io { source, path })?;
@@ -483,6 +520,9 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         state.epochs_done = epoch + 1;
         checkpoint::save(out, &model, &optim, state)?;
         writer.flush()?;
+        if let Some(run) = fresh_run.take() {
+            run.keep();
+        }
     }
     bar.finish_and_clear();
     if state.epochs_done == config.epochs {
@@ -495,4 +535,102 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         elapsed_secs: started.elapsed().as_secs_f64(),
         train_images_per_sec: images_seen as f64 / train_started.elapsed().as_secs_f64().max(1e-9),
     })
+}
+
+/// A run folder created by this invocation: removed on drop (and on Ctrl-C) unless
+/// [`FreshRun::keep`] was called once the first checkpoint exists.
+struct FreshRun {
+    path: PathBuf,
+    keep: bool,
+}
+
+impl FreshRun {
+    fn new(path: &Path) -> FreshRun {
+        garm_io::interrupt::register(path);
+        FreshRun {
+            path: path.to_path_buf(),
+            keep: false,
+        }
+    }
+
+    fn keep(mut self) {
+        self.keep = true;
+        garm_io::interrupt::unregister(&self.path);
+    }
+}
+
+impl Drop for FreshRun {
+    fn drop(&mut self) {
+        if !self.keep {
+            let _ = std::fs::remove_dir_all(&self.path);
+            garm_io::interrupt::unregister(&self.path);
+        }
+    }
+}
+
+/// `--resume` continues the run only with the configuration, ablation and data it was
+/// started with: anything else would silently mix two experiments in one log.
+fn check_resume(
+    out: &Path,
+    config: &TrainConfig,
+    options: &TrainOptions,
+) -> Result<(), TrainError> {
+    let saved_path = out.join("config.json");
+    let saved = TrainConfig::from_file(&saved_path).map_err(|e| {
+        refused(
+            format!("cannot resume: the run's config.json is unreadable ({e})"),
+            &saved_path,
+        )
+    })?;
+    let (was, now) = (saved.flatten(), config.flatten());
+    let keys: std::collections::BTreeSet<&String> = was.keys().chain(now.keys()).collect();
+    let differing: Vec<String> = keys
+        .into_iter()
+        .filter(|k| was.get(*k) != now.get(*k))
+        .map(|k| {
+            format!(
+                "{k} (run: {}, given: {})",
+                was.get(k).map_or("absent", String::as_str),
+                now.get(k).map_or("absent", String::as_str)
+            )
+        })
+        .collect();
+    if !differing.is_empty() {
+        return Err(refused(
+            format!(
+                "cannot resume with a different configuration; differing keys: {}",
+                differing.join("; ")
+            ),
+            out,
+        ));
+    }
+    let log_path = out.join("run.mcap");
+    let log = garm_runlog::RunLog::read(&log_path)?;
+    let meta = log.run_meta()?;
+    if meta.ablation != options.ablation.id() {
+        return Err(refused(
+            format!(
+                "cannot resume: the run trains ablation `{}`, not `{}`",
+                meta.ablation,
+                options.ablation.id()
+            ),
+            out,
+        ));
+    }
+    if let Some(data) = meta.extra.get("data") {
+        let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => a == b,
+        };
+        if !same(Path::new(data), &options.data) {
+            return Err(refused(
+                format!(
+                    "cannot resume: the run trains on {data}, not on {}",
+                    options.data.display()
+                ),
+                out,
+            ));
+        }
+    }
+    Ok(())
 }

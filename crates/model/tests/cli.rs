@@ -1,0 +1,463 @@
+//! The `garm` binary against hostile input: out-of-range configs and flags, existing
+//! outputs, images that are not what their names say, interrupted and mismatched runs.
+//! Every refusal must exit non-zero with a message and leave the output path untouched.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use garm_model::train::limits::{Allowed, RULES, leaves_of};
+
+use crate::common::tiny_bundle;
+
+fn garm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garm"))
+        .args(["--threads", "1"])
+        .args(args)
+        .output()
+        .expect("garm runs")
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn tiny_text() -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.json");
+    std::fs::read_to_string(path).unwrap()
+}
+
+/// Sets the leaf `key` (dotted; `[]` = the first element) of a JSON config to `value`.
+fn set_key(config: &mut serde_json::Value, key: &str, value: serde_json::Value) {
+    let mut node = config;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (i, part) in parts.iter().enumerate() {
+        let last = i + 1 == parts.len();
+        if let Some(name) = part.strip_suffix("[]") {
+            node = &mut node[name][0];
+        } else {
+            node = &mut node[*part];
+        }
+        if last {
+            *node = value.clone();
+            return;
+        }
+    }
+}
+
+/// One value just outside each rule's range (integers one past an end, reals at an
+/// open end or past a closed one, a stride that is not offered).
+fn out_of_range(allowed: Allowed) -> Option<serde_json::Value> {
+    match allowed {
+        Allowed::Int { min, max } => Some(if min > 0 {
+            serde_json::json!(min - 1)
+        } else {
+            serde_json::json!(max + 1)
+        }),
+        Allowed::Real {
+            min, min_open: _, ..
+        } => Some(serde_json::json!(if min == 0.0 { -0.5 } else { min * 2.0 })),
+        Allowed::OneOf(_) => Some(serde_json::json!(12)),
+        Allowed::Any => None,
+    }
+}
+
+#[test]
+fn every_out_of_range_config_field_is_refused_before_the_run_folder_exists() {
+    let dir = tempfile::tempdir().unwrap();
+    let base: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
+    let mut leaves = Vec::new();
+    leaves_of("", &base, &mut leaves);
+    let keys: Vec<String> = leaves.iter().map(|(k, _)| k.clone()).collect();
+    let mut tried = 0;
+    for rule in RULES {
+        // Optimizer fields of the other variant (tiny uses Adadelta) are absent.
+        if !keys.iter().any(|k| k == rule.key) {
+            continue;
+        }
+        let Some(bad) = out_of_range(rule.allowed) else {
+            continue;
+        };
+        let mut config = base.clone();
+        set_key(&mut config, rule.key, bad.clone());
+        let path = dir.path().join("c.json");
+        std::fs::write(&path, config.to_string()).unwrap();
+        let out = dir.path().join("run");
+        // The data path does not exist: the config must be refused before it is read.
+        let result = garm(&[
+            "train",
+            "--data",
+            "no-such-bundle",
+            "--ablation",
+            "base",
+            "--config",
+            s(&path),
+            "--out",
+            s(&out),
+            "--quiet",
+        ]);
+        let err = stderr(&result);
+        assert_eq!(result.status.code(), Some(1), "{} = {bad}: {err}", rule.key);
+        let key = rule.key.trim_end_matches("[]");
+        assert!(
+            err.contains(key) && err.contains("allowed") && !err.contains("panicked"),
+            "{} = {bad}: {err}",
+            rule.key
+        );
+        assert!(!out.exists(), "{} = {bad} created the run folder", rule.key);
+        tried += 1;
+    }
+    // Every numeric field of the tiny preset has a range: 22 of its leaves.
+    assert!(tried >= 20, "only {tried} fields tried");
+}
+
+/// A tiny bundle and a 1-epoch run trained on it, shared by the tests below.
+fn trained_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let bundle = tiny_bundle(dir, 16);
+    let mut config: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
+    config["epochs"] = serde_json::json!(1);
+    let path = dir.join("one-epoch.json");
+    std::fs::write(&path, config.to_string()).unwrap();
+    let run = dir.join("run");
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&path),
+        "--out",
+        s(&run),
+        "--quiet",
+    ]);
+    assert!(result.status.success(), "{}", stderr(&result));
+    (bundle, run)
+}
+
+#[test]
+fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+
+    // The bundle holds 64-px images; a 128-px model would silently upscale them.
+    let mut config: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
+    config["model"]["image_size"] = serde_json::json!(128);
+    let big = dir.path().join("big.json");
+    std::fs::write(&big, config.to_string()).unwrap();
+    let out = dir.path().join("big-run");
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&big),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("larger than the bundle's images (64 px)"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    // A batch larger than the 12 training samples.
+    let mut config: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
+    config["batch_size"] = serde_json::json!(100);
+    let wide = dir.path().join("wide.json");
+    std::fs::write(&wide, config.to_string()).unwrap();
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&wide),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert!(stderr(&result).contains("batch_size 100 is larger than the training split"));
+    assert!(!out.exists());
+
+    // Resuming the finished 1-epoch run with the 2-epoch preset names `epochs`; with
+    // another ablation, the ablation.
+    let tiny = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.json");
+    let log_before = std::fs::read(run.join("run.mcap")).unwrap();
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&tiny),
+        "--out",
+        s(&run),
+        "--resume",
+        "--quiet",
+    ]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("differing keys: epochs (run: 1, given: 2)"),
+        "{err}"
+    );
+    let one = dir.path().join("one-epoch.json");
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "sc",
+        "--config",
+        s(&one),
+        "--out",
+        s(&run),
+        "--resume",
+        "--quiet",
+    ]);
+    let err = stderr(&result);
+    // The sc ablation switches the spatial constraint on: a config difference first.
+    assert!(
+        err.contains("model.spatial_constraint (run: false, given: true)"),
+        "{err}"
+    );
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&one),
+        "--out",
+        s(&run),
+        "--resume",
+        "--seed",
+        "7",
+        "--quiet",
+    ]);
+    assert!(stderr(&result).contains("seed (run: 0, given: 7)"));
+    assert_eq!(std::fs::read(run.join("run.mcap")).unwrap(), log_before);
+}
+
+#[test]
+fn predict_reads_images_by_content_and_never_overwrites_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+    let sample = std::fs::read_dir(bundle.join("images"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .min()
+        .unwrap();
+    let rgb = image::open(&sample).unwrap().to_rgb8();
+    // A PNG named .jpg, a real JPEG, and two files with the same stem in two folders.
+    let inputs = dir.path().join("in");
+    std::fs::create_dir_all(inputs.join("a")).unwrap();
+    std::fs::create_dir_all(inputs.join("b")).unwrap();
+    let png_as_jpg = inputs.join("a").join("shirt.jpg");
+    std::fs::copy(&sample, &png_as_jpg).unwrap();
+    let jpeg = inputs.join("b").join("shirt.jpeg");
+    rgb.save_with_format(&jpeg, image::ImageFormat::Jpeg)
+        .unwrap();
+    assert_eq!(&std::fs::read(&jpeg).unwrap()[..3], &[0xFF, 0xD8, 0xFF]);
+
+    let pred = dir.path().join("pred.json");
+    let overlays = dir.path().join("overlays");
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--out",
+        s(&pred),
+        "--overlay",
+        s(&overlays),
+        s(&png_as_jpg),
+        s(&jpeg),
+    ]);
+    assert!(result.status.success(), "{}", stderr(&result));
+    let set: serde_json::Value = serde_json::from_slice(&std::fs::read(&pred).unwrap()).unwrap();
+    let ids: Vec<&str> = set["images"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids.len(), 2);
+    assert_ne!(ids[0], ids[1], "two images with stem `shirt` got one id");
+    assert!(
+        ids[0].ends_with("a_shirt") && ids[1].ends_with("b_shirt"),
+        "{ids:?}"
+    );
+    let mut drawn: Vec<String> = std::fs::read_dir(&overlays)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    drawn.sort();
+    assert_eq!(
+        drawn,
+        [format!("{}.png", ids[0]), format!("{}.png", ids[1])]
+    );
+
+    // Existing outputs need --force; the refusal leaves both untouched.
+    let before = std::fs::read(&pred).unwrap();
+    let result = garm(&["predict", "--run", s(&run), "--out", s(&pred), s(&jpeg)]);
+    assert_eq!(result.status.code(), Some(1));
+    assert!(stderr(&result).contains("refusing to overwrite (pass --force)"));
+    assert_eq!(std::fs::read(&pred).unwrap(), before);
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--overlay",
+        s(&overlays),
+        s(&jpeg),
+    ]);
+    assert_eq!(result.status.code(), Some(1));
+    assert_eq!(std::fs::read_dir(&overlays).unwrap().count(), 2);
+
+    // A text file named .png fails the whole command: with --force, the earlier overlays
+    // are neither replaced nor mixed with new ones, and no temporary folder remains.
+    let text = inputs.join("notes.png");
+    std::fs::write(&text, "not an image\n").unwrap();
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--overlay",
+        s(&overlays),
+        "--out",
+        s(&pred),
+        "--force",
+        s(&jpeg),
+        s(&text),
+    ]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not a PNG or JPEG image (text)") && err.contains("notes.png"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_dir(&overlays).unwrap().count(), 2);
+    assert_eq!(std::fs::read(&pred).unwrap(), before);
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains(".tmp-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // export checks both outputs before writing either.
+    let gt = dir.path().join("gt.json");
+    let result = garm(&[
+        "export",
+        "--run",
+        s(&run),
+        "--data",
+        s(&bundle),
+        "--gt",
+        s(&gt),
+        "--pred",
+        s(&pred),
+    ]);
+    assert_eq!(result.status.code(), Some(1));
+    assert!(!gt.exists(), "export wrote --gt before refusing --pred");
+    let result = garm(&[
+        "export",
+        "--run",
+        s(&run),
+        "--data",
+        s(&bundle),
+        "--gt",
+        s(&gt),
+        "--pred",
+        s(&gt),
+    ]);
+    assert!(stderr(&result).contains("are the same file"));
+}
+
+#[test]
+fn flags_out_of_range_are_usage_errors_not_panics() {
+    for args in [
+        &["bench", "infer", "--size", "0"][..],
+        &["bench", "train", "--batch", "1"],
+        &["bench", "infer", "--width", "0"],
+        &["bench", "infer", "--iters", "0"],
+        &["train", "--stop-after", "0"],
+        &["--threads", "0", "runs", "list"],
+    ] {
+        let result = Command::new(env!("CARGO_BIN_EXE_garm"))
+            .args(args)
+            .output()
+            .unwrap();
+        let err = stderr(&result);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("error: invalid value") && !err.contains("panicked"),
+            "{err}"
+        );
+    }
+    // In range for clap but not a multiple of 16: our check, exit 1.
+    let result = garm(&["bench", "infer", "--size", "70", "--trunk", "resnet18"]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("`model.image_size` is 70, allowed: a multiple of 16"),
+        "{err}"
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_first_epoch_leaves_no_run_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 16);
+    // A wider trunk and batch 2 make the first epoch last long enough to interrupt.
+    let mut config: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
+    config["model"]["trunk"]["base_width"] = serde_json::json!(32);
+    config["batch_size"] = serde_json::json!(2);
+    let path = dir.path().join("slow.json");
+    std::fs::write(&path, config.to_string()).unwrap();
+    let run = dir.path().join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_garm"))
+        .args([
+            "--threads",
+            "1",
+            "train",
+            "--data",
+            s(&bundle),
+            "--ablation",
+            "base",
+        ])
+        .args(["--config", s(&path), "--out", s(&run), "--quiet"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !run.join("run.mcap").exists() {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let checkpointed_before_signal = run.join("checkpoint").exists();
+    // SAFETY: sending SIGINT to our own child process.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+    }
+    let status = child.wait().unwrap();
+    assert!(
+        !checkpointed_before_signal,
+        "the first epoch ended before the signal"
+    );
+    assert_eq!(status.code(), Some(130));
+    assert!(!run.exists(), "the unfinished run folder was left behind");
+}
