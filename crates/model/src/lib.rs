@@ -44,6 +44,7 @@ pub mod norm;
 pub mod optim;
 pub mod overlay;
 pub mod predict;
+pub mod robotlog;
 pub mod targets;
 pub mod train;
 pub mod trunk;

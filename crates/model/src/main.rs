@@ -87,15 +87,38 @@ enum Command {
         /// Images, PNG or JPEG (recognised by their content, not their name). Each
         /// prediction's id is the file stem; images whose stems collide get their path
         /// instead (`a/img.png`, `b/img.png` -> `a_img`, `b_img`).
-        #[arg(required = true)]
+        #[arg(required_unless_present = "mcap", conflicts_with = "mcap")]
         images: Vec<PathBuf>,
-        /// Write predictions here (garm-eval JSON) instead of stdout.
+        /// Write predictions here (garm-eval JSON) instead of stdout; with --mcap, the
+        /// annotated MCAP file (required).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Write one overlay PNG per image (`ID.png`) into this new folder; it appears only
         /// when every image has been predicted.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "mcap")]
         overlay: Option<PathBuf>,
+        /// Predict on the camera frames of a robot log instead of image files: every
+        /// `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8, mono8) and
+        /// `sensor_msgs/msg/CompressedImage` (jpeg, png) in CDR, and `foxglove.CompressedImage`
+        /// in JSON. --out gets the chosen topics' messages unchanged plus, per image,
+        /// `TOPIC/garmnet/annotations` (foxglove.ImageAnnotations) and
+        /// `TOPIC/garmnet/prediction` (JSON), stamped with the image's timestamp.
+        #[arg(long, value_name = "IN.mcap")]
+        mcap: Option<PathBuf>,
+        /// With --mcap: the topics to annotate (repeatable; default: every topic whose
+        /// schema is an image).
+        #[arg(long = "topic", requires = "mcap")]
+        topics: Vec<String>,
+        /// With --mcap: count and skip messages of unsupported schemas or encodings on the
+        /// chosen topics (copied unannotated) instead of failing.
+        #[arg(long, requires = "mcap")]
+        skip_unsupported: bool,
+        /// With --mcap: frames per forward pass, 1 to 256.
+        #[arg(long, default_value_t = 8, requires = "mcap", value_parser = clap::value_parser!(u16).range(1..=256))]
+        batch: u16,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
         /// Replace an existing --out file or --overlay folder.
         #[arg(long)]
         force: bool,
@@ -349,7 +372,65 @@ fn run(cli: Cli) -> Result<()> {
             images,
             out,
             overlay,
+            mcap: Some(input),
+            topics,
+            skip_unsupported,
+            batch,
+            quiet,
             force,
+        } => {
+            let out = out.context("--mcap needs --out OUT.mcap")?;
+            let staged = Staged::file(&out, force, &[input.as_path(), run.as_path()])?;
+            debug_assert!(images.is_empty() && overlay.is_none());
+            let predictor = Predictor::load(&run, &device)
+                .with_context(|| format!("cannot load run {}", run.display()))?;
+            let summary = garm_model::robotlog::predict_mcap(
+                &predictor,
+                &garm_model::robotlog::McapPredictOptions {
+                    input: input.clone(),
+                    output: staged.path().to_path_buf(),
+                    topics,
+                    skip_unsupported,
+                    batch: batch as usize,
+                    progress: !quiet,
+                },
+            )?;
+            staged.commit()?;
+            for (topic, n) in &summary.frames {
+                println!("{topic}: {n} frames annotated");
+            }
+            for (what, n) in &summary.skipped {
+                println!("skipped {n} messages on {what}");
+            }
+            if summary.end.truncated {
+                println!(
+                    "input ended early after {} bytes and {} messages (last log time {} ns): {}",
+                    summary.end.bytes_read,
+                    summary.end.messages,
+                    summary
+                        .end
+                        .last_log_time_ns
+                        .map_or("-".to_string(), |t| t.to_string()),
+                    summary.end.stop_reason.as_deref().unwrap_or("cut short")
+                );
+            }
+            println!(
+                "{} frames in {:.2} s ({:.1} frames/s) -> {}",
+                summary.total_frames(),
+                summary.elapsed_secs,
+                summary.total_frames() as f64 / summary.elapsed_secs.max(1e-9),
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Predict {
+            run,
+            images,
+            out,
+            overlay,
+            mcap: None,
+            force,
+            ..
         } => {
             let inputs: Vec<&Path> = images
                 .iter()

@@ -3,6 +3,7 @@
 
 mod cli;
 mod common;
+mod robotlog;
 mod shapes;
 mod training;
 mod weights;

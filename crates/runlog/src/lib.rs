@@ -57,6 +57,7 @@ pub mod foxglove;
 pub mod messages;
 pub mod reader;
 pub mod recover;
+pub mod robot;
 pub mod schema;
 mod sink;
 pub mod writer;

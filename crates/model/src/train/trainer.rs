@@ -200,21 +200,26 @@ pub fn val_sample_message(epoch: u32, s: &InputSample, p: &Prediction) -> ValSam
                 })
                 .collect(),
         },
-        pred: garm_runlog::Prediction {
-            class: GARMENT_NAMES[p.garment_id].to_string(),
-            score: p.garment_score as f64,
-            box_px: box_px(p.box_px),
-            landmarks: p
-                .landmarks
-                .iter()
-                .map(|l| PredLandmark {
-                    class: name(l.class_id),
-                    x_px: l.x_px as f64,
-                    y_px: l.y_px as f64,
-                    score: l.score as f64,
-                })
-                .collect(),
-        },
+        pred: runlog_prediction(p),
+    }
+}
+
+/// A decoded prediction as the run-log message type (the same pixels).
+pub fn runlog_prediction(p: &Prediction) -> garm_runlog::Prediction {
+    garm_runlog::Prediction {
+        class: GARMENT_NAMES[p.garment_id].to_string(),
+        score: p.garment_score as f64,
+        box_px: box_px(p.box_px),
+        landmarks: p
+            .landmarks
+            .iter()
+            .map(|l| PredLandmark {
+                class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                x_px: l.x_px as f64,
+                y_px: l.y_px as f64,
+                score: l.score as f64,
+            })
+            .collect(),
     }
 }
 

@@ -1,0 +1,317 @@
+//! Camera frames in robot logs: which channels carry images, and their messages parsed
+//! into pixels or an encoded picture (no image decoding here; the model crate does it).
+//!
+//! | schema (encoding) | message encoding | parsed as |
+//! |---|---|---|
+//! | `sensor_msgs/msg/Image` (`ros2msg`) | `cdr` | [`Pixels::Raw`]: `rgb8`, `bgr8`, `rgba8`, `bgra8`, `mono8` |
+//! | `sensor_msgs/msg/CompressedImage` (`ros2msg`) | `cdr` | [`Pixels::Encoded`]: `format` naming jpeg or png |
+//! | `foxglove.CompressedImage` (`jsonschema`) | `json` | [`Pixels::Encoded`]: `format` `jpeg` or `png` (our run logs' `/val/image`) |
+
+use super::cdr::{CdrError, CdrReader};
+use crate::foxglove::{CompressedImage, Time};
+use crate::reader::ChannelInfo;
+
+/// The image message kinds this crate parses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageSchema {
+    /// ROS 2 `sensor_msgs/msg/Image`, CDR.
+    RosImage,
+    /// ROS 2 `sensor_msgs/msg/CompressedImage`, CDR.
+    RosCompressedImage,
+    /// `foxglove.CompressedImage`, JSON.
+    FoxgloveCompressedImage,
+}
+
+/// A channel's schema name and message encoding, for messages.
+pub fn describe_channel(channel: &ChannelInfo) -> String {
+    format!(
+        "schema {}, message encoding {}",
+        channel
+            .schema
+            .as_ref()
+            .map_or("(none)", |s| s.name.as_str()),
+        channel.message_encoding
+    )
+}
+
+impl ImageSchema {
+    /// The kind of `channel`, if this crate parses it.
+    pub fn of(channel: &ChannelInfo) -> Option<ImageSchema> {
+        let name = channel.schema.as_ref()?.name.as_str();
+        match (name, channel.message_encoding.as_str()) {
+            ("sensor_msgs/msg/Image", "cdr") => Some(ImageSchema::RosImage),
+            ("sensor_msgs/msg/CompressedImage", "cdr") => Some(ImageSchema::RosCompressedImage),
+            ("foxglove.CompressedImage", "json") => Some(ImageSchema::FoxgloveCompressedImage),
+            _ => None,
+        }
+    }
+
+    /// Whether `channel`'s schema is an image of any kind (what `--topic` defaults to),
+    /// parsed or not: `sensor_msgs/msg/Image`, `foxglove.RawImage`, ... but not
+    /// `foxglove.ImageAnnotations`.
+    pub fn looks_like_image(channel: &ChannelInfo) -> bool {
+        channel
+            .schema
+            .as_ref()
+            .is_some_and(|s| s.name.ends_with("Image"))
+    }
+}
+
+/// Pixel layouts of `sensor_msgs/msg/Image` this crate converts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawEncoding {
+    /// Red, green, blue; 8 bits each.
+    Rgb8,
+    /// Blue, green, red.
+    Bgr8,
+    /// Red, green, blue, alpha.
+    Rgba8,
+    /// Blue, green, red, alpha.
+    Bgra8,
+    /// One grey channel.
+    Mono8,
+}
+
+impl RawEncoding {
+    /// Parses a ROS `encoding` string.
+    pub fn parse(name: &str) -> Option<RawEncoding> {
+        Some(match name {
+            "rgb8" => RawEncoding::Rgb8,
+            "bgr8" => RawEncoding::Bgr8,
+            "rgba8" => RawEncoding::Rgba8,
+            "bgra8" => RawEncoding::Bgra8,
+            "mono8" => RawEncoding::Mono8,
+            _ => return None,
+        })
+    }
+
+    /// Bytes per pixel.
+    pub fn channels(self) -> usize {
+        match self {
+            RawEncoding::Rgb8 | RawEncoding::Bgr8 => 3,
+            RawEncoding::Rgba8 | RawEncoding::Bgra8 => 4,
+            RawEncoding::Mono8 => 1,
+        }
+    }
+}
+
+/// Encoded picture formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EncodedFormat {
+    /// JPEG.
+    Jpeg,
+    /// PNG.
+    Png,
+}
+
+/// The pixels of one frame.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Pixels {
+    /// Uncompressed rows of `step` bytes (`width * channels` of them used).
+    Raw {
+        /// Columns.
+        width: u32,
+        /// Rows.
+        height: u32,
+        /// Layout of a pixel.
+        encoding: RawEncoding,
+        /// Bytes per row.
+        step: u32,
+        /// `height * step` bytes at least.
+        data: Vec<u8>,
+    },
+    /// A JPEG or PNG file's bytes.
+    Encoded {
+        /// Which format.
+        format: EncodedFormat,
+        /// The bytes.
+        data: Vec<u8>,
+    },
+}
+
+/// One camera frame.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Frame {
+    /// The image's own timestamp (ROS `header.stamp`, Foxglove `timestamp`): what a viewer
+    /// matches annotations against.
+    pub stamp: Time,
+    /// The camera frame id (ROS `header.frame_id`, Foxglove `frame_id`).
+    pub frame_id: String,
+    /// The picture.
+    pub pixels: Pixels,
+}
+
+/// Why a message could not be parsed as a frame.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    /// The CDR payload is malformed.
+    #[error(transparent)]
+    Cdr(#[from] CdrError),
+    /// The JSON payload is malformed.
+    #[error("malformed json image message: {0}")]
+    Json(String),
+    /// A pixel encoding or compressed format this crate does not convert.
+    #[error("unsupported image encoding `{0}`")]
+    Encoding(String),
+    /// A raw image whose data does not hold its rows.
+    #[error(
+        "raw image of {width} x {height} px, step {step} B, has {len} B of data (needs {needed})"
+    )]
+    RawSize {
+        /// Columns.
+        width: u32,
+        /// Rows.
+        height: u32,
+        /// Bytes per row.
+        step: u32,
+        /// Bytes present.
+        len: usize,
+        /// Bytes needed.
+        needed: u64,
+    },
+}
+
+fn header(r: &mut CdrReader<'_>) -> Result<(Time, String), CdrError> {
+    let sec = r.i32("header.stamp.sec")?;
+    let nsec = r.u32("header.stamp.nanosec")?;
+    let frame_id = r.string("header.frame_id")?;
+    Ok((
+        Time {
+            sec: sec.max(0) as u32,
+            nsec,
+        },
+        frame_id,
+    ))
+}
+
+/// The format of a compressed image from its `format` string (ROS image_transport writes
+/// `jpeg`, `png` or `rgb8; jpeg compressed bgr8`), checked against the bytes' signature.
+fn encoded_format(format: &str, data: &[u8]) -> Result<EncodedFormat, FrameError> {
+    let lower = format.to_ascii_lowercase();
+    let named = if lower.contains("png") {
+        EncodedFormat::Png
+    } else if lower.contains("jpeg") || lower.contains("jpg") {
+        EncodedFormat::Jpeg
+    } else {
+        return Err(FrameError::Encoding(format.to_string()));
+    };
+    let actual = if data.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Some(EncodedFormat::Png)
+    } else if data.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        Some(EncodedFormat::Jpeg)
+    } else {
+        None
+    };
+    match actual {
+        Some(a) if a == named => Ok(a),
+        _ => Err(FrameError::Encoding(format!(
+            "{format} (the data does not start like a {} file)",
+            if named == EncodedFormat::Png {
+                "PNG"
+            } else {
+                "JPEG"
+            }
+        ))),
+    }
+}
+
+impl Frame {
+    /// Parses one message of a channel of kind `schema`.
+    pub fn parse(schema: ImageSchema, data: &[u8]) -> Result<Frame, FrameError> {
+        match schema {
+            ImageSchema::RosImage => {
+                let mut r = CdrReader::new(data)?;
+                let (stamp, frame_id) = header(&mut r)?;
+                let height = r.u32("height")?;
+                let width = r.u32("width")?;
+                let encoding_name = r.string("encoding")?;
+                let _is_bigendian = r.u8("is_bigendian")?;
+                let step = r.u32("step")?;
+                let pixels = r.bytes("data")?;
+                let encoding = RawEncoding::parse(&encoding_name)
+                    .ok_or_else(|| FrameError::Encoding(encoding_name.clone()))?;
+                let needed = u64::from(step) * u64::from(height);
+                let row = u64::from(width) * encoding.channels() as u64;
+                if (pixels.len() as u64) < needed
+                    || u64::from(step) < row
+                    || width == 0
+                    || height == 0
+                {
+                    return Err(FrameError::RawSize {
+                        width,
+                        height,
+                        step,
+                        len: pixels.len(),
+                        needed: needed.max(row * u64::from(height)),
+                    });
+                }
+                Ok(Frame {
+                    stamp,
+                    frame_id,
+                    pixels: Pixels::Raw {
+                        width,
+                        height,
+                        encoding,
+                        step,
+                        data: pixels.to_vec(),
+                    },
+                })
+            }
+            ImageSchema::RosCompressedImage => {
+                let mut r = CdrReader::new(data)?;
+                let (stamp, frame_id) = header(&mut r)?;
+                let format = r.string("format")?;
+                let bytes = r.bytes("data")?;
+                Ok(Frame {
+                    stamp,
+                    frame_id,
+                    pixels: Pixels::Encoded {
+                        format: encoded_format(&format, bytes)?,
+                        data: bytes.to_vec(),
+                    },
+                })
+            }
+            ImageSchema::FoxgloveCompressedImage => {
+                let image: CompressedImage =
+                    serde_json::from_slice(data).map_err(|e| FrameError::Json(e.to_string()))?;
+                Ok(Frame {
+                    stamp: image.timestamp,
+                    frame_id: image.frame_id,
+                    pixels: Pixels::Encoded {
+                        format: encoded_format(&image.format, &image.data)?,
+                        data: image.data,
+                    },
+                })
+            }
+        }
+    }
+
+    /// The frame as 8-bit RGB rows (`width * height * 3` bytes), for raw frames; `None`
+    /// for encoded ones.
+    pub fn raw_rgb(&self) -> Option<(u32, u32, Vec<u8>)> {
+        let Pixels::Raw {
+            width,
+            height,
+            encoding,
+            step,
+            data,
+        } = &self.pixels
+        else {
+            return None;
+        };
+        let (w, h, c) = (*width as usize, *height as usize, encoding.channels());
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for y in 0..h {
+            let row = &data[y * *step as usize..][..w * c];
+            for px in row.chunks_exact(c) {
+                let [r, g, b] = match encoding {
+                    RawEncoding::Rgb8 | RawEncoding::Rgba8 => [px[0], px[1], px[2]],
+                    RawEncoding::Bgr8 | RawEncoding::Bgra8 => [px[2], px[1], px[0]],
+                    RawEncoding::Mono8 => [px[0]; 3],
+                };
+                rgb.extend_from_slice(&[r, g, b]);
+            }
+        }
+        Some((*width, *height, rgb))
+    }
+}
