@@ -41,12 +41,19 @@ pub fn push_chw(image: &RgbImage, size: u32, out: &mut Vec<f32>) {
     }
 }
 
-/// Stacks images into a `[batch, 3, size, size]` tensor.
+/// Stacks images into a `[batch, 3, size, size]` tensor. Images are resized and
+/// normalised in parallel (each on its own: the result does not depend on the threads).
 pub fn images_to_tensor(images: &[&RgbImage], size: u32, device: &Device) -> Tensor<4> {
-    let mut data = Vec::with_capacity(images.len() * 3 * (size * size) as usize);
-    for image in images {
-        push_chw(image, size, &mut data);
-    }
+    use rayon::prelude::*;
+    let planes: Vec<Vec<f32>> = images
+        .par_iter()
+        .map(|image| {
+            let mut one = Vec::with_capacity(3 * (size * size) as usize);
+            push_chw(image, size, &mut one);
+            one
+        })
+        .collect();
+    let data: Vec<f32> = planes.concat();
     let s = size as usize;
     Tensor::from_data(TensorData::new(data, [images.len(), 3, s, s]), device)
 }

@@ -157,8 +157,11 @@ impl AnnotatedLogWriter {
     /// Creates `path` (the caller stages it; an existing file is replaced).
     pub fn create(path: &Path) -> Result<Self, RobotLogError> {
         let file = File::create(path).map_err(|e| RobotLogError::io("create", path, e))?;
+        // zstd at its fastest level: camera payloads are mostly JPEG or PNG already, and
+        // the default level cost 15 % of a run's time for little gain (profiled).
         let mcap = WriteOptions::new()
             .compression(Some(Compression::Zstd))
+            .compression_level(1)
             .library(concat!("garm-runlog/", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
             .map_err(|source| RobotLogError::Mcap {
