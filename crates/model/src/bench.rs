@@ -19,12 +19,12 @@ use rand_chacha::ChaCha8Rng;
 use crate::anchors::AnchorGrid;
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::config::GarmNetConfig;
-use crate::conv;
 use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::loss::{self, LossWeights};
 use crate::model::{GarmNet, GarmNetOutput};
 use crate::optim::adadelta::AdadeltaConfig;
+use garm_kernels::conv;
 
 /// What to measure.
 #[derive(Debug, Clone)]

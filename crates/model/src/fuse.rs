@@ -12,9 +12,9 @@ use burn::nn::BatchNorm;
 use burn::nn::conv::Conv2d;
 use burn::prelude::*;
 
-use crate::conv::{self, Activation};
 use crate::model::{GarmNet, GarmNetOutput};
 use crate::trunk::{ResNetTrunk, ResidualBlock, TrunkFeatures};
+use garm_kernels::conv::{self, Activation};
 
 /// A residual block with folded batch norms.
 #[derive(Debug)]

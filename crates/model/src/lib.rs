@@ -24,15 +24,12 @@
 //! - [`backend`]: the one place where the device is chosen.
 //! - [`train`], [`predict`], [`bench`](mod@bench): what the `garm` binary runs.
 
-pub mod alloc;
 pub mod anchors;
 pub mod backend;
 pub mod batch;
 pub mod bench;
-pub mod buffer;
 pub mod ceiling;
 pub mod config;
-pub mod conv;
 pub mod decode;
 pub mod fuse;
 pub mod head;
@@ -40,7 +37,6 @@ pub mod init;
 pub mod input;
 pub mod loss;
 pub mod model;
-pub mod norm;
 pub mod optim;
 pub mod overlay;
 pub mod predict;

@@ -19,10 +19,10 @@ use garm_model::train::{Ablation, TrainConfig, TrainOptions, train};
 use garm_model::{GarmNetConfig, TrunkConfig};
 
 /// Large tensors are reused across training steps instead of being mapped and cleared by
-/// the kernel every time (see `garm_model::alloc`).
+/// the kernel every time (see `garm_kernels::alloc`).
 #[global_allocator]
-static ALLOC: garm_model::alloc::BlockCache =
-    garm_model::alloc::BlockCache::new(garm_model::alloc::DEFAULT_BUDGET);
+static ALLOC: garm_kernels::alloc::BlockCache =
+    garm_kernels::alloc::BlockCache::new(garm_kernels::alloc::DEFAULT_BUDGET);
 
 /// GarmNet: garment class, box and landmarks from one top-view image.
 #[derive(Parser, Debug)]
@@ -619,9 +619,9 @@ fn run(cli: Cli) -> Result<()> {
             config,
             conv,
         } => {
-            garm_model::conv::set_impl(match conv {
-                ConvArg::Garm => garm_model::conv::ConvImpl::Garm,
-                ConvArg::Burn => garm_model::conv::ConvImpl::Burn,
+            garm_kernels::conv::set_impl(match conv {
+                ConvArg::Garm => garm_kernels::conv::ConvImpl::Garm,
+                ConvArg::Burn => garm_kernels::conv::ConvImpl::Burn,
             });
             let model = match config {
                 Some(path) => TrainConfig::from_file(&path)?.model.with_bridge(bridge),

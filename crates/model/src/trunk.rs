@@ -19,7 +19,7 @@ use burn::prelude::*;
 
 use crate::config::{BlockKind, TrunkConfig};
 use crate::init::InitRng;
-use crate::{conv, norm};
+use garm_kernels::{conv, norm};
 
 fn conv(
     c_in: usize,

@@ -56,7 +56,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err(format!("refusing to overwrite {out}").into());
     }
     let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&out)?))?;
-    let schema = w.add_schema("sensor_msgs/msg/CompressedImage", "ros2msg", SCHEMA.as_bytes())?;
+    let schema = w.add_schema(
+        "sensor_msgs/msg/CompressedImage",
+        "ros2msg",
+        SCHEMA.as_bytes(),
+    )?;
     let channel = w.add_channel(schema, "/camera/image/compressed", "cdr", &BTreeMap::new())?;
     for (i, path) in images.iter().enumerate() {
         let data = std::fs::read(path).map_err(|e| format!("cannot read {path}: {e}"))?;

@@ -13,9 +13,9 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{Initializer, PaddingConfig2d};
 use burn::prelude::*;
 
-use crate::conv;
 use crate::init::InitRng;
 use burn::tensor::activation::relu;
+use garm_kernels::conv;
 
 /// Initialiser pair of the paper's heads: normal kernels, constant biases.
 #[derive(Debug, Clone, Copy)]

@@ -2,13 +2,13 @@
 //! shape of a ResNet-50 trunk at 224 px, batch 30, per pass (forward, input gradient,
 //! weight gradient), on the global rayon pool.
 //!
-//! `cargo bench -p garm-model --bench conv_layers` (`RAYON_NUM_THREADS=1` for one thread).
+//! `cargo bench -p garm-kernels --bench conv_layers` (`RAYON_NUM_THREADS=1` for one thread).
 //! The data are fresh buffers of normal numbers, so this is the kernels' best case: a
 //! training step reuses memory (see `conv/flush.rs` for what that costs without FTZ).
 
 use std::time::Instant;
 
-use garm_model::conv::kernels::{self, ConvShape};
+use garm_kernels::conv::kernels::{self, ConvShape};
 
 /// A square convolution with "same"-style padding `k / 2`.
 fn shape(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> ConvShape {

@@ -1,0 +1,22 @@
+//! CPU kernels for burn's flex backend, behind burn's extension mechanism: what GarmNet's
+//! trunk and heads run on the CPU instead of burn's own operations, and nothing that
+//! knows about garments.
+//!
+//! - [`conv`]: 2-D convolution as one wide im2col + gemm product per image, forward and
+//!   backward (input, weight and bias gradients), with fused activation and residual sum
+//!   at inference; [`conv::set_impl`] switches back to burn's `conv2d`.
+//! - [`norm`]: batch norm (training statistics, inference, fused ReLU and residual sum)
+//!   with a hand-written backward pass.
+//! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
+//!   writes every element).
+//! - [`alloc`]: a global allocator that caches large blocks between training steps.
+//!
+//! The invariants (see the README): the kernels are chosen by shape, never by thread
+//! count; every reduction has a fixed summation order, so results are bit-identical on 1
+//! and 2 threads; and every kernel is tested against burn's own module through autodiff
+//! (output and every gradient) and against a direct definition.
+
+pub mod alloc;
+pub mod buffer;
+pub mod conv;
+pub mod norm;
