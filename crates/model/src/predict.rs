@@ -94,7 +94,7 @@ impl Predictor {
     pub fn predict(&self, images: &[&RgbImage]) -> Vec<Prediction> {
         let size = self.config.model.image_size as u32;
         let output = self
-            .model
+            .fused
             .forward(images_to_tensor(images, size, &self.device));
         let mut predictions = decode(&output, &self.grid, self.decode_options());
         for (p, img) in predictions.iter_mut().zip(images) {
