@@ -147,6 +147,7 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         train_before[s.garment_id] += 1;
     }
     let factors = config.balance.factors(&train_before);
+    check_factors(&factors, &train_before, &config.balance)?;
     let mut train_after = [0usize; garm_taxonomy::N_GARMENTS];
     for c in 0..garm_taxonomy::N_GARMENTS {
         train_after[c] = train_before[c] * factors[c] as usize;
@@ -156,6 +157,11 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         .flat_map(|s| (0..factors[s.garment_id]).map(move |copy| (*s, copy)))
         .collect();
 
+    bundle::check_output(&config.out_dir, config.force, &[&config.bundle_dir])?;
+    garm_io::space::ensure_free(
+        &config.out_dir,
+        estimated_bytes(src.image_size_px(), jobs.len(), val.len()),
+    )?;
     let writer = BundleWriter::create(&config.out_dir, config.force, &[&config.bundle_dir])?;
     let images_dir = writer.images_dir();
     let bar = progress_bar(jobs.len() as u64, config.progress, "augment");
@@ -203,6 +209,7 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         kind: BundleKind::Augmented,
         image_size_px: src.image_size_px(),
         samples: samples.len(),
+        tables: bundle::table_checks(writer.dir())?,
     };
     bundle::write_json(&writer.dir().join(bundle::META_FILE), &meta)?;
     let summary = AugmentSummary {
@@ -232,12 +239,30 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     Ok(summary)
 }
 
-fn check_parameters(a: &AugmentConfig) -> Result<(), DataError> {
-    for (what, sigma) in [("noise sigma", a.noise_sigma), ("hue sigma", a.hue_sigma)] {
-        if !(sigma.is_finite() && sigma >= 0.0) {
+/// Largest noise sigma (0-255 units): beyond it every pixel is clamped noise.
+pub const MAX_NOISE_SIGMA: f32 = 255.0;
+/// Largest hue sigma of `hsv` (degrees; one full turn).
+pub const MAX_HUE_SIGMA_DEGREES: f32 = 360.0;
+/// Largest hue sigma of `channel-offset` (0-255 units).
+pub const MAX_HUE_SIGMA_OFFSET: f32 = 255.0;
+
+/// Checks the per-image options against their documented ranges: noise sigma
+/// in `[0, 255]`, hue sigma in `[0, 360]` degrees (`hsv`) or `[0, 255]`
+/// (`channel-offset`), flip probability in `[0, 1]`; NaN and infinities are
+/// refused.
+pub fn check_parameters(a: &AugmentConfig) -> Result<(), DataError> {
+    let hue_max = match a.hue_mode {
+        HueMode::Hsv => MAX_HUE_SIGMA_DEGREES,
+        HueMode::ChannelOffset => MAX_HUE_SIGMA_OFFSET,
+    };
+    for (what, sigma, max) in [
+        ("noise sigma", a.noise_sigma, MAX_NOISE_SIGMA),
+        ("hue sigma", a.hue_sigma, hue_max),
+    ] {
+        if !(sigma.is_finite() && (0.0..=max).contains(&sigma)) {
             return Err(DataError::InvalidParameter {
                 what,
-                reason: format!("must be finite and >= 0, got {sigma}"),
+                reason: format!("must be in [0, {max}], got {sigma}"),
             });
         }
     }
@@ -248,6 +273,50 @@ fn check_parameters(a: &AugmentConfig) -> Result<(), DataError> {
         });
     }
     Ok(())
+}
+
+/// Checks the repeat factors (explicit or `auto`) against
+/// [`balance::MAX_FACTOR`] and that they leave at least one training copy.
+fn check_factors(
+    factors: &[u32; garm_taxonomy::N_GARMENTS],
+    counts: &[usize; garm_taxonomy::N_GARMENTS],
+    balance: &Balance,
+) -> Result<(), DataError> {
+    for (c, &f) in factors.iter().enumerate() {
+        if f > balance::MAX_FACTOR {
+            return Err(DataError::InvalidParameter {
+                what: "balance factors",
+                reason: format!(
+                    "{} balancing gives class {} ({} training samples) the repeat factor {f}, above the maximum {} (allowed 0..={}); pass explicit factors",
+                    balance.describe(),
+                    garm_taxonomy::GARMENT_NAMES[c],
+                    counts[c],
+                    balance::MAX_FACTOR,
+                    balance::MAX_FACTOR
+                ),
+            });
+        }
+    }
+    let copies: usize = (0..garm_taxonomy::N_GARMENTS)
+        .map(|c| counts[c] * factors[c] as usize)
+        .sum();
+    if copies == 0 {
+        return Err(DataError::InvalidParameter {
+            what: "balance factors",
+            reason: "they leave no training copy (every class with samples has factor 0)".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The bytes an augmentation will write, an upper bound: every training copy
+/// and carried validation image as an incompressible PNG of the bundle's
+/// image size ([`bundle::png_size_bound`]; noise makes the copies compress
+/// worse than their sources, so the sources' sizes are no bound), plus 64 KiB
+/// per sample for the tables and JSON files.
+pub fn estimated_bytes(image_size_px: u32, copies: usize, val_samples: usize) -> u64 {
+    let per_image = bundle::png_size_bound(image_size_px, image_size_px, 3) + (64 << 10);
+    per_image.saturating_mul((copies + val_samples) as u64)
 }
 
 fn augment_one(
@@ -532,6 +601,22 @@ mod tests {
         bad.augment.flip_prob = 0.0;
         bad.augment.noise_sigma = -1.0;
         let err = augment_bundle(&bad).unwrap_err().to_string();
-        assert_eq!(err, "invalid noise sigma: must be finite and >= 0, got -1");
+        assert_eq!(err, "invalid noise sigma: must be in [0, 255], got -1");
+        bad.augment.noise_sigma = f32::NAN;
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert_eq!(err, "invalid noise sigma: must be in [0, 255], got NaN");
+        bad.augment.noise_sigma = 0.0;
+        bad.augment.hue_sigma = 400.0;
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert_eq!(err, "invalid hue sigma: must be in [0, 360], got 400");
+        bad.augment.hue_mode = HueMode::ChannelOffset;
+        bad.augment.hue_sigma = 300.0;
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert_eq!(err, "invalid hue sigma: must be in [0, 255], got 300");
+        bad.augment.hue_sigma = 0.0;
+        bad.balance = Balance::Factors([0; garm_taxonomy::N_GARMENTS]);
+        let err = augment_bundle(&bad).unwrap_err().to_string();
+        assert!(err.contains("leave no training copy"), "{err}");
+        assert!(!tmp.path().join("aug4").exists());
     }
 }

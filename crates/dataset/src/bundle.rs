@@ -7,7 +7,10 @@
 //! ```text
 //! BUNDLE/
 //!   bundle.json          {"format_version": 1, "kind": "imported"|"augmented",
-//!                         "image_size_px": 224, "samples": N}
+//!                         "image_size_px": 224, "samples": N,
+//!                         "tables": {"manifest.parquet": {"bytes", "fnv1a64"},
+//!                                    "landmarks.parquet": {...}}}
+//!                        (`tables` since the damage checks; optional)
 //!   manifest.parquet     one row per sample, sorted by id
 //!   landmarks.parquet    one row per landmark point, sorted by (id, index)
 //!   images/<id>.png      the colour image resized to image_size_px^2 (RGB 8-bit,
@@ -46,8 +49,9 @@
 //! ([`crate::sample::SampleRecord::to_image_frame`]). Coordinates are stored as
 //! `f32` (about 1e-4 px of rounding at 1280 px).
 //!
-//! **Writing** goes into a sibling `OUT.tmp-<pid>` directory that is renamed to
-//! `OUT` only when complete, and removed on any error, so a failed command
+//! **Writing** goes into a sibling `OUT.tmp-<pid>` directory (a
+//! [`garm_io::Staged`] directory) that is renamed to `OUT` only when complete,
+//! and removed on any error and on Ctrl-C, so a failed or interrupted command
 //! leaves nothing half-written. An existing `OUT` is replaced only with `force`,
 //! and only if it is a bundle (or an empty directory).
 
@@ -104,6 +108,74 @@ pub struct BundleMeta {
     pub image_size_px: u32,
     /// Number of samples in the manifest.
     pub samples: usize,
+    /// Size and hash of `manifest.parquet` and `landmarks.parquet` as written
+    /// ([`table_checks`]), checked by [`Bundle::open`] before the tables are
+    /// parsed. Bundles written before the field existed have none (nothing is
+    /// checked); written only when non-empty.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub tables: BTreeMap<String, FileCheck>,
+}
+
+/// The size and FNV-1a 64 hash of a file, to tell a damaged table from a
+/// valid one before parsing it (a guard against accidental damage such as a
+/// truncated copy or a flipped bit, not against tampering).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileCheck {
+    /// File size in bytes.
+    pub bytes: u64,
+    /// [`crate::augment::fnv1a64`] of the content, 16 lower-case hex digits.
+    pub fnv1a64: String,
+}
+
+impl FileCheck {
+    /// The check of `bytes`.
+    pub fn of(bytes: &[u8]) -> FileCheck {
+        FileCheck {
+            bytes: bytes.len() as u64,
+            fnv1a64: format!("{:016x}", crate::augment::fnv1a64(bytes)),
+        }
+    }
+}
+
+/// The files of a bundle that [`BundleMeta::tables`] may name.
+const CHECKED_TABLES: [&str; 2] = [MANIFEST_FILE, LANDMARKS_FILE];
+
+/// The [`FileCheck`]s of `dir/manifest.parquet` and `dir/landmarks.parquet`,
+/// for [`BundleMeta::tables`] (call after [`write_tables`]).
+pub fn table_checks(dir: &Path) -> Result<BTreeMap<String, FileCheck>, DataError> {
+    let mut checks = BTreeMap::new();
+    for name in CHECKED_TABLES {
+        let path = dir.join(name);
+        let bytes = std::fs::read(&path).map_err(|e| DataError::io("read", &path, e))?;
+        checks.insert(name.to_string(), FileCheck::of(&bytes));
+    }
+    Ok(checks)
+}
+
+/// Compares the tables of `dir` with the checks of its `bundle.json`.
+fn verify_tables(dir: &Path, tables: &BTreeMap<String, FileCheck>) -> Result<(), DataError> {
+    for (name, want) in tables {
+        if !CHECKED_TABLES.contains(&name.as_str()) {
+            return Err(DataError::InvalidBundle {
+                reason: format!("bundle.json checks an unknown table {name:?}"),
+                path: dir.join(META_FILE),
+            });
+        }
+        let path = dir.join(name);
+        let bytes = std::fs::read(&path).map_err(|e| DataError::io("read", &path, e))?;
+        let found = FileCheck::of(&bytes);
+        if &found != want {
+            return Err(DataError::InvalidBundle {
+                reason: format!(
+                    "the table is damaged: {} bytes with hash {}, bundle.json records {} bytes with hash {}",
+                    found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
+                ),
+                path,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A bundle read into memory (the images stay on disk).
@@ -136,6 +208,7 @@ impl Bundle {
                 path: dir.join(META_FILE),
             });
         }
+        verify_tables(&dir, &meta.tables)?;
         let augmented = meta.kind == BundleKind::Augmented;
         let mut samples = read_manifest(&dir.join(MANIFEST_FILE), augmented)?;
         attach_landmarks(&dir.join(LANDMARKS_FILE), &mut samples)?;
@@ -242,12 +315,23 @@ impl Bundle {
     }
 }
 
-/// Decodes any image file as 8-bit RGB (the format is guessed from the content).
+/// Opens an image for decoding with the format its first bytes show (PNG or
+/// JPEG, whatever the file name says); anything else is an
+/// [`garm_io::IoError::UnsupportedImage`] naming what the file looks like.
+pub fn open_image(path: &Path) -> Result<image::ImageReader<std::io::BufReader<File>>, DataError> {
+    let format = match garm_io::ImageFormat::of_file(path)? {
+        garm_io::ImageFormat::Png => image::ImageFormat::Png,
+        garm_io::ImageFormat::Jpeg => image::ImageFormat::Jpeg,
+    };
+    let mut reader = image::ImageReader::open(path).map_err(|e| DataError::io("open", path, e))?;
+    reader.set_format(format);
+    Ok(reader)
+}
+
+/// Decodes a PNG or JPEG file as 8-bit RGB (the format comes from the content,
+/// [`open_image`]).
 pub fn load_rgb(path: &Path) -> Result<RgbImage, DataError> {
-    let reader = image::ImageReader::open(path)
-        .map_err(|e| DataError::io("open", path, e))?
-        .with_guessed_format()
-        .map_err(|e| DataError::io("read", path, e))?;
+    let reader = open_image(path)?;
     let img = reader.decode().map_err(|source| DataError::Image {
         action: "decode",
         path: path.to_path_buf(),
@@ -266,6 +350,14 @@ pub fn save_png(img: &RgbImage, path: &Path) -> Result<(), DataError> {
         })
 }
 
+/// An upper bound of the size of a PNG of `width x height` pixels of
+/// `bytes_per_pixel` bytes, whatever the content: the raw bytes, one filter
+/// byte per row, 0.1 % for deflate's stored blocks and 1 KiB of chunks.
+pub fn png_size_bound(width: u32, height: u32, bytes_per_pixel: u32) -> u64 {
+    let raw = u64::from(width) * u64::from(height) * u64::from(bytes_per_pixel);
+    raw + u64::from(height) + raw / 1000 + 1024
+}
+
 /// Writes a value as pretty JSON with a trailing newline.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError> {
     let mut text = serde_json::to_string_pretty(value).map_err(|source| DataError::Json {
@@ -277,22 +369,13 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError>
     std::fs::write(path, text).map_err(|e| DataError::io("write", path, e))
 }
 
-/// Writes a value as pretty JSON through a temporary file renamed into place.
+/// Writes a value as pretty JSON through a temporary file renamed into place
+/// (replacing an existing file; removed on error and on Ctrl-C).
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), DataError> {
-    let tmp = path.with_file_name(format!(
-        "{}.tmp-{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    let result = write_json(&tmp, value).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|e| DataError::io("rename into place", path, e))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let staged = garm_io::Staged::file(path, true, &[])?;
+    write_json(staged.path(), value)?;
+    staged.commit()?;
+    Ok(())
 }
 
 /// Reads a JSON file.
@@ -330,20 +413,10 @@ pub fn write_split(path: &Path, split: &BTreeMap<String, Split>) -> Result<(), D
     let names: Vec<&str> = split.values().map(|s| s.as_str()).collect();
     let mut df =
         df!("id" => ids, "split" => names).map_err(|e| DataError::parquet("build", path, e))?;
-    let tmp = path.with_file_name(format!(
-        "{}.tmp-{}",
-        path.file_name()
-            .map(|n| n.to_string_lossy())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
-    let result = write_parquet(&tmp, &mut df).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|e| DataError::io("rename into place", path, e))
-    });
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let staged = garm_io::Staged::file(path, true, &[])?;
+    write_parquet(staged.path(), &mut df)?;
+    staged.commit()?;
+    Ok(())
 }
 
 /// Reads a split file.
@@ -579,12 +652,34 @@ fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Result<(), Dat
     Ok(())
 }
 
-/// Reads a whole Parquet file.
+/// Reads a whole Parquet file. Damaged files give an error naming the file,
+/// never a panic: polars' reader is run under `catch_unwind`, as some
+/// corruptions (a flipped byte in a page header or in the footer's lengths)
+/// make it panic instead of returning an error.
 pub fn read_parquet(path: &Path) -> Result<DataFrame, DataError> {
     let file = File::open(path).map_err(|e| DataError::io("open", path, e))?;
-    ParquetReader::new(file)
-        .finish()
-        .map_err(|e| DataError::parquet("read", path, e))
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        ParquetReader::new(file).finish()
+    }));
+    match read {
+        Ok(frame) => frame.map_err(|e| DataError::parquet("read", path, e)),
+        Err(panic) => Err(DataError::ReaderPanic {
+            action: "read parquet",
+            message: panic_message(panic.as_ref()),
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+/// The text of a caught panic's payload (`&str` or `String`), or a placeholder.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "no message".to_string()
+    }
 }
 
 /// Writes a Parquet file (zstd, statistics on; the bytes depend only on the frame).
@@ -668,14 +763,14 @@ fn opt_bool_column(
     Ok(ca.iter().collect())
 }
 
-/// Builds a bundle (or any output directory) in `OUT.tmp-<pid>` and renames it
-/// to `OUT` in [`BundleWriter::finish`]; dropping it unfinished removes the
-/// temporary directory.
+/// Builds a bundle (or any output directory) in `OUT.tmp-<pid>` (a
+/// [`garm_io::Staged`] directory, so Ctrl-C removes it once
+/// [`garm_io::interrupt::install`] has run) and renames it to `OUT` in
+/// [`BundleWriter::finish`]; dropping it unfinished removes the temporary
+/// directory.
 #[derive(Debug)]
 pub struct BundleWriter {
-    out: PathBuf,
-    temp: PathBuf,
-    finished: bool,
+    staged: garm_io::Staged,
 }
 
 impl BundleWriter {
@@ -683,26 +778,10 @@ impl BundleWriter {
     /// overlapping any of `inputs`) and creates the temporary directory with its
     /// `images/` folder.
     pub fn create(out: &Path, force: bool, inputs: &[&Path]) -> Result<BundleWriter, DataError> {
-        check_output(out, force, inputs)?;
-        let name = out
-            .file_name()
-            .ok_or_else(|| DataError::InvalidParameter {
-                what: "output path",
-                reason: format!("{} has no file name", out.display()),
-            })?
-            .to_string_lossy()
-            .into_owned();
-        let temp = out.with_file_name(format!("{name}.tmp-{}", std::process::id()));
-        if temp.exists() {
-            std::fs::remove_dir_all(&temp).map_err(|e| DataError::io("remove stale", &temp, e))?;
-        }
-        std::fs::create_dir_all(temp.join(IMAGES_DIR))
-            .map_err(|e| DataError::io("create directory", temp.join(IMAGES_DIR), e))?;
-        Ok(BundleWriter {
-            out: out.to_path_buf(),
-            temp,
-            finished: false,
-        })
+        let writer = BundleWriter::create_empty(out, force, inputs)?;
+        std::fs::create_dir(writer.images_dir())
+            .map_err(|e| DataError::io("create directory", writer.images_dir(), e))?;
+        Ok(writer)
     }
 
     /// Like [`BundleWriter::create`] but without the `images/` folder (for other
@@ -712,94 +791,41 @@ impl BundleWriter {
         force: bool,
         inputs: &[&Path],
     ) -> Result<BundleWriter, DataError> {
-        let writer = BundleWriter::create(out, force, inputs)?;
-        std::fs::remove_dir(writer.images_dir())
-            .map_err(|e| DataError::io("remove", writer.images_dir(), e))?;
-        Ok(writer)
+        check_output(out, force, inputs)?;
+        if out.file_name().is_none() {
+            return Err(DataError::InvalidParameter {
+                what: "output path",
+                reason: format!("{} has no file name", out.display()),
+            });
+        }
+        let staged = garm_io::Staged::dir(out, force, inputs)?;
+        Ok(BundleWriter { staged })
     }
 
     /// The directory to write into (the temporary one).
     pub fn dir(&self) -> &Path {
-        &self.temp
+        self.staged.path()
     }
 
     /// `dir()/images`.
     pub fn images_dir(&self) -> PathBuf {
-        self.temp.join(IMAGES_DIR)
+        self.dir().join(IMAGES_DIR)
     }
 
     /// Moves the finished directory to its final place (replacing an existing
     /// output, which `create` has checked) and returns that path.
-    pub fn finish(mut self) -> Result<PathBuf, DataError> {
-        if self.out.exists() {
-            let old = self.out.with_file_name(format!(
-                "{}.old-{}",
-                file_name(&self.out),
-                std::process::id()
-            ));
-            std::fs::rename(&self.out, &old)
-                .map_err(|e| DataError::io("move aside", &self.out, e))?;
-            std::fs::rename(&self.temp, &self.out)
-                .map_err(|e| DataError::io("rename into place", &self.out, e))?;
-            std::fs::remove_dir_all(&old).map_err(|e| DataError::io("remove", &old, e))?;
-        } else {
-            std::fs::rename(&self.temp, &self.out)
-                .map_err(|e| DataError::io("rename into place", &self.out, e))?;
-        }
-        self.finished = true;
-        Ok(self.out.clone())
+    pub fn finish(self) -> Result<PathBuf, DataError> {
+        Ok(self.staged.commit()?)
     }
-}
-
-impl Drop for BundleWriter {
-    fn drop(&mut self) {
-        if !self.finished {
-            let _ = std::fs::remove_dir_all(&self.temp);
-        }
-    }
-}
-
-fn file_name(p: &Path) -> String {
-    p.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default()
-}
-
-/// Absolute, symlink-free form of a path that may not exist yet (its nearest
-/// existing ancestor is canonicalised).
-fn resolve(p: &Path) -> PathBuf {
-    let abs = if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        std::env::current_dir().unwrap_or_default().join(p)
-    };
-    let mut existing = abs.as_path();
-    let mut rest = Vec::new();
-    while !existing.exists() {
-        match (existing.parent(), existing.file_name()) {
-            (Some(parent), Some(name)) => {
-                rest.push(name.to_os_string());
-                existing = parent;
-            }
-            _ => break,
-        }
-    }
-    let mut out = existing
-        .canonicalize()
-        .unwrap_or_else(|_| existing.to_path_buf());
-    for name in rest.into_iter().rev() {
-        out.push(name);
-    }
-    out
 }
 
 /// Checks that an output directory may be (re)written: it must not overlap an
 /// input, and an existing one needs `force` and must be a bundle, a CTU tree we
 /// generated (`FlatAndWrinkled/` or `Folded/` only) or an empty directory.
 pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), DataError> {
-    let out_abs = resolve(out);
+    let out_abs = garm_io::staged::absolute(out);
     for input in inputs {
-        let in_abs = resolve(input);
+        let in_abs = garm_io::staged::absolute(input);
         if out_abs.starts_with(&in_abs) || in_abs.starts_with(&out_abs) {
             return Err(DataError::OutputOverlapsInput {
                 output: out.to_path_buf(),
@@ -878,6 +904,7 @@ mod tests {
             kind,
             image_size_px: 64,
             samples: samples.len(),
+            tables: BTreeMap::new(),
         };
         write_json(&dir.join(META_FILE), &meta).unwrap();
     }
@@ -1069,6 +1096,94 @@ mod tests {
         assert!(
             matches!(err, DataError::OutputOverlapsInput { .. }),
             "{err}"
+        );
+    }
+
+    #[test]
+    fn png_size_bound_holds_for_incompressible_images() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let img = RgbImage::from_fn(67, 45, |_, _| image::Rgb(rng.random()));
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("noise.png");
+        save_png(&img, &path).unwrap();
+        let size = std::fs::metadata(&path).unwrap().len();
+        // 67 * 45 * 3 = 9045 raw bytes; + 45 + 9 + 1024 = 10123.
+        assert_eq!(png_size_bound(67, 45, 3), 10123);
+        assert!(size > 9045 && size <= png_size_bound(67, 45, 3), "{size}");
+    }
+
+    /// Seeded truncations and byte flips of each table of a valid bundle (with
+    /// and without the `tables` checks of bundle.json): `Bundle::open` never
+    /// panics; with the checks, a damaged manifest or landmarks table is always
+    /// refused, naming the file.
+    #[test]
+    fn damaged_tables_give_clean_errors_never_panics() {
+        use rand::{Rng, SeedableRng};
+        let tmp = tempfile::tempdir().unwrap();
+        let samples: Vec<SampleRecord> = (0..6)
+            .map(|i| record(&format!("cloA0000{i}"), 3 + i % 3))
+            .collect();
+        let dir = tmp.path().join("b");
+        write_bundle(&dir, &samples, BundleKind::Imported);
+        let split: BTreeMap<String, Split> = samples
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.id.clone(), if i < 2 { Split::Val } else { Split::Train }))
+            .collect();
+        write_split(&dir.join(SPLIT_FILE), &split).unwrap();
+        let mut meta: BundleMeta = read_json(&dir.join(META_FILE)).unwrap();
+        let unchecked = serde_json::to_string(&meta).unwrap();
+        meta.tables = table_checks(&dir).unwrap();
+        let checked = serde_json::to_string(&meta).unwrap();
+        assert!(checked.contains("fnv1a64"), "{checked}");
+        Bundle::open(&dir).unwrap();
+
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xb0d1e);
+        let files = [MANIFEST_FILE, LANDMARKS_FILE, SPLIT_FILE, META_FILE];
+        let mut refused = 0;
+        for case in 0..48 {
+            let with_checks = case % 2 == 0;
+            let name = files[(case / 2) % files.len()];
+            let json = if with_checks { &checked } else { &unchecked };
+            std::fs::write(dir.join(META_FILE), json).unwrap();
+            let path = dir.join(name);
+            let valid = std::fs::read(&path).unwrap();
+            let mut bytes = valid.clone();
+            let what = if rng.random_bool(0.5) {
+                let cut = rng.random_range(0..bytes.len());
+                bytes.truncate(cut);
+                format!("{name} cut at {cut}")
+            } else {
+                let at = rng.random_range(0..bytes.len());
+                let mask = rng.random_range(1..=255u8);
+                bytes[at] ^= mask;
+                format!("{name} byte {at} xor {mask:#04x}")
+            };
+            std::fs::write(&path, &bytes).unwrap();
+            let opened = std::panic::catch_unwind(|| Bundle::open(&dir));
+            std::fs::write(&path, &valid).unwrap();
+            match opened {
+                Err(_) => {
+                    panic!("case {case} ({what}, checks {with_checks}): Bundle::open panicked")
+                }
+                Ok(Ok(_)) => assert!(
+                    !(with_checks && CHECKED_TABLES.contains(&name)),
+                    "case {case} ({what}): a damaged checked table was accepted"
+                ),
+                Ok(Err(e)) => {
+                    refused += 1;
+                    let msg = e.to_string();
+                    assert!(
+                        msg.contains(dir.to_str().unwrap()),
+                        "case {case} ({what}): {msg:?} names no file of the bundle"
+                    );
+                }
+            }
+        }
+        assert!(
+            refused > 24,
+            "only {refused} of 48 damaged bundles were refused"
         );
     }
 }

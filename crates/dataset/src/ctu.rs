@@ -240,17 +240,15 @@ pub fn load_annotation(file: &AnnotationFile) -> Result<Annotation, DataError> {
     })
 }
 
-/// Width and height of an image from its header (the pixels are not decoded).
+/// Width and height of a PNG or JPEG image from its header (the pixels are not
+/// decoded; the format comes from the content, [`crate::bundle::open_image`]).
 pub fn image_size(path: &Path) -> Result<(u32, u32), DataError> {
     let header_error = |source| DataError::Image {
         action: "read the header of",
         path: path.to_path_buf(),
         source,
     };
-    image::ImageReader::open(path)
-        .map_err(|e| DataError::io("open", path, e))?
-        .with_guessed_format()
-        .map_err(|e| DataError::io("read", path, e))?
+    crate::bundle::open_image(path)?
         .into_dimensions()
         .map_err(header_error)
 }
@@ -500,5 +498,57 @@ mod tests {
                 "{msg:?} does not name the file"
             );
         }
+    }
+
+    /// Seeded truncations and byte flips of a valid annotation: each one loads
+    /// (a flip inside a number can still be valid YAML) or fails with an error
+    /// naming the file, never a panic.
+    #[test]
+    fn damaged_annotations_give_clean_errors_never_panics() {
+        use rand::{Rng, SeedableRng};
+        let tmp = tempfile::tempdir().unwrap();
+        let group = tmp.path().join("FlatAndWrinkled");
+        std::fs::create_dir_all(&group).unwrap();
+        let source = Path::new(TREE).join("FlatAndWrinkled");
+        for name in ["cloC00023.png", "cloD00023.png"] {
+            std::fs::copy(source.join(name), group.join(name)).unwrap();
+        }
+        let valid = std::fs::read(source.join("cloA00023.yaml")).unwrap();
+        let path = group.join("cloA00023.yaml");
+        let file = AnnotationFile {
+            path: path.clone(),
+            id: "cloA00023".into(),
+            group: Some("FlatAndWrinkled".into()),
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9a3d);
+        let mut errors = 0;
+        for case in 0..48 {
+            let mut bytes = valid.clone();
+            let what = if case % 2 == 0 {
+                let cut = rng.random_range(0..bytes.len());
+                bytes.truncate(cut);
+                format!("cut at {cut}")
+            } else {
+                let at = rng.random_range(0..bytes.len());
+                let mask = rng.random_range(1..=255u8);
+                bytes[at] ^= mask;
+                format!("byte {at} xor {mask:#04x}")
+            };
+            std::fs::write(&path, &bytes).unwrap();
+            let result = std::panic::catch_unwind(|| load_annotation(&file));
+            match result {
+                Err(_) => panic!("case {case} ({what}): the CTU reader panicked"),
+                Ok(Ok(_)) => {}
+                Ok(Err(e)) => {
+                    errors += 1;
+                    let msg = e.to_string();
+                    assert!(
+                        msg.contains("cloA00023") || msg.contains("cloC00023"),
+                        "case {case} ({what}): {msg:?} does not name the file"
+                    );
+                }
+            }
+        }
+        assert!(errors > 0, "no damaged file was refused");
     }
 }

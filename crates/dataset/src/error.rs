@@ -237,6 +237,19 @@ pub enum DataError {
         /// Why.
         reason: String,
     },
+    /// A staged output could not be created, committed or checked (see `garm-io`).
+    #[error(transparent)]
+    Output(#[from] garm_io::IoError),
+    /// A third-party reader panicked on damaged input; the panic was caught.
+    #[error("cannot {action} (the reader panicked: {message}) {path}")]
+    ReaderPanic {
+        /// What was being read, e.g. `read parquet`.
+        action: &'static str,
+        /// The panic's message.
+        message: String,
+        /// The damaged file.
+        path: PathBuf,
+    },
     /// Invalid parameters of an operation (size 0, negative sigma, ...).
     #[error("invalid {what}: {reason}")]
     InvalidParameter {

@@ -33,6 +33,9 @@ use crate::synth::wardrobe::{WARDROBE_FILE, WardrobeFile};
 /// all source pixels instead of aliasing.
 pub const RESIZE_FILTER: FilterType = FilterType::CatmullRom;
 
+/// Largest side of the bundle images (`--size`).
+pub const MAX_SIZE_PX: u32 = 4096;
+
 /// Options of an import.
 #[derive(Debug, Clone)]
 pub struct ImportConfig {
@@ -87,10 +90,10 @@ pub struct ImportReport {
 /// Imports a CTU tree into a new bundle; returns the report also written to
 /// `import-report.json`.
 pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
-    if config.size_px == 0 {
+    if !(1..=MAX_SIZE_PX).contains(&config.size_px) {
         return Err(DataError::InvalidParameter {
             what: "size",
-            reason: "must be at least 1 pixel".into(),
+            reason: format!("must be 1..={MAX_SIZE_PX} pixels, got {}", config.size_px),
         });
     }
     bundle::check_output(&config.out_dir, config.force, &[&config.ctu_dir])?;
@@ -165,6 +168,7 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
         kind: BundleKind::Imported,
         image_size_px: config.size_px,
         samples: samples.len(),
+        tables: bundle::table_checks(writer.dir())?,
     };
     bundle::write_json(&writer.dir().join(bundle::META_FILE), &meta)?;
     let report = report_of(

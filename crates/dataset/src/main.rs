@@ -33,29 +33,31 @@ enum Command {
         /// Output directory (a CTU tree).
         #[arg(long)]
         out: PathBuf,
-        /// Number of samples.
-        #[arg(long, default_value_t = 600)]
-        count: usize,
+        /// Number of samples (1..=99999).
+        #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u64).range(1..=99_999))]
+        count: u64,
         /// Seed of every random choice: same seed, same bytes.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Width of the colour images in pixels.
-        #[arg(long, default_value_t = 1280)]
+        /// Width of the colour images in pixels (32..=8192).
+        #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(32..=8192))]
         width: u32,
-        /// Height of the colour images in pixels.
-        #[arg(long, default_value_t = 1024)]
+        /// Height of the colour images in pixels (32..=8192).
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(32..=8192))]
         height: u32,
         /// Physical garments per class (1..=1000). Each keeps its colours,
         /// pattern, size, proportions and details in all its photos; only pose,
         /// wrinkles, folds, lighting and noise change. The k-th sample of a class
         /// shows its garment k mod N.
-        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS)]
-        garments_per_class: usize,
+        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS as u64,
+              value_parser = clap::value_parser!(u64).range(1..=synth::wardrobe::MAX_GARMENTS_PER_CLASS as u64))]
+        garments_per_class: u64,
         /// Share of folded samples, in [0, 1]; the default is the real set's
         /// 1280/3330, so --count 3330 gives 2050 flat and wrinkled and 1280 folded.
         #[arg(long, default_value_t = synth::CTU_FOLDED_SHARE)]
         folded_share: f64,
-        /// Replace an existing output directory.
+        /// Replace an existing output directory (only a CTU tree that synth
+        /// wrote).
         #[arg(long)]
         force: bool,
     },
@@ -69,15 +71,15 @@ enum Command {
         /// The bundle directory to write.
         #[arg(long)]
         out: PathBuf,
-        /// Side of the square bundle images in pixels (aspect ratio ignored, as in
-        /// the original GarmNet).
-        #[arg(long, default_value_t = 224)]
+        /// Side of the square bundle images in pixels (1..=4096; aspect ratio
+        /// ignored, as in the original GarmNet).
+        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u32).range(1..=import::MAX_SIZE_PX as i64))]
         size: u32,
         /// Skip invalid samples and list them in import-report.json instead of
         /// failing on the first one.
         #[arg(long)]
         skip_invalid: bool,
-        /// Replace an existing bundle.
+        /// Replace an existing bundle (only a bundle).
         #[arg(long)]
         force: bool,
     },
@@ -87,7 +89,8 @@ enum Command {
     Split {
         /// The bundle.
         bundle: PathBuf,
-        /// Number of validation samples (the paper uses 300).
+        /// Number of validation samples (the paper uses 300): at least 1 and
+        /// fewer than the bundle's samples.
         #[arg(long, default_value_t = 300)]
         val: usize,
         /// Seed of the shuffle.
@@ -125,11 +128,12 @@ enum Command {
         /// Class balancing: `auto` (repeat factors that make the classes as even
         /// as whole repeats allow), `none`, or explicit factors such as
         /// `pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8`
-        /// (the original GarmNet's factors).
+        /// (the original GarmNet's factors). Factors are whole numbers in
+        /// 0..=100 (auto too); classes not listed get 1.
         #[arg(long, default_value = "auto")]
         balance: String,
         /// Standard deviation of the i.i.d. Gaussian pixel noise, in 0-255 units
-        /// (result clamped to 0-255); 0 disables it.
+        /// (result clamped to 0-255), in [0, 255]; 0 disables it.
         #[arg(long, default_value_t = 10.0)]
         noise_sigma: f32,
         /// Hue noise: `hsv` rotates the hue in HSV space by an angle drawn per
@@ -138,18 +142,18 @@ enum Command {
         /// per image added to each RGB channel.
         #[arg(long, value_enum, default_value = "hsv")]
         hue_mode: HueMode,
-        /// Sigma of the hue noise (degrees for `hsv`, 0-255 units for
-        /// `channel-offset`); 0 disables it.
+        /// Sigma of the hue noise: degrees in [0, 360] for `hsv`, 0-255 units in
+        /// [0, 255] for `channel-offset`; 0 disables it.
         #[arg(long, default_value_t = 10.0)]
         hue_sigma: f32,
-        /// Probability of a horizontal flip per copy (mirrors the landmarks and
-        /// swaps left/right classes).
+        /// Probability of a horizontal flip per copy, in [0, 1] (mirrors the
+        /// landmarks and swaps left/right classes).
         #[arg(long, default_value_t = 0.0)]
         flip: f32,
         /// Seed; each image's randomness comes from (seed, source id, copy).
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Replace an existing output bundle.
+        /// Replace an existing output bundle (only a bundle; never the input).
         #[arg(long)]
         force: bool,
     },
@@ -162,16 +166,22 @@ enum Command {
         /// The PNG to write.
         #[arg(long)]
         out: PathBuf,
-        /// Side of the drawing in pixels (the bundle image is scaled to it).
-        #[arg(long, default_value_t = 512)]
+        /// Side of the drawing in pixels (1..=4096; the bundle image is scaled
+        /// to it).
+        #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=SHOW_MAX_SIZE_PX as i64))]
         size: u32,
-        /// Replace an existing file.
+        /// Replace an existing file (never one inside the bundle).
         #[arg(long)]
         force: bool,
     },
 }
 
+/// Largest `show --size`.
+const SHOW_MAX_SIZE_PX: u32 = 4096;
+
 fn main() -> ExitCode {
+    // First, before any thread (rayon's pool) exists: Ctrl-C removes staged outputs.
+    garm_io::interrupt::install();
     restore_default_sigpipe();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -195,11 +205,11 @@ fn run(cli: Cli) -> Result<()> {
             force,
         } => {
             let config = synth::SynthConfig {
-                count,
+                count: count as usize,
                 seed,
                 width_px: width,
                 height_px: height,
-                garments_per_class,
+                garments_per_class: garments_per_class as usize,
                 folded_share,
             };
             run_synth(&out, &config, force)
@@ -279,6 +289,9 @@ fn rate(n: usize, secs: f64) -> f64 {
 
 fn run_synth(out: &Path, config: &synth::SynthConfig, force: bool) -> Result<()> {
     config.validate().context("invalid synth options")?;
+    bundle::check_output(out, force, &[])?;
+    garm_io::space::ensure_free(out, config.estimated_bytes())
+        .context("refusing to start the synthetic dataset")?;
     let writer = BundleWriter::create_empty(out, force, &[])
         .with_context(|| format!("cannot write the synthetic dataset {}", out.display()))?;
     let summary = synth::generate(config, writer.dir(), true)
@@ -413,12 +426,10 @@ fn run_augment(config: &AugmentBundleConfig) -> Result<()> {
 }
 
 fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<()> {
-    if size == 0 {
-        bail!("--size must be at least 1");
+    if !(1..=SHOW_MAX_SIZE_PX).contains(&size) {
+        bail!("--size must be in 1..={SHOW_MAX_SIZE_PX}, got {size}");
     }
-    if out.exists() && !force {
-        bail!("refusing to overwrite (pass --force) {}", out.display());
-    }
+    garm_io::check_output(out, force, &[dir])?;
     let b = Bundle::open(dir).with_context(|| format!("cannot open bundle {}", dir.display()))?;
     let sample = b
         .sample(id)
@@ -430,7 +441,9 @@ fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<
     let image = image::imageops::resize(&image, size, size, import::RESIZE_FILTER);
     let (landmarks, box_px) = sample.to_image_frame(size, size);
     let picture = garm_data::draw::draw_sample(&image, &landmarks, box_px, sample.garment_name());
-    bundle::save_png(&picture, out)?;
+    let staged = garm_io::Staged::file(out, force, &[dir])?;
+    bundle::save_png(&picture, staged.path())?;
+    staged.commit()?;
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -94,9 +94,10 @@ pub fn split_bundle(
     split_bundle_as(dir, val, seed, kind, force)
 }
 
-/// Splits a bundle and writes `BUNDLE/split.parquet` and `BUNDLE/split.json`;
-/// refuses to replace an existing split without `force` and refuses augmented
-/// bundles (their split comes from `augment`).
+/// Splits a bundle and writes `BUNDLE/split.parquet` and `BUNDLE/split.json`
+/// (each through a temporary file renamed into place); refuses to replace an
+/// existing split without `force`, refuses `val` = 0 or `val` >= the sample
+/// count and refuses augmented bundles (their split comes from `augment`).
 pub fn split_bundle_as(
     dir: &std::path::Path,
     val: usize,
@@ -109,6 +110,17 @@ pub fn split_bundle_as(
         return Err(DataError::OutputExists { path });
     }
     let b = Bundle::open(dir)?;
+    if val == 0 {
+        // A split without validation samples would be accepted by nothing
+        // downstream (augment, training); say so now.
+        return Err(DataError::BadSplit {
+            samples: b.samples.len(),
+            reason: format!(
+                "--val must be at least 1 and below {} (the sample count), got 0",
+                b.samples.len()
+            ),
+        });
+    }
     if b.is_augmented() {
         return Err(DataError::InvalidParameter {
             what: "bundle",

@@ -172,6 +172,7 @@ mod tests {
                 kind: BundleKind::Imported,
                 image_size_px: 8,
                 samples: 3,
+                tables: Default::default(),
             },
             samples,
             split: None,

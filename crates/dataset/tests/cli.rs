@@ -449,16 +449,8 @@ fn synth_rejects_bad_wardrobe_and_shape_options() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("ctu");
     for (flag, value, want) in [
-        (
-            "--garments-per-class",
-            "0",
-            "garments per class must be 1..=1000, got 0",
-        ),
-        (
-            "--garments-per-class",
-            "1001",
-            "garments per class must be 1..=1000, got 1001",
-        ),
+        ("--garments-per-class", "0", "0 is not in 1..=1000"),
+        ("--garments-per-class", "1001", "1001 is not in 1..=1000"),
         (
             "--folded-share",
             "1.5",
@@ -520,4 +512,279 @@ fn synth_import_round_trip_keeps_the_drawn_landmarks() {
         // Both sides round the generator's f64 points to f32 the same way.
         assert_eq!(rec.landmarks, drawn.landmarks, "{}", drawn.id);
     }
+}
+
+/// A tiny split bundle: the three fixture samples at 16 px, one validation sample.
+fn split_fixture(root: &Path) -> PathBuf {
+    let bundle_dir = root.join("bundle");
+    ok(&[
+        "import",
+        "--ctu",
+        TREE,
+        "--out",
+        s(&bundle_dir),
+        "--size",
+        "16",
+    ]);
+    ok(&["split", s(&bundle_dir), "--val", "1"]);
+    bundle_dir
+}
+
+/// The names directly in `dir`, sorted.
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn out_of_range_flags_are_refused_with_the_range_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle_dir = split_fixture(tmp.path());
+    let before = files_of(&bundle_dir);
+    let out = tmp.path().join("out");
+    let b = s(&bundle_dir);
+    let o = s(&out);
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["augment", b, "--out", o, "--balance", "pants=1000000"],
+            "repeat factor 1000000 of class pants is too large (allowed 0..=100)",
+        ),
+        (
+            vec!["augment", b, "--out", o, "--balance", "pants=0,polo=0"],
+            "leave no training copy",
+        ),
+        (
+            vec!["augment", b, "--out", o, "--noise-sigma", "nan"],
+            "invalid noise sigma: must be in [0, 255], got NaN",
+        ),
+        (
+            vec!["augment", b, "--out", o, "--noise-sigma", "1e30"],
+            "invalid noise sigma: must be in [0, 255]",
+        ),
+        (
+            vec!["augment", b, "--out", o, "--hue-sigma=-1"],
+            "invalid hue sigma: must be in [0, 360], got -1",
+        ),
+        (
+            vec!["augment", b, "--out", o, "--flip", "inf"],
+            "invalid flip probability: must be in [0, 1], got inf",
+        ),
+        (
+            vec!["import", "--ctu", TREE, "--out", o, "--size", "0"],
+            "0 is not in 1..=4096",
+        ),
+        (
+            vec!["import", "--ctu", TREE, "--out", o, "--size", "100000"],
+            "100000 is not in 1..=4096",
+        ),
+        (
+            vec!["show", b, "cloA00023", "--out", o, "--size", "5000"],
+            "5000 is not in 1..=4096",
+        ),
+        (
+            vec!["synth", "--out", o, "--count", "0"],
+            "0 is not in 1..=99999",
+        ),
+        (
+            vec!["synth", "--out", o, "--width", "100000"],
+            "100000 is not in 32..=8192",
+        ),
+        (
+            vec!["synth", "--out", o, "--count", "2", "--folded-share", "NaN"],
+            "folded share must be in [0, 1], got NaN",
+        ),
+        (
+            vec!["split", b, "--val", "0", "--force"],
+            "--val must be at least 1 and below 3 (the sample count), got 0",
+        ),
+    ];
+    for (args, want) in cases {
+        let err = fails(&args);
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote {o}");
+        assert_eq!(names_in(tmp.path()), ["bundle"], "{args:?} left files");
+        assert_eq!(files_of(&bundle_dir), before, "{args:?} changed the bundle");
+    }
+    let augment = ok(&["augment", "--help"]);
+    for range in ["0..=100", "[0, 255]", "[0, 360]", "[0, 1]"] {
+        assert!(augment.contains(range), "augment --help lacks {range}");
+    }
+    let synth = ok(&["synth", "--help"]);
+    for range in ["1..=99999", "32..=8192", "1..=1000"] {
+        assert!(synth.contains(range), "synth --help lacks {range}");
+    }
+}
+
+#[test]
+fn outputs_whose_size_is_known_are_refused_when_the_disk_cannot_hold_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("huge");
+    // 99999 x (8192 x 8192 x 3 + 640 x 480 x 2 + ...) bytes: about 18 TiB.
+    let err = fails(&[
+        "synth",
+        "--out",
+        s(&out),
+        "--count",
+        "99999",
+        "--width",
+        "8192",
+        "--height",
+        "8192",
+    ]);
+    assert!(
+        err.contains("not enough free disk space: the output needs about 18."),
+        "{err}"
+    );
+    assert!(err.contains("TiB"), "{err}");
+    assert!(err.trim_end().ends_with(s(&out)), "{err}");
+    assert!(names_in(tmp.path()).is_empty(), "synth left files");
+}
+
+#[test]
+fn show_never_overwrites_without_force_and_never_writes_into_the_bundle() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle_dir = split_fixture(tmp.path());
+    let before = files_of(&bundle_dir);
+    let picture = tmp.path().join("show.png");
+    std::fs::write(&picture, b"keep me").unwrap();
+    let err = fails(&["show", s(&bundle_dir), "cloA00023", "--out", s(&picture)]);
+    assert!(
+        err.contains("refusing to overwrite (pass --force)"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&picture).unwrap(), b"keep me");
+    ok(&[
+        "show",
+        s(&bundle_dir),
+        "cloA00023",
+        "--out",
+        s(&picture),
+        "--size",
+        "8",
+        "--force",
+    ]);
+    assert_eq!(image::open(&picture).unwrap().width(), 8);
+    let inside = bundle_dir.join("images").join("cloA00023.png");
+    let err = fails(&[
+        "show",
+        s(&bundle_dir),
+        "cloA00023",
+        "--out",
+        s(&inside),
+        "--force",
+    ]);
+    assert!(err.contains("overlaps input"), "{err}");
+    assert_eq!(files_of(&bundle_dir), before, "show wrote into its bundle");
+    assert_eq!(names_in(tmp.path()), ["bundle", "show.png"]);
+}
+
+#[test]
+fn import_reads_images_by_content_not_by_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ctu_dir = tmp.path().join("ctu");
+    copy_tree(Path::new(TREE), &ctu_dir);
+    let annotation = ctu::discover(&ctu_dir).unwrap()[0].path.clone();
+    let colour = ctu::load_annotation(&ctu::discover(&ctu_dir).unwrap()[0])
+        .unwrap()
+        .color_image;
+    // A JPEG under the .png name the annotation gives: decoded as JPEG.
+    let rgb = image::open(&colour).unwrap().to_rgb8();
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+        .encode_image(&rgb)
+        .unwrap();
+    std::fs::write(&colour, &jpeg).unwrap();
+    let out = tmp.path().join("bundle");
+    ok(&[
+        "import",
+        "--ctu",
+        s(&ctu_dir),
+        "--out",
+        s(&out),
+        "--size",
+        "16",
+    ]);
+    let b = Bundle::open(&out).unwrap();
+    assert_eq!(b.samples.len(), 3);
+    // Text and a GIF named .png: refused, saying what the file is.
+    for (bytes, found) in [
+        (&b"id: 1\n"[..], "text"),
+        (&b"GIF89a\x01\0\x01\0"[..], "a GIF image"),
+    ] {
+        std::fs::write(&colour, bytes).unwrap();
+        let err = fails(&[
+            "import",
+            "--ctu",
+            s(&ctu_dir),
+            "--out",
+            s(&tmp.path().join("b2")),
+        ]);
+        assert!(
+            err.contains(&format!(
+                "not a PNG or JPEG image ({found}) {}",
+                colour.display()
+            )),
+            "{err}"
+        );
+        assert!(!tmp.path().join("b2").exists());
+    }
+    assert!(annotation.is_file());
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_removes_the_staged_output_and_exits_130() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ctu");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_garm-data"))
+        .args([
+            "synth",
+            "--out",
+            s(&out),
+            "--count",
+            "3000",
+            "--width",
+            "128",
+            "--height",
+            "96",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let temp = tmp.path().join(format!("ctu.tmp-{}", child.id()));
+    let start = std::time::Instant::now();
+    // Wait until samples are being written into the staged directory.
+    while !temp.join("FlatAndWrinkled").is_dir()
+        || std::fs::read_dir(temp.join("FlatAndWrinkled"))
+            .map(|d| d.count())
+            .unwrap_or(0)
+            == 0
+    {
+        assert!(
+            start.elapsed().as_secs() < 60,
+            "no staged output appeared at {}",
+            temp.display()
+        );
+        assert!(child.try_wait().unwrap().is_none(), "synth ended early");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    // SAFETY: plain kill(2) of our own child process.
+    let rc = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    assert_eq!(rc, 0);
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(!out.exists(), "the output appeared");
+    assert!(
+        names_in(tmp.path()).is_empty(),
+        "left {:?}",
+        names_in(tmp.path())
+    );
 }

@@ -369,4 +369,62 @@ mod tests {
             r#"predicted landmark 0 (crotch) has no score in image "a" in /x/pred.json"#
         );
     }
+
+    /// Seeded truncations and byte flips of a valid prediction file: each one parses (a
+    /// flip inside a number can still be valid) and then scores, or fails with an error
+    /// naming the file, never a panic.
+    #[test]
+    fn damaged_files_give_clean_errors_never_panics() {
+        use rand::{Rng, SeedableRng};
+        let gt_text = r#"{"images":[{"id":"cloA00023",
+            "garment":{"class":"pants","box":[1,2,30,40]},
+            "landmarks":[{"class":"crotch","x":10.5,"y":8.0},{"class":"fold_1","x":3,"y":4}]},
+           {"id":"cloA00024","garment":{"class":"towel","box":[0,0,9,9]}}]}"#;
+        let gt = EvalSet::from_json_str(gt_text, "/x/gt.json").unwrap();
+        gt.validate_ground_truth("/x/gt.json").unwrap();
+        let valid = r#"{"images":[{"id":"cloA00023",
+            "garment":{"class":"pants","box":[1,2,30,40],"score":0.93},
+            "landmarks":[{"class":"crotch","x":101.5,"y":88.0,"score":0.81},
+                         {"class":"fold_1","x":3.5,"y":4.0,"score":0.5}]},
+           {"id":"cloA00024","garment":{"class":"towel","box":[0,0,9,9],"score":0.5}}]}"#
+            .as_bytes();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xe7a1);
+        let mut refused = 0;
+        for case in 0..48 {
+            let mut bytes = valid.to_vec();
+            let what = if case % 2 == 0 {
+                let cut = rng.random_range(0..bytes.len());
+                bytes.truncate(cut);
+                format!("cut at {cut}")
+            } else {
+                let at = rng.random_range(0..bytes.len());
+                let mask = rng.random_range(1..=255u8);
+                bytes[at] ^= mask;
+                format!("byte {at} xor {mask:#04x}")
+            };
+            let outcome = std::panic::catch_unwind(|| {
+                let text = String::from_utf8_lossy(&bytes);
+                EvalSet::from_json_str(&text, FILE).and_then(|pred| {
+                    pred.validate_predictions(&gt, FILE)?;
+                    crate::evaluate(&gt, &pred, &crate::EvalConfig::paper())
+                })
+            });
+            match outcome {
+                Err(_) => panic!("case {case} ({what}): the eval reader panicked"),
+                Ok(Ok(_)) => {}
+                Ok(Err(e)) => {
+                    refused += 1;
+                    let msg = e.to_string();
+                    assert!(
+                        msg.contains(FILE),
+                        "case {case} ({what}): {msg:?} names no file"
+                    );
+                }
+            }
+        }
+        assert!(
+            refused >= 24,
+            "only {refused} of 48 damaged files were refused"
+        );
+    }
 }

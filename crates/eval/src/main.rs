@@ -19,7 +19,8 @@ struct Args {
     /// Prediction JSON file, same shape, with scores.
     #[arg(long)]
     pred: PathBuf,
-    /// Side in pixels of the square that stands for a landmark when matching.
+    /// Side in pixels of the square that stands for a landmark when matching: a finite
+    /// number > 0 (up to 1e6).
     #[arg(long, default_value_t = 26.0)]
     landmark_box: f64,
     /// Print one JSON object instead of tables.
@@ -45,6 +46,9 @@ fn run(args: &Args) -> anyhow::Result<String> {
 }
 
 fn main() -> ExitCode {
+    // garm-eval writes nothing but stdout; installed for the house rule that every binary
+    // handles Ctrl-C the same way (exit 130).
+    garm_io::interrupt::install();
     restore_default_sigpipe();
     let args = Args::parse();
     match run(&args) {

@@ -20,6 +20,9 @@ pub struct EvalConfig {
     pub pck_thresholds: Vec<f64>,
 }
 
+/// The largest landmark box side accepted, pixels (squares larger than any image).
+pub const MAX_LANDMARK_BOX: f64 = 1e6;
+
 impl EvalConfig {
     /// The paper's setting: 26-px landmark squares (the anchor size), PCK at 0.05 and 0.1.
     pub fn paper() -> EvalConfig {
@@ -30,10 +33,13 @@ impl EvalConfig {
     }
 
     fn check(&self) -> Result<(), EvalError> {
-        if !(self.landmark_box.is_finite() && self.landmark_box > 0.0) {
+        if !(self.landmark_box.is_finite()
+            && self.landmark_box > 0.0
+            && self.landmark_box <= MAX_LANDMARK_BOX)
+        {
             return Err(EvalError::InvalidConfig {
                 reason: format!(
-                    "landmark box side must be a positive number, got {}",
+                    "landmark box side must be a positive number up to 1e6 px, got {}",
                     self.landmark_box
                 ),
             });

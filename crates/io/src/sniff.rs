@@ -64,12 +64,31 @@ pub fn describe(head: &[u8]) -> &'static str {
         [] => "an empty file",
         [b'G', b'I', b'F', b'8', ..] => "a GIF image",
         [b'B', b'M', ..] => "a BMP image",
-        [b'R', b'I', b'F', b'F', _, _, _, _, b'W', b'E', b'B', b'P', ..] => "a WebP image",
+        [
+            b'R',
+            b'I',
+            b'F',
+            b'F',
+            _,
+            _,
+            _,
+            _,
+            b'W',
+            b'E',
+            b'B',
+            b'P',
+            ..,
+        ] => "a WebP image",
         [b'I', b'I', 42, 0, ..] | [b'M', b'M', 0, 42, ..] => "a TIFF image",
         _ if PNG_MAGIC.starts_with(head) || JPEG_MAGIC.starts_with(head) => {
             "a file cut short inside its signature"
         }
-        _ if head.iter().all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace()) => "text",
+        _ if head
+            .iter()
+            .all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace()) =>
+        {
+            "text"
+        }
         _ => "unknown bytes",
     }
 }
@@ -80,8 +99,14 @@ mod tests {
 
     #[test]
     fn formats_come_from_the_bytes() {
-        assert_eq!(ImageFormat::sniff(b"\x89PNG\r\n\x1a\n\0\0"), Some(ImageFormat::Png));
-        assert_eq!(ImageFormat::sniff(&[0xFF, 0xD8, 0xFF, 0xE0]), Some(ImageFormat::Jpeg));
+        assert_eq!(
+            ImageFormat::sniff(b"\x89PNG\r\n\x1a\n\0\0"),
+            Some(ImageFormat::Png)
+        );
+        assert_eq!(
+            ImageFormat::sniff(&[0xFF, 0xD8, 0xFF, 0xE0]),
+            Some(ImageFormat::Jpeg)
+        );
         assert_eq!(ImageFormat::sniff(b"GIF89a"), None);
         assert_eq!(describe(b"GIF89a"), "a GIF image");
         assert_eq!(describe(b"\x89PN"), "a file cut short inside its signature");

@@ -81,7 +81,10 @@ mod tests {
             other => panic!("{other}"),
         }
         // u64::MAX / 2 = 2^63 B = 2^23 TiB
-        assert!(err.to_string().contains("needs about 8388608.0 TiB"), "{err}");
+        assert!(
+            err.to_string().contains("needs about 8388608.0 TiB"),
+            "{err}"
+        );
     }
 
     #[test]

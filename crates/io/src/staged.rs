@@ -223,13 +223,22 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("pred.json");
         let staged = Staged::file(&target, false, &[]).unwrap();
-        let temp_name = staged.path().file_name().unwrap().to_string_lossy().into_owned();
+        let temp_name = staged
+            .path()
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
         assert!(temp_name.starts_with("pred.tmp-") && temp_name.ends_with(".json"));
         std::fs::write(staged.path(), "{}").unwrap();
         assert!(!target.exists(), "visible before commit");
         assert_eq!(staged.commit().unwrap(), target);
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "{}");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "temp left");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "temp left"
+        );
     }
 
     #[test]
@@ -260,7 +269,11 @@ mod tests {
             .unwrap()
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .collect();
-        assert_eq!(names, ["new.png"], "the old files must go with the old output");
+        assert_eq!(
+            names,
+            ["new.png"],
+            "the old files must go with the old output"
+        );
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 

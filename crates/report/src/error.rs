@@ -51,6 +51,22 @@ pub enum ReportError {
         /// The `run.mcap` file.
         path: PathBuf,
     },
+    /// A logged value outside its documented range (a NaN, a rate above 1, a negative
+    /// loss, epochs that do not add up).
+    #[error("implausible run log value: {field} is {value}, expected {expected}, in {path}")]
+    OutOfRange {
+        /// Where the value is, e.g. `/val/metrics epoch 3 map_11pt`.
+        field: String,
+        /// The value found.
+        value: String,
+        /// The documented range, e.g. `a fraction in [0, 1]`.
+        expected: &'static str,
+        /// The `run.mcap` file.
+        path: PathBuf,
+    },
+    /// A staged output could not be created or renamed into place.
+    #[error(transparent)]
+    Output(#[from] garm_io::IoError),
     /// The runs folder's `ceiling.json` is unreadable or malformed.
     #[error("malformed detector ceiling file: {reason} in {path}")]
     Ceiling {

@@ -48,7 +48,19 @@
 //! [`generate`] writes into a missing or empty folder; a non-empty folder is refused unless
 //! [`ReportOptions::force`], which overwrites the report's own files and leaves any other file
 //! there alone. The runs folder and run folders are never accepted as output. All files are
-//! built in memory first, so a failing report writes nothing.
+//! built in memory first, so a failing report writes nothing; they are then written into a
+//! staged folder `OUT.tmp-PID` (removed on error and on Ctrl-C) that replaces a missing or
+//! empty `OUT` in one rename, or whose files are renamed one by one into a non-empty `OUT`
+//! ([`output::write_report_files`]).
+//!
+//! # Damaged or implausible logs
+//!
+//! Every value the report uses is checked against its documented range before anything is
+//! built ([`runs::check_values`]): rates, AP and PCK must be fractions in [0, 1], losses,
+//! learning rates, throughputs and duplicate counts finite and non-negative, epochs
+//! numbered from 1, the training epochs non-decreasing with the step, no validation epoch
+//! beyond the last trained one, validation images of a sane size with finite coordinates.
+//! A violation is an error naming the run log, the topic, the epoch and the field.
 
 #![deny(missing_docs)]
 
@@ -107,11 +119,7 @@ pub fn generate(
     let (runs, warnings) = load_runs(runs_dir)?;
     let ceiling = Ceilings::load(runs_dir)?;
     let report = build_report(&runs, ceiling.as_ref(), warnings, options)?;
-    output::prepare_out_dir(out_dir, runs_dir, options.force)?;
-    for (name, bytes) in &report.files {
-        let path = out_dir.join(name);
-        std::fs::write(&path, bytes).map_err(|e| ReportError::io("write", &path, e))?;
-    }
+    output::write_report_files(out_dir, runs_dir, options.force, &report.files)?;
     Ok(ReportSummary {
         out_dir: out_dir.to_path_buf(),
         runs: runs

@@ -20,12 +20,13 @@ struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Write into a non-empty output folder, overwriting the report's files (other files
-    /// there are left alone).
+    /// there are left alone; never a run folder or the runs folder itself).
     #[arg(long)]
     force: bool,
-    /// Most validation samples (columns) in val_grid.png.
-    #[arg(long, value_name = "N", default_value_t = 6)]
-    grid_samples: usize,
+    /// Most validation samples (columns) in val_grid.png (1..=64).
+    #[arg(long, value_name = "N", default_value_t = 6,
+          value_parser = clap::value_parser!(u64).range(1..=64))]
+    grid_samples: u64,
 }
 
 fn run() -> anyhow::Result<()> {
@@ -33,7 +34,7 @@ fn run() -> anyhow::Result<()> {
     let out = args.out.unwrap_or_else(|| args.runs.join("report"));
     let options = ReportOptions {
         force: args.force,
-        grid_samples: args.grid_samples,
+        grid_samples: args.grid_samples as usize,
     };
     let summary = generate(&args.runs, &out, &options).with_context(|| {
         format!(
@@ -58,6 +59,8 @@ fn run() -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // First, before any thread exists: Ctrl-C removes the staged report folder.
+    garm_io::interrupt::install();
     restore_default_sigpipe();
     match run() {
         Ok(()) => ExitCode::SUCCESS,

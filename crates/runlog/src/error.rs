@@ -49,6 +49,15 @@ pub enum RunLogError {
         /// The file that exists.
         path: PathBuf,
     },
+    /// [`crate::recover()`] was given a file with nothing to recover: empty, or
+    /// without a complete MCAP header record.
+    #[error("nothing to recover: {reason} {path}")]
+    NothingToRecover {
+        /// `the file is empty`, `the file has no mcap header record`.
+        reason: &'static str,
+        /// The input file.
+        path: PathBuf,
+    },
     /// An entry of [`crate::RunMeta::extra`] uses a key the `run` record reserves.
     #[error("run metadata key {key:?} is reserved and cannot be set through `extra`")]
     ReservedMetadataKey {

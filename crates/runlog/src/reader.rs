@@ -120,6 +120,10 @@ pub struct RunLog {
     pub truncated: bool,
     /// Why reading stopped before a proper end, when `truncated`.
     pub stop_reason: Option<String>,
+    /// The file holds a complete MCAP header record after its magic; false for an
+    /// empty file, a cut or foreign-looking start, or a file cut inside its header
+    /// (such a log holds nothing, and [`crate::recover()`] refuses it).
+    pub has_header: bool,
     /// Metadata records in file order (`config`, `run`, then one `resume` per resume).
     pub metadata: Vec<MetadataRecord>,
     /// Attachments in file order (`config.json`).
@@ -267,6 +271,7 @@ fn scan(bytes: &[u8], origin: impl FnOnce() -> String) -> Result<RunLog> {
 
 #[derive(Default)]
 struct ScanState {
+    has_header: bool,
     schemas: HashMap<u16, SchemaInfo>,
     channels: HashMap<u16, Arc<ChannelInfo>>,
     in_summary: bool,
@@ -279,6 +284,7 @@ struct ScanState {
 impl ScanState {
     fn record(&mut self, record: Record<'_>) {
         match record {
+            Record::Header(_) => self.has_header = true,
             // The summary repeats schemas and channels; the data section defined them already.
             Record::Schema { .. } | Record::Channel(_) if self.in_summary => {}
             Record::Schema { header, data } => {
@@ -346,6 +352,7 @@ impl ScanState {
 
     fn finish(self) -> RunLog {
         let mut log = RunLog {
+            has_header: self.has_header,
             metadata: self.metadata,
             attachments: self.attachments,
             warnings: self.warnings,

@@ -30,7 +30,9 @@ pub struct RecoverReport {
 /// with summary and footer (channels, schemas, times and payloads unchanged).
 ///
 /// Refuses an existing `output`; writes `output.partial` first and renames it, so `output`
-/// only ever appears complete.
+/// only ever appears complete. An input with nothing to recover (an empty file, or one
+/// without a complete MCAP header record after the magic) is an error
+/// ([`RunLogError::NothingToRecover`]), not an empty "recovered" log.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
     if output.exists() {
         return Err(RunLogError::OutputExists {
@@ -38,6 +40,19 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         });
     }
     let log = RunLog::read(input)?;
+    if !log.has_header {
+        let empty = std::fs::metadata(input)
+            .map(|m| m.len() == 0)
+            .unwrap_or(false);
+        return Err(RunLogError::NothingToRecover {
+            reason: if empty {
+                "the file is empty"
+            } else {
+                "the file has no mcap header record"
+            },
+            path: input.into(),
+        });
+    }
     let tmp = temporary_path(output);
     let file = File::create(&tmp).map_err(|e| RunLogError::io("create", &tmp, e))?;
     let mut w = RunLogWriter::from_file(file, &tmp)?;

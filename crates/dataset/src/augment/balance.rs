@@ -7,6 +7,10 @@ use garm_taxonomy::{GARMENT_NAMES, N_GARMENTS};
 /// (`pants, polo, hoody, tshirt, tshirt-long, polo-long, towel, skirt, bluse`).
 pub const ORIGINAL_FACTORS: [u32; N_GARMENTS] = [1, 2, 5, 3, 3, 5, 6, 8, 8];
 
+/// The largest repeat factor accepted (explicit or `auto`): more copies of one
+/// sample than this add no information and only fill the disk.
+pub const MAX_FACTOR: u32 = 100;
+
 /// Errors of [`parse_factors`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum BalanceError {
@@ -35,6 +39,16 @@ pub enum BalanceError {
         /// The text given as factor.
         value: String,
     },
+    /// The factor is above [`MAX_FACTOR`].
+    #[error("repeat factor {value} of class {class} is too large (allowed 0..={max})")]
+    TooLarge {
+        /// The class.
+        class: String,
+        /// The factor given.
+        value: u64,
+        /// [`MAX_FACTOR`].
+        max: u32,
+    },
     /// A class is listed twice.
     #[error("garment class {class} is listed twice in repeat factors")]
     Duplicate {
@@ -61,7 +75,7 @@ pub fn auto_factors(counts: &[usize; N_GARMENTS]) -> [u32; N_GARMENTS] {
 
 /// Parses `class=factor` entries separated by commas (spaces allowed), e.g.
 /// `pants=1,polo=2,hoody=5`. Classes not listed get factor 1. A factor of 0 drops
-/// the class from the augmented set.
+/// the class from the augmented set; factors above [`MAX_FACTOR`] are refused.
 pub fn parse_factors(s: &str) -> Result<[u32; N_GARMENTS], BalanceError> {
     let mut factors = [1u32; N_GARMENTS];
     let mut seen = [false; N_GARMENTS];
@@ -86,10 +100,18 @@ pub fn parse_factors(s: &str) -> Result<[u32; N_GARMENTS], BalanceError> {
             });
         }
         seen[id] = true;
-        factors[id] = value.parse().map_err(|_| BalanceError::BadFactor {
+        let factor: u64 = value.parse().map_err(|_| BalanceError::BadFactor {
             class: name.to_string(),
             value: value.to_string(),
         })?;
+        if factor > u64::from(MAX_FACTOR) {
+            return Err(BalanceError::TooLarge {
+                class: name.to_string(),
+                value: factor,
+                max: MAX_FACTOR,
+            });
+        }
+        factors[id] = factor as u32;
     }
     if !any {
         return Err(BalanceError::Empty);
@@ -171,5 +193,15 @@ mod tests {
             Err(BalanceError::Duplicate { .. })
         ));
         assert_eq!(parse_factors(" , "), Err(BalanceError::Empty));
+    }
+
+    #[test]
+    fn factors_above_the_maximum_are_refused_with_the_range() {
+        assert_eq!(parse_factors("pants=100").unwrap()[0], MAX_FACTOR);
+        let e = parse_factors("pants=1000000").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "repeat factor 1000000 of class pants is too large (allowed 0..=100)"
+        );
     }
 }

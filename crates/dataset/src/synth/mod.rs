@@ -308,6 +308,21 @@ impl SynthConfig {
     }
 }
 
+impl SynthConfig {
+    /// The bytes [`generate`] writes, an upper bound: per sample the colour
+    /// image and the depth image as incompressible PNGs
+    /// ([`crate::bundle::png_size_bound`]) and 16 KiB for the annotation, plus
+    /// 128 bytes per sample of `wardrobe.json`.
+    pub fn estimated_bytes(&self) -> u64 {
+        let (dw, dh) = depth::depth_size(self.width_px, self.height_px);
+        let per_sample = crate::bundle::png_size_bound(self.width_px, self.height_px, 3)
+            + crate::bundle::png_size_bound(dw, dh, 2)
+            + (16 << 10)
+            + 128;
+        per_sample.saturating_mul(self.count as u64)
+    }
+}
+
 /// Number of samples per class: one each (when `count >= 9`), the rest shared in
 /// proportion to the inverse repeat factors by largest remainder (ties to the
 /// lower class id).

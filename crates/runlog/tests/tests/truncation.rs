@@ -144,3 +144,97 @@ fn recover_turns_a_cut_log_into_a_complete_mcap() {
         "{exists}"
     );
 }
+
+#[test]
+fn recover_refuses_empty_and_headerless_files_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("run.mcap");
+    let written = write_three_and_a_half_epochs(&full);
+    let cases: [(&str, &[u8], &str); 3] = [
+        ("empty.mcap", &[], "nothing to recover: the file is empty"),
+        (
+            "magic.mcap",
+            &mcap::MAGIC[..],
+            "nothing to recover: the file has no mcap header record",
+        ),
+        (
+            "cut-header.mcap",
+            &written.bytes[..mcap::MAGIC.len() + 5],
+            "nothing to recover: the file has no mcap header record",
+        ),
+    ];
+    for (name, bytes, want) in cases {
+        let input = dir.path().join(name);
+        std::fs::write(&input, bytes).unwrap();
+        let output = dir.path().join(format!("fixed-{name}"));
+        let err = recover(&input, &output).unwrap_err();
+        assert!(
+            matches!(err, RunLogError::NothingToRecover { .. }),
+            "{name}: {err}"
+        );
+        assert_eq!(err.to_string(), format!("{want} {}", input.display()));
+        assert!(!output.exists(), "{name}: an output was written");
+        assert!(!dir.path().join(format!("fixed-{name}.partial")).exists());
+    }
+    // The first complete header is enough: a log cut just after it recovers (empty).
+    assert!(
+        RunLog::from_bytes(&written.bytes[..written.flushed[0]])
+            .unwrap()
+            .has_header
+    );
+}
+
+/// Seeded truncations and byte flips of a valid log: each read gives the documented
+/// recovery (every record of the intact, CRC-checked chunks, `truncated` set when reading
+/// stopped early) or the clean `not an mcap file` error, never a panic or a hang; and a
+/// flip never yields a message that the intact log does not have.
+#[test]
+fn damaged_logs_read_back_cleanly_never_panic() {
+    use rand::{Rng, SeedableRng};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let written = write_three_and_a_half_epochs(&path);
+    let intact = fingerprint(&RunLog::from_bytes(&written.bytes).unwrap());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x3ca9);
+    let start = std::time::Instant::now();
+    for case in 0..40 {
+        let mut bytes = written.bytes.clone();
+        let what = if case % 2 == 0 {
+            let cut = rng.random_range(0..bytes.len());
+            bytes.truncate(cut);
+            format!("cut at {cut}")
+        } else {
+            let at = rng.random_range(0..bytes.len());
+            let mask = rng.random_range(1..=255u8);
+            bytes[at] ^= mask;
+            format!("byte {at} xor {mask:#04x}")
+        };
+        let read = std::panic::catch_unwind(|| RunLog::from_bytes(&bytes));
+        match read {
+            Err(_) => panic!("case {case} ({what}): the reader panicked"),
+            Ok(Err(e)) => assert!(
+                matches!(e, RunLogError::NotMcap { .. }),
+                "case {case} ({what}): {e}"
+            ),
+            Ok(Ok(log)) => {
+                for m in fingerprint(&log) {
+                    assert!(
+                        intact.contains(&m),
+                        "case {case} ({what}): a message not in the intact log at {}",
+                        m.0
+                    );
+                }
+                if case % 2 == 0 {
+                    assert!(
+                        log.truncated,
+                        "case {case} ({what}): a cut log reads as complete"
+                    );
+                }
+            }
+        }
+        assert!(
+            start.elapsed().as_secs() < 20,
+            "case {case} ({what}): reading takes too long"
+        );
+    }
+}
