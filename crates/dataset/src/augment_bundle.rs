@@ -614,6 +614,7 @@ mod tests {
         let err = augment_bundle(&bad).unwrap_err().to_string();
         assert_eq!(err, "invalid hue sigma: must be in [0, 255], got 300");
         bad.augment.hue_sigma = 0.0;
+        crate::split::split_bundle(&src_dir, 1, 0, false, false).unwrap();
         bad.balance = Balance::Factors([0; garm_taxonomy::N_GARMENTS]);
         let err = augment_bundle(&bad).unwrap_err().to_string();
         assert!(err.contains("leave no training copy"), "{err}");

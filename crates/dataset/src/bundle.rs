@@ -578,6 +578,16 @@ fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, Data
         if garment_id >= garm_taxonomy::N_GARMENTS {
             return Err(invalid("garment_id", &garment_id.to_string()));
         }
+        // The image must lie in the bundle's own images/ folder: a manifest
+        // naming `../x.png` or an absolute path would read outside the bundle.
+        let image = Path::new(&images[i]);
+        let inside = image.starts_with(IMAGES_DIR)
+            && image
+                .components()
+                .all(|c| matches!(c, std::path::Component::Normal(_)));
+        if !inside {
+            return Err(invalid("image", &images[i]));
+        }
         samples.push(SampleRecord {
             id: ids[i].clone(),
             group: groups[i].clone(),
@@ -1097,6 +1107,27 @@ mod tests {
             matches!(err, DataError::OutputOverlapsInput { .. }),
             "{err}"
         );
+    }
+
+    #[test]
+    fn manifest_images_outside_the_bundle_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        for image in [
+            "../../secret.png",
+            "/etc/passwd",
+            "images/../../x.png",
+            "other/x.png",
+        ] {
+            let mut r = record("a", 2);
+            r.image = image.to_string();
+            write_bundle(tmp.path(), &[r], BundleKind::Imported);
+            let err = Bundle::open(tmp.path()).unwrap_err();
+            assert!(
+                matches!(&err, DataError::InvalidValue { field: "image", .. }),
+                "{image}: {err}"
+            );
+            assert!(err.to_string().ends_with("manifest.parquet"), "{err}");
+        }
     }
 
     #[test]

@@ -563,7 +563,7 @@ mod tests {
             ),
             (
                 Box::new(|d| std::fs::write(d.join("Folded/cloC02321.png"), b"not a png").unwrap()),
-                "cannot read the header of image",
+                "not a PNG or JPEG image (text)",
                 "Folded/cloC02321.png",
             ),
             (

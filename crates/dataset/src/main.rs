@@ -34,8 +34,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Number of samples (1..=99999).
-        #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u64).range(1..=99_999))]
-        count: u64,
+        #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u32).range(1..=99_999))]
+        count: u32,
         /// Seed of every random choice: same seed, same bytes.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -49,9 +49,9 @@ enum Command {
         /// pattern, size, proportions and details in all its photos; only pose,
         /// wrinkles, folds, lighting and noise change. The k-th sample of a class
         /// shows its garment k mod N.
-        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS as u64,
-              value_parser = clap::value_parser!(u64).range(1..=synth::wardrobe::MAX_GARMENTS_PER_CLASS as u64))]
-        garments_per_class: u64,
+        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS as u32,
+            value_parser = clap::value_parser!(u32).range(1..=synth::wardrobe::MAX_GARMENTS_PER_CLASS as i64))]
+        garments_per_class: u32,
         /// Share of folded samples, in [0, 1]; the default is the real set's
         /// 1280/3330, so --count 3330 gives 2050 flat and wrinkled and 1280 folded.
         #[arg(long, default_value_t = synth::CTU_FOLDED_SHARE)]
@@ -186,6 +186,8 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
+            // A failure caused by Ctrl-C removing the output: exit 130, quietly.
+            garm_io::interrupt::exit_if_interrupted();
             eprintln!("error: {err:#}");
             ExitCode::FAILURE
         }

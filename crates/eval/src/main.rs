@@ -57,6 +57,8 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
+            // A failure caused by Ctrl-C removing the output: exit 130, quietly.
+            garm_io::interrupt::exit_if_interrupted();
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }

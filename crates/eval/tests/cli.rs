@@ -194,3 +194,39 @@ fn bad_inputs_exit_non_zero_naming_file_and_image() {
         "{err}"
     );
 }
+
+#[test]
+fn out_of_range_landmark_boxes_and_damaged_files_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = write(dir.path(), "gt.json", GT);
+    let pred = write(dir.path(), "pred.json", PRED);
+    for value in ["0", "-3", "nan", "inf", "1e7"] {
+        let arg = format!("--landmark-box={value}");
+        let out = garm_eval(&gt, &pred, &[&arg]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{value}: {err}");
+        assert!(
+            err.contains("landmark box side must be a positive number up to 1e6 px"),
+            "{value}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{value}: {err}");
+    }
+    let help = Command::new(env!("CARGO_BIN_EXE_garm-eval"))
+        .arg("--help")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&help.stdout).contains("up to 1e6"));
+    // Binary garbage and a cut file: an error naming the file, exit 1, no panic.
+    for (name, bytes) in [
+        ("garbage.json", vec![0xff, 0xfe, 0x00, 0x13]),
+        ("cut.json", PRED.as_bytes()[..PRED.len() / 2].to_vec()),
+    ] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let out = garm_eval(&gt, &path, &[]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}

@@ -10,8 +10,31 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 static STAGED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Set by the signal thread before it removes the staged paths.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Whether a signal arrived and the cleanup has started (the process is about to
+/// exit with 130).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// For a binary's error path: a command whose staged output the signal thread removed
+/// under it fails too (a write into a vanished directory), and must not print that
+/// error or exit with 1 before the cleanup ends. If a signal arrived, this waits for the
+/// signal thread to exit the process with 130 (and exits with 130 itself after 10 s);
+/// otherwise it returns at once.
+pub fn exit_if_interrupted() {
+    if !interrupted() {
+        return;
+    }
+    std::thread::sleep(std::time::Duration::from_secs(10));
+    std::process::exit(130);
+}
 
 /// Adds a temporary path to remove on interruption.
 pub fn register(path: &Path) {
@@ -79,6 +102,7 @@ pub fn install() {
                 if rc != 0 {
                     return;
                 }
+                INTERRUPTED.store(true, Ordering::SeqCst);
                 for path in remove_registered() {
                     eprintln!("interrupted: removed the unfinished {}", path.display());
                 }
@@ -103,6 +127,14 @@ pub fn install() {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_signal_means_not_interrupted_and_no_wait() {
+        let start = std::time::Instant::now();
+        assert!(!interrupted());
+        exit_if_interrupted();
+        assert!(start.elapsed() < std::time::Duration::from_secs(1));
+    }
 
     #[test]
     fn remove_registered_deletes_staged_directories_and_forgets_them() {

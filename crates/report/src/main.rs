@@ -25,8 +25,8 @@ struct Args {
     force: bool,
     /// Most validation samples (columns) in val_grid.png (1..=64).
     #[arg(long, value_name = "N", default_value_t = 6,
-          value_parser = clap::value_parser!(u64).range(1..=64))]
-    grid_samples: u64,
+          value_parser = clap::value_parser!(u32).range(1..=64))]
+    grid_samples: u32,
 }
 
 fn run() -> anyhow::Result<()> {
@@ -65,6 +65,8 @@ fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // A failure caused by Ctrl-C removing the output: exit 130, quietly.
+            garm_io::interrupt::exit_if_interrupted();
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }

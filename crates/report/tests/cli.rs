@@ -604,3 +604,107 @@ fn committed_quick_report_is_up_to_date() {
         );
     }
 }
+
+/// A one-epoch run log whose train loss and val metrics `edit` may spoil.
+fn write_edited_run(runs: &Path, folder: &str, edit: impl Fn(&mut TrainLoss, &mut ValMetrics)) {
+    let dir = runs.join(folder);
+    std::fs::create_dir_all(&dir).unwrap();
+    let meta = RunMeta {
+        ablation: "base".into(),
+        seed: 1,
+        git_commit: None,
+        start_time_unix_ns: 1_700_000_000_000_000_000,
+        backend: "flex".into(),
+        threads: 1,
+        extra: BTreeMap::new(),
+    };
+    let mut w = RunLogWriter::create(&dir.join("run.mcap"), &meta, "{}", &BTreeMap::new()).unwrap();
+    let mut loss = TrainLoss {
+        epoch: 1,
+        step: 0,
+        total: 1.0,
+        terms: BTreeMap::from([("landmark_cls".to_owned(), 1.0)]),
+        learning_rate: 0.01,
+        images_per_sec: 10.0,
+    };
+    let mut m = metrics("base", 1, 1);
+    edit(&mut loss, &mut m);
+    w.log_train_loss(&loss).unwrap();
+    w.log_val_metrics(&m).unwrap();
+    w.finish().unwrap();
+}
+
+#[test]
+fn implausible_logged_values_are_refused_naming_log_and_field() {
+    type Edit = fn(&mut TrainLoss, &mut ValMetrics);
+    let cases: [(Edit, &str); 5] = [
+        (
+            |_, m| m.map_11pt = 1.5,
+            "/val/metrics epoch 1 map_11pt is 1.5, expected a fraction in [0, 1]",
+        ),
+        (
+            |_, m| {
+                m.ap_all.insert("crotch".into(), -0.25);
+            },
+            "/val/metrics epoch 1 ap_all.crotch is -0.25, expected a fraction in [0, 1]",
+        ),
+        (
+            |l, _| l.total = -0.5,
+            "/train/loss step 0 total is -0.5, expected a finite number >= 0",
+        ),
+        (
+            |_, m| m.epoch = 3,
+            "/val/metrics epoch 3 epoch is 3, expected no validation epoch beyond the last trained epoch",
+        ),
+        (
+            |l, _| l.epoch = 0,
+            "/train/loss step 0 epoch is 0, expected an epoch numbered from 1",
+        ),
+    ];
+    for (edit, want) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        write_edited_run(tmp.path(), "base-s1", edit);
+        let out = tmp.path().join("report");
+        let result = generate_into(tmp.path(), &out, &[]);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{want}: accepted");
+        assert!(stderr.contains(want), "{stderr}");
+        let log = tmp.path().join("base-s1").join("run.mcap");
+        assert!(
+            stderr.contains(&format!("in {}", log.display())),
+            "{stderr}"
+        );
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(left, ["base-s1"], "{want}: the failed report left {left:?}");
+    }
+    // The unspoilt run reports, and no staged folder is left beside the report.
+    let tmp = tempfile::tempdir().unwrap();
+    write_edited_run(tmp.path(), "base-s1", |_, _| {});
+    let out = tmp.path().join("report");
+    assert_success(&generate_into(tmp.path(), &out, &[]));
+    let mut left: Vec<_> = std::fs::read_dir(tmp.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["base-s1", "report"]);
+}
+
+#[test]
+fn grid_samples_out_of_range_is_refused_with_the_range() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_edited_run(tmp.path(), "base-s1", |_, _| {});
+    for n in ["0", "65", "-1"] {
+        let arg = format!("--grid-samples={n}");
+        let result = generate_into(tmp.path(), &tmp.path().join("report"), &[&arg]);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{n}");
+        assert!(stderr.contains("1..=64"), "{n}: {stderr}");
+        assert!(!tmp.path().join("report").exists());
+    }
+    let help = report_bin(&["--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("(1..=64)"));
+}
