@@ -582,6 +582,23 @@ mod tests {
     }
 
     #[test]
+    fn the_disk_estimate_bounds_every_image_and_table() {
+        // 32 x 32 x 3 = 3072 raw bytes + 32 filter bytes + 3 (0.1 %) + 1024 = 4131 per
+        // PNG, + 64 KiB of tables = 69667 per sample; 10 copies + 2 val = 836004.
+        assert_eq!(estimated_bytes(32, 10, 2), 836_004);
+        let tmp = tempfile::tempdir().unwrap();
+        let src = split_bundle(tmp.path());
+        let out = tmp.path().join("aug");
+        let summary = augment_bundle(&config(&src, &out, 0.0)).unwrap();
+        let copies: usize = summary.train_after.iter().sum();
+        let written: u64 = files_of(&out).values().map(|b| b.len() as u64).sum();
+        assert!(
+            written <= estimated_bytes(32, copies, summary.val_samples),
+            "{written}"
+        );
+    }
+
+    #[test]
     fn refuses_bundles_without_split_and_augmented_bundles() {
         let tmp = tempfile::tempdir().unwrap();
         let src_dir = split_bundle(tmp.path());

@@ -28,7 +28,9 @@ enum Command {
     /// Write a synthetic dataset in the exact CTU layout (FlatAndWrinkled/ and
     /// Folded/ with cloA*.yaml, cloC*.png colour and cloD*.png depth images),
     /// plus wardrobe.json at the root: which garment instance (e.g. polo-03) each
-    /// sample shows.
+    /// sample shows. Written into OUT.tmp-PID and renamed at the end (removed on
+    /// error and Ctrl-C); refused up front when the disk cannot hold the
+    /// estimated output.
     Synth {
         /// Output directory (a CTU tree).
         #[arg(long)]
@@ -118,7 +120,9 @@ enum Command {
     },
     /// Write a new bundle AUG: the training split of BUNDLE balanced by
     /// repetition and augmented (Gaussian noise, hue noise, optional flip), plus
-    /// the validation split unchanged. BUNDLE is only read.
+    /// the validation split unchanged. BUNDLE is only read. Written into
+    /// AUG.tmp-PID and renamed at the end (removed on error and Ctrl-C); refused
+    /// up front when the disk cannot hold the estimated output.
     Augment {
         /// The bundle to augment (needs a split).
         bundle: PathBuf,

@@ -154,7 +154,7 @@ fn recover_refuses_empty_and_headerless_files_naming_them() {
         ("empty.mcap", &[], "nothing to recover: the file is empty"),
         (
             "magic.mcap",
-            &mcap::MAGIC[..],
+            mcap::MAGIC,
             "nothing to recover: the file has no mcap header record",
         ),
         (
