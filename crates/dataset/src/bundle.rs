@@ -208,6 +208,16 @@ impl Bundle {
                 path: dir.join(META_FILE),
             });
         }
+        if !(1..=crate::import::MAX_SIZE_PX).contains(&meta.image_size_px) {
+            return Err(DataError::InvalidBundle {
+                reason: format!(
+                    "image_size_px {} is outside 1..={}",
+                    meta.image_size_px,
+                    crate::import::MAX_SIZE_PX
+                ),
+                path: dir.join(META_FILE),
+            });
+        }
         verify_tables(&dir, &meta.tables)?;
         let augmented = meta.kind == BundleKind::Augmented;
         let mut samples = read_manifest(&dir.join(MANIFEST_FILE), augmented)?;
@@ -1107,6 +1117,19 @@ mod tests {
             matches!(err, DataError::OutputOverlapsInput { .. }),
             "{err}"
         );
+    }
+
+    #[test]
+    fn bundle_json_with_an_impossible_image_size_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        write_bundle(tmp.path(), &[record("a", 2)], BundleKind::Imported);
+        let path = tmp.path().join(META_FILE);
+        let mut meta: BundleMeta = read_json(&path).unwrap();
+        meta.image_size_px = 0;
+        write_json(&path, &meta).unwrap();
+        let err = Bundle::open(tmp.path()).unwrap_err().to_string();
+        assert!(err.contains("image_size_px 0 is outside 1..=4096"), "{err}");
+        assert!(err.ends_with("bundle.json"), "{err}");
     }
 
     #[test]

@@ -324,7 +324,9 @@ fn annotation_files_in(dir: &Path, recursive: bool) -> Result<Vec<PathBuf>, Data
             if recursive {
                 out.extend(annotation_files_in(&path, true)?);
             }
-        } else if is_annotation_name(&entry.file_name().to_string_lossy()) {
+        } else if is_annotation_name(&entry.file_name().to_string_lossy()) && path.is_file() {
+            // Regular files only (or links to them): reading a FIFO or a device
+            // named cloA*.yaml would block or never end.
             out.push(path);
         }
     }
@@ -498,6 +500,24 @@ mod tests {
                 "{msg:?} does not name the file"
             );
         }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_named_like_an_annotation_is_not_read() {
+        let tmp = tempfile::tempdir().unwrap();
+        let yaml = Path::new(TREE).join("FlatAndWrinkled/cloA00023.yaml");
+        std::fs::copy(&yaml, tmp.path().join("cloA00023.yaml")).unwrap();
+        let fifo =
+            std::ffi::CString::new(tmp.path().join("cloA00099.yaml").to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo(3) with a NUL-terminated path we own.
+        assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0);
+        let found: Vec<String> = discover(tmp.path())
+            .unwrap()
+            .into_iter()
+            .map(|f| f.id)
+            .collect();
+        assert_eq!(found, ["cloA00023"]);
     }
 
     /// Seeded truncations and byte flips of a valid annotation: each one loads
