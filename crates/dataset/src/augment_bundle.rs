@@ -202,7 +202,12 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     bundle::write_split(&writer.dir().join(bundle::SPLIT_FILE), &split)?;
     // The split's description travels with it (same validation samples).
     if let Some(info) = &src.split_info {
-        bundle::write_json(&writer.dir().join(bundle::SPLIT_INFO_FILE), info)?;
+        let split_path = writer.dir().join(bundle::SPLIT_FILE);
+        let info = crate::split::SplitInfo {
+            table: Some(bundle::file_check(&split_path)?),
+            ..info.clone()
+        };
+        bundle::write_json(&writer.dir().join(bundle::SPLIT_INFO_FILE), &info)?;
     }
     let meta = BundleMeta {
         format_version: bundle::FORMAT_VERSION,
@@ -545,7 +550,14 @@ mod tests {
         let src = Bundle::open(&dir).unwrap();
         let aug = Bundle::open(&out).unwrap();
         assert_eq!(aug.split_kind(), Some(kind));
-        assert_eq!(aug.split_info, src.split_info);
+        let (a, s) = (
+            aug.split_info.clone().unwrap(),
+            src.split_info.clone().unwrap(),
+        );
+        assert_eq!((a.kind, a.seed, a.val_count), (s.kind, s.seed, s.val_count));
+        // Each split.json checks its own bundle's split.parquet.
+        assert_ne!(a.table, s.table);
+        assert!(a.table.is_some() && s.table.is_some());
         for c in &aug.samples {
             let source = src.sample(c.source_id.as_deref().unwrap()).unwrap();
             assert!(source.garment_instance.is_some());

@@ -18,7 +18,8 @@
 //!   split.parquet        optional: id, split ("train" | "val"), sorted by id
 //!   split.json           with split.parquet (written since split kinds exist):
 //!                        {"kind": "random"|"stratified"|"unseen-garments",
-//!                         "seed": u64, "val_count": usize}
+//!                         "seed": u64, "val_count": usize,
+//!                         "table": {"bytes", "fnv1a64"} (optional: split.parquet's check)}
 //!   import-report.json   imported bundles: counts and skipped files
 //!   augment.json         augmented bundles: the exact options used
 //! ```
@@ -146,11 +147,30 @@ const CHECKED_TABLES: [&str; 2] = [MANIFEST_FILE, LANDMARKS_FILE];
 pub fn table_checks(dir: &Path) -> Result<BTreeMap<String, FileCheck>, DataError> {
     let mut checks = BTreeMap::new();
     for name in CHECKED_TABLES {
-        let path = dir.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| DataError::io("read", &path, e))?;
-        checks.insert(name.to_string(), FileCheck::of(&bytes));
+        checks.insert(name.to_string(), file_check(&dir.join(name))?);
     }
     Ok(checks)
+}
+
+/// The [`FileCheck`] of a file.
+pub fn file_check(path: &Path) -> Result<FileCheck, DataError> {
+    let bytes = std::fs::read(path).map_err(|e| DataError::io("read", path, e))?;
+    Ok(FileCheck::of(&bytes))
+}
+
+/// Compares a file with its recorded check.
+fn verify_file(path: &Path, want: &FileCheck) -> Result<(), DataError> {
+    let found = file_check(path)?;
+    if &found != want {
+        return Err(DataError::InvalidBundle {
+            reason: format!(
+                "the table is damaged: {} bytes with hash {}, the bundle records {} bytes with hash {}",
+                found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
+            ),
+            path: path.to_path_buf(),
+        });
+    }
+    Ok(())
 }
 
 /// Compares the tables of `dir` with the checks of its `bundle.json`.
@@ -162,18 +182,7 @@ fn verify_tables(dir: &Path, tables: &BTreeMap<String, FileCheck>) -> Result<(),
                 path: dir.join(META_FILE),
             });
         }
-        let path = dir.join(name);
-        let bytes = std::fs::read(&path).map_err(|e| DataError::io("read", &path, e))?;
-        let found = FileCheck::of(&bytes);
-        if &found != want {
-            return Err(DataError::InvalidBundle {
-                reason: format!(
-                    "the table is damaged: {} bytes with hash {}, bundle.json records {} bytes with hash {}",
-                    found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
-                ),
-                path,
-            });
-        }
+        verify_file(&dir.join(name), want)?;
     }
     Ok(())
 }
@@ -233,6 +242,15 @@ impl Bundle {
             });
         }
         let split_path = dir.join(SPLIT_FILE);
+        let info_path = dir.join(SPLIT_INFO_FILE);
+        let info: Option<SplitInfo> = if split_path.is_file() && info_path.is_file() {
+            Some(read_json(&info_path)?)
+        } else {
+            None
+        };
+        if let Some(want) = info.as_ref().and_then(|i| i.table.as_ref()) {
+            verify_file(&split_path, want)?;
+        }
         let split = if split_path.is_file() {
             let split = read_split(&split_path)?;
             check_split_covers(&split, &samples, &split_path)?;
@@ -240,10 +258,8 @@ impl Bundle {
         } else {
             None
         };
-        let info_path = dir.join(SPLIT_INFO_FILE);
-        let split_info = match &split {
-            Some(split) if info_path.is_file() => {
-                let info: SplitInfo = read_json(&info_path)?;
+        let split_info = match (&split, info) {
+            (Some(split), Some(info)) => {
                 let val = split.values().filter(|s| **s == Split::Val).count();
                 if info.val_count != val {
                     return Err(DataError::InvalidBundle {
@@ -993,6 +1009,7 @@ mod tests {
             kind: SplitKind::UnseenGarments,
             seed: 7,
             val_count: 2,
+            table: None,
         };
         write_json_atomic(&info_path, &info).unwrap();
         let text = std::fs::read_to_string(&info_path).unwrap();
@@ -1168,9 +1185,9 @@ mod tests {
     }
 
     /// Seeded truncations and byte flips of each table of a valid bundle (with
-    /// and without the `tables` checks of bundle.json): `Bundle::open` never
-    /// panics; with the checks, a damaged manifest or landmarks table is always
-    /// refused, naming the file.
+    /// and without the checks of bundle.json and split.json): `Bundle::open`
+    /// never panics; with the checks, a damaged manifest, landmarks or split
+    /// table is always refused, naming the file.
     #[test]
     fn damaged_tables_give_clean_errors_never_panics() {
         use rand::{Rng, SeedableRng};
@@ -1191,6 +1208,12 @@ mod tests {
         meta.tables = table_checks(&dir).unwrap();
         let checked = serde_json::to_string(&meta).unwrap();
         assert!(checked.contains("fnv1a64"), "{checked}");
+        let split_info = SplitInfo {
+            kind: SplitKind::Random,
+            seed: 0,
+            val_count: 2,
+            table: Some(file_check(&dir.join(SPLIT_FILE)).unwrap()),
+        };
         Bundle::open(&dir).unwrap();
 
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0xb0d1e);
@@ -1201,6 +1224,13 @@ mod tests {
             let name = files[(case / 2) % files.len()];
             let json = if with_checks { &checked } else { &unchecked };
             std::fs::write(dir.join(META_FILE), json).unwrap();
+            let info_path = dir.join(SPLIT_INFO_FILE);
+            if with_checks {
+                write_json(&info_path, &split_info).unwrap();
+                Bundle::open(&dir).unwrap();
+            } else if info_path.exists() {
+                std::fs::remove_file(&info_path).unwrap();
+            }
             let path = dir.join(name);
             let valid = std::fs::read(&path).unwrap();
             let mut bytes = valid.clone();
@@ -1222,7 +1252,7 @@ mod tests {
                     panic!("case {case} ({what}, checks {with_checks}): Bundle::open panicked")
                 }
                 Ok(Ok(_)) => assert!(
-                    !(with_checks && CHECKED_TABLES.contains(&name)),
+                    !(with_checks && name != META_FILE),
                     "case {case} ({what}): a damaged checked table was accepted"
                 ),
                 Ok(Err(e)) => {

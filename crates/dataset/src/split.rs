@@ -76,6 +76,11 @@ pub struct SplitInfo {
     pub seed: u64,
     /// Number of validation samples in `split.parquet`.
     pub val_count: usize,
+    /// Size and hash of `split.parquet` as written, checked by
+    /// [`crate::bundle::Bundle::open`] before it is parsed; absent in splits
+    /// written before the check existed (and then not written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<bundle::FileCheck>,
 }
 
 /// Splits a bundle (random or stratified); see [`split_bundle_as`].
@@ -169,6 +174,7 @@ pub fn split_bundle_as(
         kind,
         seed,
         val_count: map.values().filter(|s| **s == Split::Val).count(),
+        table: Some(bundle::file_check(&path)?),
     };
     bundle::write_json_atomic(&info_path, &info)?;
     Ok(map)
@@ -539,7 +545,8 @@ mod tests {
                 Some(SplitInfo {
                     kind,
                     seed: 4,
-                    val_count: 1
+                    val_count: 1,
+                    table: Some(bundle::file_check(&dir.join(bundle::SPLIT_FILE)).unwrap()),
                 })
             );
         }
