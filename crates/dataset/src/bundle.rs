@@ -206,6 +206,51 @@ impl Bundle {
     /// Reads `bundle.json`, the manifest, the landmarks and the split (if any),
     /// checking that they agree with each other.
     pub fn open(dir: impl AsRef<Path>) -> Result<Bundle, DataError> {
+        let mut bundle = Bundle::open_without_split(dir)?;
+        let dir = bundle.dir.clone();
+        let samples = &bundle.samples;
+        let split_path = dir.join(SPLIT_FILE);
+        let info_path = dir.join(SPLIT_INFO_FILE);
+        let info: Option<SplitInfo> = if split_path.is_file() && info_path.is_file() {
+            Some(read_json(&info_path)?)
+        } else {
+            None
+        };
+        if let Some(want) = info.as_ref().and_then(|i| i.table.as_ref()) {
+            verify_file(&split_path, want)?;
+        }
+        let split = if split_path.is_file() {
+            let split = read_split(&split_path)?;
+            check_split_covers(&split, samples, &split_path)?;
+            Some(split)
+        } else {
+            None
+        };
+        let split_info = match (&split, info) {
+            (Some(split), Some(info)) => {
+                let val = split.values().filter(|s| **s == Split::Val).count();
+                if info.val_count != val {
+                    return Err(DataError::InvalidBundle {
+                        reason: format!(
+                            "split.json says {} validation samples but split.parquet has {val}",
+                            info.val_count
+                        ),
+                        path: info_path,
+                    });
+                }
+                Some(info)
+            }
+            _ => None,
+        };
+        bundle.split = split;
+        bundle.split_info = split_info;
+        Ok(bundle)
+    }
+
+    /// Like [`Bundle::open`] without reading `split.parquet` and `split.json`
+    /// (`split` and `split_info` are `None`): for `split --force`, which must
+    /// be able to replace a damaged split.
+    pub fn open_without_split(dir: impl AsRef<Path>) -> Result<Bundle, DataError> {
         let dir = dir.as_ref().to_path_buf();
         let meta: BundleMeta = read_json(&dir.join(META_FILE))?;
         if meta.format_version != FORMAT_VERSION {
@@ -241,45 +286,12 @@ impl Bundle {
                 path: dir.clone(),
             });
         }
-        let split_path = dir.join(SPLIT_FILE);
-        let info_path = dir.join(SPLIT_INFO_FILE);
-        let info: Option<SplitInfo> = if split_path.is_file() && info_path.is_file() {
-            Some(read_json(&info_path)?)
-        } else {
-            None
-        };
-        if let Some(want) = info.as_ref().and_then(|i| i.table.as_ref()) {
-            verify_file(&split_path, want)?;
-        }
-        let split = if split_path.is_file() {
-            let split = read_split(&split_path)?;
-            check_split_covers(&split, &samples, &split_path)?;
-            Some(split)
-        } else {
-            None
-        };
-        let split_info = match (&split, info) {
-            (Some(split), Some(info)) => {
-                let val = split.values().filter(|s| **s == Split::Val).count();
-                if info.val_count != val {
-                    return Err(DataError::InvalidBundle {
-                        reason: format!(
-                            "split.json says {} validation samples but split.parquet has {val}",
-                            info.val_count
-                        ),
-                        path: info_path,
-                    });
-                }
-                Some(info)
-            }
-            _ => None,
-        };
         Ok(Bundle {
             dir,
             meta,
             samples,
-            split,
-            split_info,
+            split: None,
+            split_info: None,
         })
     }
 

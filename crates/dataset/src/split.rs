@@ -114,7 +114,9 @@ pub fn split_bundle_as(
     if path.exists() && !force {
         return Err(DataError::OutputExists { path });
     }
-    let b = Bundle::open(dir)?;
+    // The old split (if any) is not read: `--force` must be able to replace a
+    // damaged one.
+    let b = Bundle::open_without_split(dir)?;
     if val == 0 {
         // A split without validation samples would be accepted by nothing
         // downstream (augment, training); say so now.

@@ -788,3 +788,29 @@ fn ctrl_c_removes_the_staged_output_and_exits_130() {
         names_in(tmp.path())
     );
 }
+
+#[test]
+fn a_damaged_split_is_refused_and_split_force_replaces_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle_dir = split_fixture(tmp.path());
+    let split = bundle_dir.join(bundle::SPLIT_FILE);
+    let mut bytes = std::fs::read(&split).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last / 2] ^= 0x40;
+    std::fs::write(&split, &bytes).unwrap();
+    let err = fails(&["stats", s(&bundle_dir)]);
+    assert!(
+        err.contains("invalid bundle: the table is damaged"),
+        "{err}"
+    );
+    assert!(err.trim_end().ends_with(s(&split)), "{err}");
+    let err = fails(&["split", s(&bundle_dir), "--val", "1"]);
+    assert!(
+        err.contains("refusing to overwrite (pass --force)"),
+        "{err}"
+    );
+    ok(&["split", s(&bundle_dir), "--val", "1", "--force"]);
+    let b = Bundle::open(&bundle_dir).unwrap();
+    assert_eq!(b.samples_in(Split::Val).unwrap().len(), 1);
+    assert!(b.split_info.unwrap().table.is_some());
+}
