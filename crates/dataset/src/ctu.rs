@@ -240,17 +240,15 @@ pub fn load_annotation(file: &AnnotationFile) -> Result<Annotation, DataError> {
     })
 }
 
-/// Width and height of an image from its header (the pixels are not decoded).
+/// Width and height of a PNG or JPEG image from its header (the pixels are not
+/// decoded; the format comes from the content, [`crate::bundle::open_image`]).
 pub fn image_size(path: &Path) -> Result<(u32, u32), DataError> {
     let header_error = |source| DataError::Image {
         action: "read the header of",
         path: path.to_path_buf(),
         source,
     };
-    image::ImageReader::open(path)
-        .map_err(|e| DataError::io("open", path, e))?
-        .with_guessed_format()
-        .map_err(|e| DataError::io("read", path, e))?
+    crate::bundle::open_image(path)?
         .into_dimensions()
         .map_err(header_error)
 }
@@ -326,7 +324,9 @@ fn annotation_files_in(dir: &Path, recursive: bool) -> Result<Vec<PathBuf>, Data
             if recursive {
                 out.extend(annotation_files_in(&path, true)?);
             }
-        } else if is_annotation_name(&entry.file_name().to_string_lossy()) {
+        } else if is_annotation_name(&entry.file_name().to_string_lossy()) && path.is_file() {
+            // Regular files only (or links to them): reading a FIFO or a device
+            // named cloA*.yaml would block or never end.
             out.push(path);
         }
     }
@@ -500,5 +500,75 @@ mod tests {
                 "{msg:?} does not name the file"
             );
         }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_named_like_an_annotation_is_not_read() {
+        let tmp = tempfile::tempdir().unwrap();
+        let yaml = Path::new(TREE).join("FlatAndWrinkled/cloA00023.yaml");
+        std::fs::copy(&yaml, tmp.path().join("cloA00023.yaml")).unwrap();
+        let fifo =
+            std::ffi::CString::new(tmp.path().join("cloA00099.yaml").to_str().unwrap()).unwrap();
+        // SAFETY: mkfifo(3) with a NUL-terminated path we own.
+        assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0);
+        let found: Vec<String> = discover(tmp.path())
+            .unwrap()
+            .into_iter()
+            .map(|f| f.id)
+            .collect();
+        assert_eq!(found, ["cloA00023"]);
+    }
+
+    /// Seeded truncations and byte flips of a valid annotation: each one loads
+    /// (a flip inside a number can still be valid YAML) or fails with an error
+    /// naming the file, never a panic.
+    #[test]
+    fn damaged_annotations_give_clean_errors_never_panics() {
+        use rand::{Rng, SeedableRng};
+        let tmp = tempfile::tempdir().unwrap();
+        let group = tmp.path().join("FlatAndWrinkled");
+        std::fs::create_dir_all(&group).unwrap();
+        let source = Path::new(TREE).join("FlatAndWrinkled");
+        for name in ["cloC00023.png", "cloD00023.png"] {
+            std::fs::copy(source.join(name), group.join(name)).unwrap();
+        }
+        let valid = std::fs::read(source.join("cloA00023.yaml")).unwrap();
+        let path = group.join("cloA00023.yaml");
+        let file = AnnotationFile {
+            path: path.clone(),
+            id: "cloA00023".into(),
+            group: Some("FlatAndWrinkled".into()),
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9a3d);
+        let mut errors = 0;
+        for case in 0..48 {
+            let mut bytes = valid.clone();
+            let what = if case % 2 == 0 {
+                let cut = rng.random_range(0..bytes.len());
+                bytes.truncate(cut);
+                format!("cut at {cut}")
+            } else {
+                let at = rng.random_range(0..bytes.len());
+                let mask = rng.random_range(1..=255u8);
+                bytes[at] ^= mask;
+                format!("byte {at} xor {mask:#04x}")
+            };
+            std::fs::write(&path, &bytes).unwrap();
+            let result = std::panic::catch_unwind(|| load_annotation(&file));
+            match result {
+                Err(_) => panic!("case {case} ({what}): the CTU reader panicked"),
+                Ok(Ok(_)) => {}
+                Ok(Err(e)) => {
+                    errors += 1;
+                    let msg = e.to_string();
+                    assert!(
+                        msg.contains("cloA00023") || msg.contains("cloC00023"),
+                        "case {case} ({what}): {msg:?} does not name the file"
+                    );
+                }
+            }
+        }
+        assert!(errors > 0, "no damaged file was refused");
     }
 }

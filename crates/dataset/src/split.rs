@@ -76,6 +76,11 @@ pub struct SplitInfo {
     pub seed: u64,
     /// Number of validation samples in `split.parquet`.
     pub val_count: usize,
+    /// Size and hash of `split.parquet` as written, checked by
+    /// [`crate::bundle::Bundle::open`] before it is parsed; absent in splits
+    /// written before the check existed (and then not written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<bundle::FileCheck>,
 }
 
 /// Splits a bundle (random or stratified); see [`split_bundle_as`].
@@ -94,9 +99,10 @@ pub fn split_bundle(
     split_bundle_as(dir, val, seed, kind, force)
 }
 
-/// Splits a bundle and writes `BUNDLE/split.parquet` and `BUNDLE/split.json`;
-/// refuses to replace an existing split without `force` and refuses augmented
-/// bundles (their split comes from `augment`).
+/// Splits a bundle and writes `BUNDLE/split.parquet` and `BUNDLE/split.json`
+/// (each through a temporary file renamed into place); refuses to replace an
+/// existing split without `force`, refuses `val` = 0 or `val` >= the sample
+/// count and refuses augmented bundles (their split comes from `augment`).
 pub fn split_bundle_as(
     dir: &std::path::Path,
     val: usize,
@@ -108,7 +114,20 @@ pub fn split_bundle_as(
     if path.exists() && !force {
         return Err(DataError::OutputExists { path });
     }
-    let b = Bundle::open(dir)?;
+    // The old split (if any) is not read: `--force` must be able to replace a
+    // damaged one.
+    let b = Bundle::open_without_split(dir)?;
+    if val == 0 {
+        // A split without validation samples would be accepted by nothing
+        // downstream (augment, training); say so now.
+        return Err(DataError::BadSplit {
+            samples: b.samples.len(),
+            reason: format!(
+                "--val must be at least 1 and below {} (the sample count), got 0",
+                b.samples.len()
+            ),
+        });
+    }
     if b.is_augmented() {
         return Err(DataError::InvalidParameter {
             what: "bundle",
@@ -157,6 +176,7 @@ pub fn split_bundle_as(
         kind,
         seed,
         val_count: map.values().filter(|s| **s == Split::Val).count(),
+        table: Some(bundle::file_check(&path)?),
     };
     bundle::write_json_atomic(&info_path, &info)?;
     Ok(map)
@@ -527,7 +547,8 @@ mod tests {
                 Some(SplitInfo {
                     kind,
                     seed: 4,
-                    val_count: 1
+                    val_count: 1,
+                    table: Some(bundle::file_check(&dir.join(bundle::SPLIT_FILE)).unwrap()),
                 })
             );
         }
