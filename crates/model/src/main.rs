@@ -257,6 +257,8 @@ fn main() {
         ALLOC.set_budget(mb << 20);
     }
     if let Err(err) = run(Cli::parse()) {
+        // A failure caused by Ctrl-C removing the output: exit 130, quietly.
+        garm_io::interrupt::exit_if_interrupted();
         eprintln!("error: {err}");
         for cause in err.chain().skip(1) {
             eprintln!("  caused by: {cause}");
