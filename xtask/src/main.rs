@@ -37,6 +37,9 @@ enum Cmd {
     Report(Pipeline),
     /// Speed: `garm bench` against the PyTorch reference, as a Markdown table.
     Bench(BenchArgs),
+    /// On a machine with a GPU: build with the wgpu backend, run the GPU tests, and print
+    /// `garm bench --backend wgpu` for ResNet-50 at 224 and the quick model.
+    GpuCheck,
 }
 
 fn main() {
@@ -61,6 +64,7 @@ fn run() -> Result<()> {
         Cmd::Train(p) => (p, train),
         Cmd::Report(p) => (p, report),
         Cmd::Bench(args) => return run_bench(&args),
+        Cmd::GpuCheck => return xtask::gpu::gpu_check(&workspace_root()),
     };
     let ctx = context(&p)?;
     build_binaries(&ctx)?;

@@ -1,0 +1,103 @@
+//! `cargo xtask gpu-check`: the first command for a machine with a GPU. Builds the
+//! workspace with burn's wgpu backend (the GPU backend that builds offline), runs the GPU
+//! tests (`crates/model/tests/gpu.rs`) with `GARM_REQUIRE_GPU=1`, then prints `garm bench
+//! --backend wgpu` for ResNet-50 at 224 and for the quick model as key=value lines.
+//!
+//! wgpu takes the first adapter it finds: a real GPU when there is one, Mesa's lavapipe
+//! (a Vulkan device on the CPU) otherwise; the `backend=` line of each benchmark names the
+//! device, and lavapipe's figures say only that the path works, not how fast a GPU is.
+
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+
+/// The cargo feature that adds the wgpu backend to the `garm` binary.
+pub const FEATURE: &str = "garm-model/wgpu";
+
+fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+}
+
+fn run(mut command: Command, what: &str) -> Result<()> {
+    let status = command
+        .status()
+        .with_context(|| format!("cannot run {what}"))?;
+    if !status.success() {
+        bail!("{what} failed ({status})");
+    }
+    Ok(())
+}
+
+/// See the module docs.
+pub fn gpu_check(root: &Path) -> Result<()> {
+    println!("== building with --features {FEATURE} (the first build takes a while)");
+    let mut build = cargo();
+    build.current_dir(root).args([
+        "build",
+        "--release",
+        "--workspace",
+        "--bins",
+        "--features",
+        FEATURE,
+    ]);
+    run(build, "cargo build --features wgpu")?;
+
+    println!("== GPU tests (GARM_REQUIRE_GPU=1: no adapter is a failure)");
+    let mut test = cargo();
+    test.current_dir(root).env("GARM_REQUIRE_GPU", "1").args([
+        "test",
+        "--release",
+        "--workspace",
+        "--features",
+        FEATURE,
+        "--test",
+        "gpu",
+    ]);
+    run(test, "the GPU tests")?;
+
+    let garm = root.join("target/release/garm");
+    let benches: [(&str, &[&str]); 4] = [
+        (
+            "resnet50_224_train",
+            &[
+                "bench", "train", "--trunk", "resnet50", "--size", "224", "--batch", "30",
+                "--bridge",
+            ],
+        ),
+        (
+            "resnet50_224_infer",
+            &[
+                "bench", "infer", "--trunk", "resnet50", "--size", "224", "--batch", "30",
+                "--bridge",
+            ],
+        ),
+        (
+            "quick_train",
+            &["bench", "train", "--config", "configs/quick.json"],
+        ),
+        (
+            "quick_infer",
+            &["bench", "infer", "--config", "configs/quick.json"],
+        ),
+    ];
+    for (name, args) in benches {
+        println!("== {name}");
+        let out = Command::new(&garm)
+            .current_dir(root)
+            .args(["--backend", "wgpu"])
+            .args(args)
+            .output()
+            .with_context(|| format!("cannot run {}", garm.display()))?;
+        if !out.status.success() {
+            bail!(
+                "garm bench {name} failed: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            println!("{name}.{line}");
+        }
+    }
+    Ok(())
+}
