@@ -1,6 +1,5 @@
-//! `cargo xtask gpu-check`: the first command for a machine with a GPU. Builds the
-//! workspace with burn's wgpu backend (the GPU backend that builds offline), runs the GPU
-//! tests (`crates/model/tests/gpu.rs`) with `GARM_REQUIRE_GPU=1`, then prints `garm bench
+//! `cargo xtask gpu-check`: the first command for a machine with a GPU. Builds and runs,
+//! with burn's wgpu backend (the GPU backend that builds offline), the GPU tests (`crates/model/tests/gpu.rs`) with `GARM_REQUIRE_GPU=1`, then prints `garm bench
 //! --backend wgpu` for ResNet-50 at 224 and for the quick model as key=value lines.
 //!
 //! wgpu takes the first adapter it finds: a real GPU when there is one, Mesa's lavapipe
@@ -31,19 +30,12 @@ fn run(mut command: Command, what: &str) -> Result<()> {
 
 /// See the module docs.
 pub fn gpu_check(root: &Path) -> Result<()> {
-    println!("== building with --features {FEATURE} (the first build takes a while)");
-    let mut build = cargo();
-    build.current_dir(root).args([
-        "build",
-        "--release",
-        "--workspace",
-        "--bins",
-        "--features",
-        FEATURE,
-    ]);
-    run(build, "cargo build --features wgpu")?;
-
-    println!("== GPU tests (GARM_REQUIRE_GPU=1: no adapter is a failure)");
+    // One build in the shape of the README's test command (`cargo test --workspace`): it
+    // also builds `target/release/garm` with the feature. A separate `cargo build --bins`
+    // would unify features differently and rebuild polars on top (measured).
+    println!(
+        "== GPU tests with --features {FEATURE} (GARM_REQUIRE_GPU=1: no adapter is a failure)"
+    );
     let mut test = cargo();
     test.current_dir(root).env("GARM_REQUIRE_GPU", "1").args([
         "test",

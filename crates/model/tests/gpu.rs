@@ -36,7 +36,7 @@ fn gpu() -> Option<Device> {
     let device = garm_model::backend::select("wgpu").expect("built with wgpu");
     let probe = std::panic::catch_unwind(|| {
         let t = Tensor::<1>::from_floats([1.0, 2.0, 3.0], &device);
-        (t.clone() * t).sum().into_scalar().elem::<f32>()
+        (t.clone() * t).sum().into_scalar::<f32>()
     });
     match probe {
         Ok(v) if (v - 14.0).abs() < 1e-6 => Some(device),
@@ -60,7 +60,7 @@ fn gpu() -> Option<Device> {
 }
 
 fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().to_vec().unwrap()
+    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
 }
 
 fn assert_close(what: &str, a: &[f32], b: &[f32], tol: f32) {
