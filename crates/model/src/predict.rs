@@ -29,14 +29,9 @@ pub enum PredictError {
     /// Weights unreadable.
     #[error(transparent)]
     Checkpoint(#[from] checkpoint::CheckpointError),
-    /// An image could not be read.
-    #[error("cannot read image ({message}): {}", path.display())]
-    Image {
-        /// The decoder's message.
-        message: String,
-        /// The image.
-        path: PathBuf,
-    },
+    /// An image could not be read or decoded.
+    #[error(transparent)]
+    Image(#[from] garm_data::DataError),
 }
 
 /// A trained model ready for inference.
@@ -116,29 +111,8 @@ impl Predictor {
 }
 
 /// Reads a PNG or JPEG file as RGB, recognised by its content (a PNG named `.jpg` is
-/// read; a text file named `.png` is refused with what it looks like).
+/// read; a text file named `.png` is refused with what it looks like): garm-data's
+/// reader, the one import and training use.
 pub fn read_image(path: &Path) -> Result<RgbImage, PredictError> {
-    let format = garm_io::ImageFormat::of_file(path).map_err(|e| PredictError::Image {
-        message: match &e {
-            garm_io::IoError::UnsupportedImage { found, .. } => {
-                format!("not a PNG or JPEG image ({found})")
-            }
-            other => other.to_string(),
-        },
-        path: path.to_path_buf(),
-    })?;
-    let bytes = std::fs::read(path).map_err(|e| PredictError::Image {
-        message: e.to_string(),
-        path: path.to_path_buf(),
-    })?;
-    let format = match format {
-        garm_io::ImageFormat::Png => image::ImageFormat::Png,
-        garm_io::ImageFormat::Jpeg => image::ImageFormat::Jpeg,
-    };
-    image::load_from_memory_with_format(&bytes, format)
-        .map(|i| i.to_rgb8())
-        .map_err(|e| PredictError::Image {
-            message: e.to_string(),
-            path: path.to_path_buf(),
-        })
+    Ok(garm_data::bundle::load_rgb(path)?)
 }

@@ -82,8 +82,7 @@ impl RobotLogReader {
                 path: path.to_path_buf(),
             });
         }
-        drop(file);
-        let file = File::open(path).map_err(|e| RobotLogError::io("open", path, e))?;
+        std::io::Seek::rewind(&mut file).map_err(|e| RobotLogError::io("rewind", path, e))?;
         let options = LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)
             .with_record_length_limit(MAX_RECORD_BYTES);
