@@ -12,7 +12,7 @@ use clap::{Args, ValueEnum};
 /// Options of `cargo xtask bench`.
 #[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
-    /// A Python with torch and torchvision for the PyTorch peer
+    /// A Python with torch (from PyPI) for the PyTorch peer
     /// (crates/model/benches/torch_garmnet.py); without it only this project is measured.
     #[arg(long)]
     pub torch_python: Option<PathBuf>,
@@ -78,19 +78,27 @@ impl BenchModel {
         }
     }
 
-    /// Arguments of the PyTorch script (none: no peer, it has no width option).
-    fn torch_args(self) -> Option<Vec<&'static str>> {
+    /// Arguments of the PyTorch peer: the same trunk, heads, input, batch and optimizer
+    /// (`--config` gives it the quick profile's model and Adam, as `garm bench`).
+    fn torch_args(self) -> Vec<&'static str> {
         match self {
-            Self::R50 => Some(vec![
+            Self::R50 => vec![
                 "--depth", "50", "--size", "224", "--batch", "30", "--steps", "3",
-            ]),
-            Self::R18 => Some(vec![
+            ],
+            Self::R18 => vec![
                 "--depth", "18", "--size", "224", "--batch", "30", "--steps", "3",
-            ]),
-            Self::R18Small => Some(vec![
+            ],
+            Self::R18Small => vec![
                 "--depth", "18", "--size", "128", "--batch", "16", "--steps", "5",
-            ]),
-            Self::Quick => None,
+            ],
+            Self::Quick => vec![
+                "--config",
+                "configs/quick.json",
+                "--batch",
+                "16",
+                "--steps",
+                "5",
+            ],
         }
     }
 
@@ -229,10 +237,19 @@ pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
             {
                 ours[k].push(v);
             }
-            if let (Some(python), Some(targs)) = (&args.torch_python, model.torch_args()) {
+            if let Some(python) = &args.torch_python {
                 let mut a = vec![script.to_str().context("non-UTF-8 path")?];
-                a.extend(targs);
+                a.extend(model.torch_args());
                 let kv = run_capture(python, &a, root)?;
+                // The same architecture or no comparison: the parameter counts must agree.
+                let theirs_params = kv.get("params").map(String::as_str).unwrap_or("?");
+                if theirs_params != params {
+                    bail!(
+                        "{}: the PyTorch peer has {theirs_params} parameters, garm bench {params}; \
+                         the two are not the same architecture",
+                        model.label()
+                    );
+                }
                 for (k, key) in ["train_img_per_s", "infer_fps_b1", bn_key.as_str()]
                     .into_iter()
                     .enumerate()

@@ -30,6 +30,11 @@ fn run(mut command: Command, what: &str) -> Result<()> {
 
 /// See the module docs.
 pub fn gpu_check(root: &Path) -> Result<()> {
+    // A drift only makes the build slower (it recompiles polars too), so it is a warning here;
+    // `.ci/run` runs `cargo xtask features`, where it is an error.
+    if let Err(err) = crate::features::check(root) {
+        eprintln!("warning: {err:#}");
+    }
     // One build in the shape of the README's test command (`cargo test --workspace`): it
     // also builds `target/release/garm` with the feature. A separate `cargo build --bins`
     // would unify features differently and rebuild polars on top (measured).

@@ -21,6 +21,7 @@ use clap::Args;
 use serde_json::Value;
 
 pub mod bench;
+pub mod features;
 pub mod gpu;
 
 /// Options shared by every stage.

@@ -40,6 +40,10 @@ enum Cmd {
     /// On a machine with a GPU: build with the wgpu backend, run the GPU tests, and print
     /// `garm bench --backend wgpu` for ResNet-50 at 224 and the quick model.
     GpuCheck,
+    /// Check that `--features garm-model/wgpu` changes the features of no crate outside
+    /// burn's stack (so the GPU build after the default one does not recompile polars and
+    /// most of the graph); exits 1 and names the crates when it does.
+    Features,
 }
 
 fn main() {
@@ -65,6 +69,7 @@ fn run() -> Result<()> {
         Cmd::Report(p) => (p, report),
         Cmd::Bench(args) => return run_bench(&args),
         Cmd::GpuCheck => return xtask::gpu::gpu_check(&workspace_root()),
+        Cmd::Features => return xtask::features::check(&workspace_root()),
     };
     let ctx = context(&p)?;
     build_binaries(&ctx)?;

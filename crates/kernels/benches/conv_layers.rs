@@ -2,7 +2,9 @@
 //! shape of a ResNet-50 trunk at 224 px, batch 30, per pass (forward, input gradient,
 //! weight gradient), on the global rayon pool.
 //!
-//! `cargo bench -p garm-kernels --bench conv_layers` (`RAYON_NUM_THREADS=1` for one thread).
+//! `cargo bench --workspace --bench conv_layers` (`RAYON_NUM_THREADS=1` for one thread);
+//! `-- quick` measures the quick profile's model instead (ResNet-18 shape at width 16,
+//! 128 px, `conv3_x` detector, batch 16). Each figure is the fastest of three passes.
 //! The data are fresh buffers of normal numbers, so this is the kernels' best case: a
 //! training step reuses memory (see `conv/flush.rs` for what that costs without FTZ).
 
@@ -51,6 +53,33 @@ fn resnet50(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
     layers
 }
 
+/// The convolutions of the quick profile's model (configs/quick.json): ResNet-18 shape at
+/// base width 16 and 128 px, and the detector's 3x3 (valid padding) and 1x1 convolutions
+/// on `conv3_x`.
+fn quick(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
+    let w = 16;
+    let mut layers = vec![
+        ("conv1 7x7", shape(n, 3, 128, w, 7, 2), 1),
+        ("layer1 3x3", shape(n, w, 32, w, 3, 1), 4),
+    ];
+    let mut side = 32;
+    for (i, name) in ["layer2", "layer3", "layer4"].into_iter().enumerate() {
+        let (c_in, c_out) = (w << i, w << (i + 1));
+        layers.push((name, shape(n, c_in, side, c_out, 3, 2), 1));
+        layers.push(("  downsample", shape(n, c_in, side, c_out, 1, 2), 1));
+        side /= 2;
+        layers.push(("  3x3", shape(n, c_out, side, c_out, 3, 1), 3));
+    }
+    let valid = |ci: usize, hw: usize, co: usize, k: usize| ConvShape {
+        pad: [0; 4],
+        ..shape(n, ci, hw, co, k, 1)
+    };
+    layers.push(("detector 3x3", valid(2 * w, 16, 64, 3), 1));
+    layers.push(("detector cls", valid(64, 14, 28, 1), 1));
+    layers.push(("detector reg", valid(64, 14, 2, 1), 1));
+    layers
+}
+
 /// Deterministic values in [-0.5, 0.5).
 fn values(len: usize) -> Vec<f32> {
     (0..len)
@@ -59,23 +88,31 @@ fn values(len: usize) -> Vec<f32> {
 }
 
 fn main() {
-    let batch = 30;
+    let quick_model = std::env::args().skip(1).any(|a| a == "quick");
+    let (model, layers) = if quick_model {
+        ("quick", quick(16))
+    } else {
+        ("resnet50", resnet50(30))
+    };
     println!("threads={}", rayon::current_num_threads());
     let mut total_ms = [0f64; 3];
-    for (name, s, count) in resnet50(batch) {
+    for (name, s, count) in layers {
         let x = values(s.n * s.ci * s.h * s.w);
         let w = values(s.co * s.ci * s.kh * s.kw);
         let dy = values(s.n * s.co * s.oh() * s.ow());
         let mut ms = [0f64; 3];
         for (pass, ms) in ms.iter_mut().enumerate() {
-            let t = Instant::now();
-            let out = match pass {
-                0 => kernels::forward(&s, &x, &w),
-                1 => kernels::backward_input(&s, &w, &dy),
-                _ => kernels::backward_weight(&s, &x, &dy),
-            };
-            *ms = t.elapsed().as_secs_f64() * 1000.0;
-            std::hint::black_box(out);
+            *ms = f64::INFINITY;
+            for _ in 0..3 {
+                let t = Instant::now();
+                let out = match pass {
+                    0 => kernels::forward(&s, &x, &w),
+                    1 => kernels::backward_input(&s, &w, &dy),
+                    _ => kernels::backward_weight(&s, &x, &dy),
+                };
+                *ms = ms.min(t.elapsed().as_secs_f64() * 1000.0);
+                std::hint::black_box(out);
+            }
             total_ms[pass] += *ms * count as f64;
         }
         let mflop = s.flops() as f64 / 1e6;
@@ -95,7 +132,7 @@ fn main() {
         );
     }
     println!(
-        "resnet50_conv_fwd_ms={:.0} resnet50_conv_dx_ms={:.0} resnet50_conv_dw_ms={:.0}",
+        "{model}_conv_fwd_ms={:.1} {model}_conv_dx_ms={:.1} {model}_conv_dw_ms={:.1}",
         total_ms[0], total_ms[1], total_ms[2]
     );
 }

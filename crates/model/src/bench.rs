@@ -2,8 +2,12 @@
 //! the same architecture, batch and optimizer as the PyTorch reference
 //! (`torch_garmnet.py`, which prints the same keys).
 //!
+//! The optimizer is the training config's with `--config` (Adam for the quick profile),
+//! the paper's Adadelta 1.0 otherwise; the PyTorch peer takes the same (`--config` or
+//! `--optimizer`).
+//!
 //! Output: one `key=value` per line: `backend`, `threads`, `trunk`, `size`, `batch`,
-//! `params`, `train_img_per_s`, `train_step_ms`, `forward_ms_bN`, `infer_fps_b1`,
+//! `optimizer`, `params`, `train_img_per_s`, `train_step_ms`, `forward_ms_bN`, `infer_fps_b1`,
 //! `infer_img_per_s_bN` (inference with folded batch norms, as `garm predict` runs it),
 //! and the same two with the `_unfused` suffix for the plain model.
 
@@ -23,7 +27,7 @@ use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::loss::{self, LossWeights};
 use crate::model::{GarmNet, GarmNetOutput};
-use crate::optim::adadelta::AdadeltaConfig;
+use crate::train::OptimizerConfig;
 use garm_kernels::conv;
 
 /// What to measure.
@@ -37,6 +41,17 @@ pub struct BenchOptions {
     pub steps: usize,
     /// Timed batch-1 forward passes (after one warm-up pass).
     pub infer_iters: usize,
+    /// The training step's optimizer (its learning rate is used as is, no schedule).
+    pub optimizer: OptimizerConfig,
+}
+
+/// The paper's optimizer, what `garm bench` uses without `--config`.
+pub fn paper_optimizer() -> OptimizerConfig {
+    OptimizerConfig::Adadelta {
+        learning_rate: 1.0,
+        rho: 0.95,
+        epsilon: 1e-6,
+    }
 }
 
 /// The training config a benchmark of `model` at `batch` amounts to (Adadelta 1.0, the
@@ -47,11 +62,7 @@ pub fn as_train_config(model: &GarmNetConfig, batch: usize) -> crate::train::Tra
         model.clone(),
         batch,
         1,
-        crate::train::OptimizerConfig::Adadelta {
-            learning_rate: 1.0,
-            rho: 0.95,
-            epsilon: 1e-6,
-        },
+        paper_optimizer(),
         LossWeights::new(),
     )
 }
@@ -126,7 +137,8 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let samples = random_samples(options.batch, &grid, &mut rng);
     let refs: Vec<&InputSample> = samples.iter().collect();
-    let mut optim = AdadeltaConfig::new().init();
+    let mut optim = options.optimizer.init();
+    let learning_rate = options.optimizer.learning_rate();
     let weights = LossWeights::new();
     let mut step = |model: GarmNet, i: u64| {
         let mut rngs: Vec<_> = (0..refs.len())
@@ -136,7 +148,7 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
         let out = model.forward(b.images.clone());
         let terms = loss::compute(&out, &b, &weights);
         let grads = GradientsParams::from_grads(terms.total.backward(), &model);
-        let model = optim.step(1.0, model, grads);
+        let model = optim.step(learning_rate, model, grads);
         // Read a weight back so that the step has really been computed.
         let _ = model.localizer.reg.weight.val().sum().into_scalar::<f32>();
         model

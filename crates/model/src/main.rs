@@ -197,7 +197,8 @@ enum Command {
         /// GarmNet-B (the bridge), as the PyTorch reference.
         #[arg(long)]
         bridge: bool,
-        /// Take the model from a training config instead of --trunk/--width/--size.
+        /// Take the model and the optimizer from a training config instead of
+        /// --trunk/--width/--size and the paper's Adadelta 1.0.
         #[arg(long)]
         config: Option<PathBuf>,
         /// CPU convolution: this crate's im2col + gemm kernels, or burn-flex's own (to
@@ -625,8 +626,11 @@ fn run(cli: Cli) -> Result<()> {
                 ConvArg::Garm => garm_kernels::conv::ConvImpl::Garm,
                 ConvArg::Burn => garm_kernels::conv::ConvImpl::Burn,
             });
-            let model = match config {
-                Some(path) => TrainConfig::from_file(&path)?.model.with_bridge(bridge),
+            let (model, optimizer) = match config {
+                Some(path) => {
+                    let train = TrainConfig::from_file(&path)?;
+                    (train.model.with_bridge(bridge), train.optimizer)
+                }
                 None => {
                     let trunk = TrunkConfig::by_name(&trunk)
                         .with_context(|| {
@@ -641,7 +645,7 @@ fn run(cli: Cli) -> Result<()> {
                     garm_model::bench::as_train_config(&model, batch as usize)
                         .check()
                         .context("invalid benchmark model")?;
-                    model
+                    (model, garm_model::bench::paper_optimizer())
                 }
             };
             let options = BenchOptions {
@@ -649,6 +653,7 @@ fn run(cli: Cli) -> Result<()> {
                 batch: batch as usize,
                 steps: steps as usize,
                 infer_iters: iters as usize,
+                optimizer: optimizer.clone(),
             };
             println!("backend={}", backend::describe(&device));
             println!("threads={}", rayon::current_num_threads());
@@ -661,6 +666,14 @@ fn run(cli: Cli) -> Result<()> {
                 model.image_size,
                 batch,
                 model.bridge
+            );
+            println!(
+                "optimizer={} lr={}",
+                match optimizer {
+                    garm_model::train::OptimizerConfig::Adadelta { .. } => "adadelta",
+                    garm_model::train::OptimizerConfig::Adam { .. } => "adam",
+                },
+                optimizer.learning_rate()
             );
             let lines = match what {
                 BenchWhat::Train => bench_train(&options, &device),
