@@ -54,6 +54,14 @@ pub fn gpu_check(root: &Path) -> Result<()> {
     run(test, "the GPU tests")?;
 
     let garm = root.join("target/release/garm");
+    let software = software_vulkan_only();
+    if software {
+        println!(
+            "== no GPU device node here (/dev/dri/renderD*, /dev/nvidia*): wgpu runs on \
+             Mesa's lavapipe, a Vulkan device on the CPU. Its figures say only that the path \
+             works; ResNet-50 @224 (about 15 min of lavapipe per benchmark) is skipped"
+        );
+    }
     let benches: [(&str, &[&str]); 4] = [
         (
             "resnet50_224_train",
@@ -79,6 +87,9 @@ pub fn gpu_check(root: &Path) -> Result<()> {
         ),
     ];
     for (name, args) in benches {
+        if software && name.starts_with("resnet50") {
+            continue;
+        }
         println!("== {name}");
         let out = Command::new(&garm)
             .current_dir(root)
@@ -97,4 +108,21 @@ pub fn gpu_check(root: &Path) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Whether this machine has no GPU device node, so that wgpu's only adapter is a software
+/// one (lavapipe): Linux exposes every GPU as `/dev/dri/renderD*` (Mesa and AMD/Intel
+/// drivers) or `/dev/nvidia*` (NVIDIA's driver). Elsewhere (macOS, Windows) assume a GPU.
+fn software_vulkan_only() -> bool {
+    if !cfg!(target_os = "linux") {
+        return false;
+    }
+    let has = |dir: &str, prefix: &str| {
+        std::fs::read_dir(dir).is_ok_and(|entries| {
+            entries
+                .flatten()
+                .any(|e| e.file_name().to_string_lossy().starts_with(prefix))
+        })
+    };
+    !has("/dev/dri", "renderD") && !has("/dev", "nvidia")
 }
