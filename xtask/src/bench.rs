@@ -91,14 +91,8 @@ impl BenchModel {
             Self::R18Small => vec![
                 "--depth", "18", "--size", "128", "--batch", "16", "--steps", "5",
             ],
-            Self::Quick => vec![
-                "--config",
-                "configs/quick.json",
-                "--batch",
-                "16",
-                "--steps",
-                "5",
-            ],
+            // The two command lines share --config, --batch and --steps.
+            Self::Quick => self.garm_args(),
         }
     }
 

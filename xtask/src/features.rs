@@ -5,8 +5,9 @@
 //!
 //! It compares `cargo tree -e features` of the workspace with and without the feature:
 //! every package present in both trees must have the same feature set, except the packages
-//! that are rebuilt by the feature anyway (burn's crates, the workspace's crates above
-//! them, and the proc-macro-only `syn` 3 that only burn's derive macros use).
+//! that are rebuilt by the feature anyway (burn's crates and the workspace's crates above
+//! them). Build-time crates count too: syn 3 gaining `visit-mut` (burn's derive macros ask
+//! for it) recompiles serde_derive, and with it everything that derives serde.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -47,10 +48,7 @@ pub fn parse_tree(text: &str) -> FeatureSets {
 /// it whatever the rest of the graph does.
 fn rebuilt_anyway(package: &str) -> bool {
     let name = package.split(' ').next().unwrap_or_default();
-    name == "burn"
-        || name.starts_with("burn-")
-        || name.starts_with("garm-")
-        || package.starts_with("syn v3.")
+    name == "burn" || name.starts_with("burn-") || name.starts_with("garm-")
 }
 
 /// Packages in both trees whose features differ (and are not rebuilt anyway), with the
@@ -160,7 +158,9 @@ mod tests {
     fn proc_macro_marker_is_not_a_feature() {
         let sets = parse_tree("burn-derive v0.22.1 (proc-macro) \nsyn v3.0.10 full,visit\n");
         assert!(sets["burn-derive v0.22.1"].is_empty());
-        assert!(rebuilt_anyway("syn v3.0.10"));
-        assert!(!rebuilt_anyway("syn v2.0.119"));
+        assert_eq!(sets["syn v3.0.10"].len(), 2);
+        assert!(rebuilt_anyway("burn-derive v0.22.1"));
+        // Build-time crates are not exempt: serde_derive compiles against syn 3.
+        assert!(!rebuilt_anyway("syn v3.0.10"));
     }
 }
