@@ -53,7 +53,7 @@ pub fn gpu_check(root: &Path) -> Result<()> {
     ]);
     run(test, "the GPU tests")?;
 
-    let garm = root.join("target/release/garm");
+    let garm = crate::release_dir(root).join("garm");
     let software = software_vulkan_only();
     if software {
         println!(

@@ -297,8 +297,46 @@ fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32], parallel: bool) {
     }
 }
 
+thread_local! {
+    /// Each thread's buffer for the column phases of one input plane (strided im2col).
+    static PHASES: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
 /// The `kh·kw` rows of `col` that one input channel `plane [h, w]` fills.
+///
+/// With a horizontal stride `sw > 1` the plane's columns are first split into their `sw`
+/// phases (phase `r` holds columns `r, r + sw, r + 2·sw, ...` of every row), so that each
+/// output row is one contiguous copy instead of a strided gather (the 7x7 stride-2 stem
+/// spent most of its im2col time in that gather). With `sw = 1` the plane is its own
+/// single phase. The values written are the gather's, bit for bit.
 fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
+    let sw = s.stride[1];
+    if sw == 1 {
+        return im2col_rows(s, plane, s.w, col);
+    }
+    // Phase r has ceil((w - r) / sw) columns; every phase is stored `pw` wide.
+    let pw = s.w.div_ceil(sw);
+    let mut split = |phases: &mut Vec<f32>| {
+        phases.resize(sw * s.h * pw, 0.0);
+        for (y, row) in plane.chunks_exact(s.w).enumerate() {
+            for r in 0..sw.min(s.w) {
+                let dst = &mut phases[(r * s.h + y) * pw..(r * s.h + y + 1) * pw];
+                for (d, v) in dst.iter_mut().zip(row[r..].iter().step_by(sw)) {
+                    *d = *v;
+                }
+            }
+        }
+        im2col_rows(s, phases, pw, col);
+    };
+    PHASES.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => split(&mut buf),
+        Err(_) => split(&mut Vec::new()),
+    });
+}
+
+/// Fills the `kh·kw` rows of `col` from one plane stored as `sw` column phases of width
+/// `pw` (`phases[(r·h + y)·pw + j]` = input `(y, j·sw + r)`; for `sw = 1` the plane).
+fn im2col_rows(s: &ConvShape, phases: &[f32], pw: usize, col: &mut [f32]) {
     let (oh, ow) = (s.oh(), s.ow());
     let [sh, sw] = s.stride;
     let [pt, _, pl, _] = s.pad;
@@ -307,6 +345,10 @@ fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
             let row = ky * s.kw + kx;
             let dst = &mut col[row * oh * ow..(row + 1) * oh * ow];
             let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
+            // Columns ox in [lo, hi) read input columns ix0 + (ox - lo)·sw: phase
+            // ix0 % sw, from its column ix0 / sw on.
+            let ix0 = (lo * sw + kx).saturating_sub(pl);
+            let (r, j0) = (ix0 % sw, ix0 / sw);
             for oy in 0..oh {
                 let out_row = &mut dst[oy * ow..(oy + 1) * ow];
                 let iy = (oy * sh + ky) as isize - pt as isize;
@@ -314,20 +356,10 @@ fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
                     out_row.fill(0.0);
                     continue;
                 }
-                let src = &plane[iy as usize * s.w..(iy as usize + 1) * s.w];
                 out_row[..lo].fill(0.0);
                 out_row[hi..].fill(0.0);
-                let ix0 = lo * sw + kx - pl;
-                if sw == 1 {
-                    out_row[lo..hi].copy_from_slice(&src[ix0..ix0 + (hi - lo)]);
-                } else {
-                    for (o, v) in out_row[lo..hi]
-                        .iter_mut()
-                        .zip(src[ix0..].iter().step_by(sw))
-                    {
-                        *o = *v;
-                    }
-                }
+                let src = &phases[(r * s.h + iy as usize) * pw..];
+                out_row[lo..hi].copy_from_slice(&src[j0..j0 + (hi - lo)]);
             }
         }
     }
@@ -769,6 +801,66 @@ mod tests {
                 ..c(2, 2, 7, 5, 3, 1, 1, [1, 1, 0, 0])
             },
         ]
+    }
+
+    /// im2col by its definition: `col[(c·kh + ky)·kw + kx, oy·ow + ox] = x[c, oy·sh + ky -
+    /// pt, ox·sw + kx - pl]`, zero outside the image. The kernel must write exactly these
+    /// values (a copy, so bit for bit), strided or not, on one thread or spread over
+    /// channels.
+    #[test]
+    fn im2col_equals_its_definition_bit_for_bit() {
+        let mut all = shapes();
+        let strided = |h, w, k, stride: usize, pad| ConvShape {
+            n: 1,
+            ci: 2,
+            h,
+            w,
+            co: 1,
+            kh: k,
+            kw: k,
+            stride: [stride, stride],
+            pad,
+        };
+        // Stride 3, widths that are and are not multiples of the stride, and a pad larger
+        // than a phase.
+        all.push(strided(10, 9, 3, 3, [1; 4]));
+        all.push(strided(11, 13, 5, 3, [2, 0, 4, 1]));
+        all.push(strided(16, 16, 7, 2, [3; 4]));
+        for s in all {
+            let x: Vec<f32> = (0..s.n * s.x_len()).map(|i| i as f32 + 0.5).collect();
+            let (oh, ow, kk) = (s.oh(), s.ow(), s.kh * s.kw);
+            let x_img = &x[..s.x_len()];
+            let mut expect = vec![0f32; s.ci * kk * oh * ow];
+            for c in 0..s.ci {
+                for ky in 0..s.kh {
+                    for kx in 0..s.kw {
+                        for oy in 0..oh {
+                            for ox in 0..ow {
+                                let iy = (oy * s.stride[0] + ky) as isize - s.pad[0] as isize;
+                                let ix = (ox * s.stride[1] + kx) as isize - s.pad[2] as isize;
+                                let inside = (0..s.h as isize).contains(&iy)
+                                    && (0..s.w as isize).contains(&ix);
+                                expect[((c * s.kh + ky) * s.kw + kx) * oh * ow + oy * ow + ox] =
+                                    if inside {
+                                        x_img[(c * s.h + iy as usize) * s.w + ix as usize]
+                                    } else {
+                                        0.0
+                                    };
+                            }
+                        }
+                    }
+                }
+            }
+            for parallel in [false, true] {
+                let mut col = vec![f32::NAN; expect.len()];
+                im2col(&s, x_img, &mut col, parallel);
+                let same = col
+                    .iter()
+                    .zip(&expect)
+                    .all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "{s:?} parallel={parallel}");
+            }
+        }
     }
 
     #[test]
