@@ -11,7 +11,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
-use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
@@ -67,7 +66,7 @@ pub fn drift(default: &FeatureSets, gpu: &FeatureSets) -> Vec<(String, Vec<Strin
 }
 
 fn tree(root: &Path, extra: &[&str]) -> Result<FeatureSets> {
-    let out = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+    let out = crate::gpu::cargo()
         .current_dir(root)
         .args([
             "tree",

@@ -14,7 +14,8 @@ use anyhow::{Context, Result, bail};
 /// The cargo feature that adds the wgpu backend to the `garm` binary.
 pub const FEATURE: &str = "garm-model/wgpu";
 
-fn cargo() -> Command {
+/// The cargo that runs this xtask (`$CARGO`), or `cargo` on the path.
+pub(crate) fn cargo() -> Command {
     Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
 }
 

@@ -667,12 +667,11 @@ fn run(cli: Cli) -> Result<()> {
                 batch,
                 model.bridge
             );
+            // The config's own name for the optimizer (its serde `kind` tag).
+            let kind = serde_json::to_value(&optimizer)?["kind"].clone();
             println!(
                 "optimizer={} lr={}",
-                match optimizer {
-                    garm_model::train::OptimizerConfig::Adadelta { .. } => "adadelta",
-                    garm_model::train::OptimizerConfig::Adam { .. } => "adam",
-                },
+                kind.as_str().unwrap_or("?"),
                 optimizer.learning_rate()
             );
             let lines = match what {
