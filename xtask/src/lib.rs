@@ -18,11 +18,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use serde_json::Value;
-
 pub mod bench;
 pub mod features;
 pub mod gpu;
+pub mod pipeline;
+
+use pipeline::PipelineConfig;
 
 /// Options shared by every stage.
 #[derive(Args, Debug, Clone)]
@@ -36,9 +37,9 @@ pub struct Pipeline {
     /// Output folder (default: runs/PROFILE).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Train every ablation this many times with seeds 0..N (default: the pipeline
-    /// config's `seeds`, 3 for quick).
-    #[arg(long)]
+    /// Train every ablation this many times with seeds 0..N, 1..=100 (default: the
+    /// pipeline config's `seeds`, 3 for quick).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: Option<u64>,
     /// Initialise every run's trunk from a torchvision ResNet state dict (`.pth` or
     /// `.safetensors`; for `--profile paper`, torchvision's ImageNet `resnet50` weights).
@@ -48,10 +49,10 @@ pub struct Pipeline {
     /// binaries built with that feature (pass them with --bin-dir).
     #[arg(long, default_value = "cpu")]
     pub backend: String,
-    /// Training runs at a time (default: the pipeline config's `jobs`, else 1); each gets
-    /// cores / jobs threads. Results do not depend on it, only the wall time.
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    /// Training runs at a time, 1..=64 (default: the pipeline config's `jobs`, else 1);
+    /// each gets cores / jobs threads. Results do not depend on it, only the wall time.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=64))]
+    pub jobs: Option<u64>,
     /// Rerun the stages even when their stamps match.
     #[arg(long)]
     pub force: bool,
@@ -67,7 +68,7 @@ pub struct Ctx {
     out: PathBuf,
     profile: String,
     train_config: PathBuf,
-    pipeline: Value,
+    pipeline: PipelineConfig,
     data: Option<PathBuf>,
     seeds: u64,
     pretrained: Option<PathBuf>,
@@ -111,22 +112,9 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
             pipeline_path.display()
         );
     }
-    let text = std::fs::read_to_string(&pipeline_path)
-        .with_context(|| format!("cannot read {}", pipeline_path.display()))?;
-    let pipeline: Value = serde_json::from_str(&text)
-        .with_context(|| format!("invalid JSON in {}", pipeline_path.display()))?;
-    let seeds = match p.seeds {
-        Some(n) => n,
-        None => pipeline.get("seeds").and_then(Value::as_u64).unwrap_or(1),
-    };
-    if seeds == 0 {
-        bail!("--seeds must be at least 1");
-    }
-    let jobs = match p.jobs {
-        Some(0) => bail!("--jobs must be at least 1"),
-        Some(n) => n,
-        None => pipeline.get("jobs").and_then(Value::as_u64).unwrap_or(1) as usize,
-    };
+    let pipeline = PipelineConfig::from_file(&pipeline_path)?;
+    let seeds = p.seeds.unwrap_or(pipeline.seeds);
+    let jobs = p.jobs.unwrap_or(pipeline.jobs) as usize;
     if let Some(file) = &p.pretrained
         && !file.is_file()
     {
@@ -183,12 +171,6 @@ pub fn cargo_build_bins(root: &Path) -> Result<()> {
         bail!("cargo build of the workspace binaries failed");
     }
     Ok(())
-}
-
-fn get_u64(v: &Value, key: &str) -> Result<u64> {
-    v.get(key)
-        .and_then(Value::as_u64)
-        .with_context(|| format!("pipeline config needs a number `{key}`"))
 }
 
 fn fingerprint(parts: &[String]) -> String {
@@ -266,19 +248,19 @@ pub fn synth(ctx: &Ctx) -> Result<()> {
         "--out".into(),
         s(&ctu_dir(ctx)),
         "--count".into(),
-        get_u64(p, "synth_count")?.to_string(),
+        p.synth_count.to_string(),
         "--seed".into(),
-        get_u64(p, "seed")?.to_string(),
+        p.seed.to_string(),
         "--width".into(),
-        get_u64(p, "synth_width_px")?.to_string(),
+        p.synth_width_px.to_string(),
         "--height".into(),
-        get_u64(p, "synth_height_px")?.to_string(),
+        p.synth_height_px.to_string(),
         "--garments-per-class".into(),
-        get_u64(p, "garments_per_class")?.to_string(),
+        p.garments_per_class.to_string(),
         "--force".into(),
     ];
     let mut args = args;
-    if let Some(share) = p.get("folded_share").and_then(Value::as_f64) {
+    if let Some(share) = p.folded_share {
         args.extend(["--folded-share".into(), share.to_string()]);
     }
     staged(ctx, "synth", &ctu_dir(ctx), &args, || {
@@ -295,7 +277,7 @@ pub fn import(ctx: &Ctx) -> Result<()> {
         "--out".into(),
         s(&bundle_dir(ctx)),
         "--size".into(),
-        get_u64(&ctx.pipeline, "import_size_px")?.to_string(),
+        ctx.pipeline.import_size_px.to_string(),
         "--force".into(),
     ];
     let mut inputs = args.clone();
@@ -312,9 +294,9 @@ pub fn split(ctx: &Ctx) -> Result<()> {
         "split".into(),
         s(&bundle),
         "--val".into(),
-        get_u64(&ctx.pipeline, "val_count")?.to_string(),
+        ctx.pipeline.val_count.to_string(),
         "--seed".into(),
-        get_u64(&ctx.pipeline, "seed")?.to_string(),
+        ctx.pipeline.seed.to_string(),
         "--stratify".into(),
         "--force".into(),
     ];
@@ -333,17 +315,10 @@ pub fn augment(ctx: &Ctx) -> Result<()> {
         "--out".into(),
         s(&augmented_dir(ctx)),
         "--seed".into(),
-        get_u64(&ctx.pipeline, "seed")?.to_string(),
+        ctx.pipeline.seed.to_string(),
         "--force".into(),
     ];
-    for a in ctx
-        .pipeline
-        .get("augment_args")
-        .and_then(Value::as_array)
-        .context("pipeline config needs a list `augment_args`")?
-    {
-        args.push(a.as_str().context("augment_args are strings")?.to_string());
-    }
+    args.extend(ctx.pipeline.augment_args.iter().cloned());
     let mut inputs = args.clone();
     inputs.push(file_text(&ctx.out.join(".stamps/split.stamp")));
     staged(ctx, "augment", &augmented_dir(ctx), &inputs, || {

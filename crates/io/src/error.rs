@@ -11,6 +11,9 @@ pub enum IoError {
     /// The output and an input are the same path or one contains the other.
     #[error("output {} overlaps input {}", output.display(), input.display())]
     OverlapsInput { output: PathBuf, input: PathBuf },
+    /// Two outputs of one command are the same path or one contains the other.
+    #[error("outputs {} and {} overlap", first.display(), second.display())]
+    OutputsOverlap { first: PathBuf, second: PathBuf },
     /// The output exists and is of the other kind (file vs directory).
     #[error("cannot replace a {existing} with a {wanted} at {}", path.display())]
     WrongKind {

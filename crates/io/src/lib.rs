@@ -19,4 +19,4 @@ pub mod staged;
 
 pub use error::IoError;
 pub use sniff::ImageFormat;
-pub use staged::{Staged, check_output};
+pub use staged::{Staged, check_distinct, check_output};

@@ -26,6 +26,24 @@ pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), IoE
     Ok(())
 }
 
+/// Refuses two outputs of one command that are the same path or where one lies inside
+/// the other: committing the second would replace the first, `--force` or not.
+pub fn check_distinct(outputs: &[&Path]) -> Result<(), IoError> {
+    for (i, first) in outputs.iter().enumerate() {
+        let a = absolute(first);
+        for second in &outputs[i + 1..] {
+            let b = absolute(second);
+            if a.starts_with(&b) || b.starts_with(&a) {
+                return Err(IoError::OutputsOverlap {
+                    first: first.to_path_buf(),
+                    second: second.to_path_buf(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `path` made absolute and normalised lexically (`.` and `..` removed, no
 /// symlinks resolved), so that overlap checks do not depend on how a path was
 /// spelled. Symlinked ancestors that exist are resolved through
@@ -217,6 +235,35 @@ fn temp_sibling(target: &Path, kind: Kind) -> Result<PathBuf, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outputs_that_coincide_or_nest_are_refused_and_siblings_pass() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        // Spelled differently, the same path: `a/./x.json` is `a/x.json`.
+        let same = check_distinct(&[&d.join("a/x.json"), &d.join("a/./x.json")]);
+        assert!(
+            matches!(same, Err(IoError::OutputsOverlap { .. })),
+            "{same:?}"
+        );
+        // A file inside the other output's directory, in either order.
+        for pair in [
+            [d.join("o"), d.join("o/p.json")],
+            [d.join("o/p.json"), d.join("o")],
+        ] {
+            let err = check_distinct(&[&pair[0], &pair[1]]).unwrap_err();
+            assert_eq!(
+                err.to_string(),
+                format!(
+                    "outputs {} and {} overlap",
+                    pair[0].display(),
+                    pair[1].display()
+                )
+            );
+        }
+        // `o2` starts with the string `o` but is not inside `o`.
+        check_distinct(&[&d.join("o"), &d.join("o2"), &d.join("p.json")]).unwrap();
+    }
 
     #[test]
     fn a_file_appears_only_on_commit_and_keeps_its_extension() {

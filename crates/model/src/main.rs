@@ -176,14 +176,14 @@ enum Command {
         /// What to measure.
         #[arg(value_enum)]
         what: BenchWhat,
-        /// Trunk: resnet18, resnet34, resnet50.
-        #[arg(long, default_value = "resnet50")]
+        /// Trunk: resnet18, resnet34, resnet50 (not with --config).
+        #[arg(long, default_value = "resnet50", conflicts_with = "config")]
         trunk: String,
-        /// Base width of the trunk, 1 to 1024 (64 in torchvision).
-        #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u16).range(1..=1024))]
+        /// Base width of the trunk, 1 to 1024 (64 in torchvision; not with --config).
+        #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u16).range(1..=1024), conflicts_with = "config")]
         width: u16,
-        /// Input side in pixels: a multiple of 16 from 64 to 2048.
-        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u16).range(64..=2048))]
+        /// Input side in pixels: a multiple of 16 from 64 to 2048 (not with --config).
+        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u16).range(64..=2048), conflicts_with = "config")]
         size: u16,
         /// Batch size, 2 to 4096 (batch norm needs two samples to train).
         #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(2..=4096))]
@@ -440,7 +440,11 @@ fn run(cli: Cli) -> Result<()> {
                 .map(PathBuf::as_path)
                 .chain([run.as_path()])
                 .collect();
-            // Both outputs are checked before the (slow) model load and the first image.
+            // Both outputs are checked before the (slow) model load and the first image;
+            // one inside the other would be replaced by it on commit.
+            if let (Some(path), Some(dir)) = (&out, &overlay) {
+                garm_io::check_distinct(&[path, dir])?;
+            }
             if let Some(path) = &out {
                 garm_io::check_output(path, force, &inputs)?;
             }
@@ -488,9 +492,7 @@ fn run(cli: Cli) -> Result<()> {
             pred,
             force,
         } => {
-            if garm_io::staged::absolute(&gt) == garm_io::staged::absolute(&pred) {
-                bail!("--gt and --pred are the same file {}", gt.display());
-            }
+            garm_io::check_distinct(&[&gt, &pred])?;
             let inputs = [run.as_path(), data.as_path()];
             garm_io::check_output(&gt, force, &inputs)?;
             garm_io::check_output(&pred, force, &inputs)?;

@@ -48,70 +48,108 @@ fn set_key(config: &mut serde_json::Value, key: &str, value: serde_json::Value) 
     }
 }
 
-/// One value just outside each rule's range (integers one past an end, reals at an
-/// open end or past a closed one, a stride that is not offered).
-fn out_of_range(allowed: Allowed) -> Option<serde_json::Value> {
+/// Values just outside each rule's range, on each side that has one: an integer one
+/// past either end, a real at an open end or past a closed one, a stride that is not
+/// offered.
+fn out_of_range(allowed: Allowed) -> Vec<serde_json::Value> {
+    let mut bad = Vec::new();
     match allowed {
-        Allowed::Int { min, max } => Some(if min > 0 {
-            serde_json::json!(min - 1)
-        } else {
-            serde_json::json!(max + 1)
-        }),
+        Allowed::Int { min, max } => {
+            if min > 0 {
+                bad.push(serde_json::json!(min - 1));
+            }
+            if max < u64::MAX / 2 {
+                bad.push(serde_json::json!(max + 1));
+            }
+        }
         Allowed::Real {
-            min, min_open: _, ..
-        } => Some(serde_json::json!(if min == 0.0 { -0.5 } else { min * 2.0 })),
-        Allowed::OneOf(_) => Some(serde_json::json!(12)),
-        Allowed::Any => None,
+            min,
+            min_open,
+            max,
+            max_open,
+        } => {
+            if min.is_finite() {
+                bad.push(serde_json::json!(if min_open {
+                    min
+                } else {
+                    min - min.abs() * 0.5 - 0.5
+                }));
+            }
+            if max.is_finite() {
+                bad.push(serde_json::json!(if max_open {
+                    max
+                } else {
+                    max + max.abs() * 0.5 + 0.5
+                }));
+            }
+        }
+        Allowed::OneOf(offered) => {
+            assert!(!offered.contains(&12));
+            bad.push(serde_json::json!(12));
+        }
+        Allowed::Any => {}
     }
+    bad
 }
 
 #[test]
 fn every_out_of_range_config_field_is_refused_before_the_run_folder_exists() {
     let dir = tempfile::tempdir().unwrap();
-    let base: serde_json::Value = serde_json::from_str(&tiny_text()).unwrap();
-    let mut leaves = Vec::new();
-    leaves_of("", &base, &mut leaves);
-    let keys: Vec<String> = leaves.iter().map(|(k, _)| k.clone()).collect();
-    let mut tried = 0;
-    for rule in RULES {
-        // Optimizer fields of the other variant (tiny uses Adadelta) are absent.
-        if !keys.iter().any(|k| k == rule.key) {
-            continue;
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    for preset in ["tiny", "quick", "paper"] {
+        let text = std::fs::read_to_string(configs.join(format!("{preset}.json"))).unwrap();
+        let base: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let mut leaves = Vec::new();
+        leaves_of("", &base, &mut leaves);
+        let keys: Vec<String> = leaves.iter().map(|(k, _)| k.clone()).collect();
+        let (mut fields, mut tried) = (0, 0);
+        for rule in RULES {
+            // Optimizer fields of the other variant (Adadelta or Adam) are absent.
+            if !keys.iter().any(|k| k == rule.key) {
+                continue;
+            }
+            let values = out_of_range(rule.allowed);
+            fields += usize::from(!values.is_empty());
+            for bad in values {
+                let mut config = base.clone();
+                set_key(&mut config, rule.key, bad.clone());
+                let path = dir.path().join("c.json");
+                std::fs::write(&path, config.to_string()).unwrap();
+                let out = dir.path().join("run");
+                // The data path does not exist: the config must be refused before it is
+                // read.
+                let result = garm(&[
+                    "train",
+                    "--data",
+                    "no-such-bundle",
+                    "--ablation",
+                    "base",
+                    "--config",
+                    s(&path),
+                    "--out",
+                    s(&out),
+                    "--quiet",
+                ]);
+                let err = stderr(&result);
+                let case = format!("{preset}: {} = {bad}", rule.key);
+                assert_eq!(result.status.code(), Some(1), "{case}: {err}");
+                let key = rule.key.trim_end_matches("[]");
+                assert!(
+                    err.contains(key) && err.contains("allowed") && !err.contains("panicked"),
+                    "{case}: {err}"
+                );
+                assert!(!out.exists(), "{case} created the run folder");
+                tried += 1;
+            }
         }
-        let Some(bad) = out_of_range(rule.allowed) else {
-            continue;
-        };
-        let mut config = base.clone();
-        set_key(&mut config, rule.key, bad.clone());
-        let path = dir.path().join("c.json");
-        std::fs::write(&path, config.to_string()).unwrap();
-        let out = dir.path().join("run");
-        // The data path does not exist: the config must be refused before it is read.
-        let result = garm(&[
-            "train",
-            "--data",
-            "no-such-bundle",
-            "--ablation",
-            "base",
-            "--config",
-            s(&path),
-            "--out",
-            s(&out),
-            "--quiet",
-        ]);
-        let err = stderr(&result);
-        assert_eq!(result.status.code(), Some(1), "{} = {bad}: {err}", rule.key);
-        let key = rule.key.trim_end_matches("[]");
+        // Every numeric field of a preset has a range: 22 or more of its leaves, most
+        // with two ends.
+        assert!(fields >= 20, "{preset}: only {fields} fields tried");
         assert!(
-            err.contains(key) && err.contains("allowed") && !err.contains("panicked"),
-            "{} = {bad}: {err}",
-            rule.key
+            tried > fields,
+            "{preset}: {tried} values for {fields} fields"
         );
-        assert!(!out.exists(), "{} = {bad} created the run folder", rule.key);
-        tried += 1;
     }
-    // Every numeric field of the tiny preset has a range: 22 of its leaves.
-    assert!(tried >= 20, "only {tried} fields tried");
 }
 
 /// A tiny bundle and a 1-epoch run trained on it, shared by the tests below.
@@ -188,6 +226,26 @@ fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
     ]);
     assert!(stderr(&result).contains("batch_size 100 is larger than the training split"));
     assert!(!out.exists());
+
+    // A run folder inside the bundle would write into an input.
+    let inside = bundle.join("run");
+    let tiny_config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.json");
+    let result = garm(&[
+        "train",
+        "--data",
+        s(&bundle),
+        "--ablation",
+        "base",
+        "--config",
+        s(&tiny_config),
+        "--out",
+        s(&inside),
+        "--quiet",
+    ]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(err.contains("run folder overlaps input"), "{err}");
+    assert!(!inside.exists());
 
     // Resuming the finished 1-epoch run with the 2-epoch preset names `epochs`; with
     // another ablation, the ablation.
@@ -383,7 +441,29 @@ fn predict_reads_images_by_content_and_never_overwrites_without_force() {
         "--pred",
         s(&gt),
     ]);
-    assert!(stderr(&result).contains("are the same file"));
+    assert!(stderr(&result).contains("overlap"), "{}", stderr(&result));
+    assert!(!gt.exists());
+
+    // --out as the overlay folder, or inside it: committing one would replace the other,
+    // so it is refused up front even with --force, and nothing is written.
+    let both = dir.path().join("both");
+    for out in [both.clone(), both.join("pred.json")] {
+        let result = garm(&[
+            "predict",
+            "--run",
+            s(&run),
+            "--overlay",
+            s(&both),
+            "--out",
+            s(&out),
+            "--force",
+            s(&jpeg),
+        ]);
+        let err = stderr(&result);
+        assert_eq!(result.status.code(), Some(1), "{err}");
+        assert!(err.contains("overlap"), "{err}");
+        assert!(!both.exists(), "{}", out.display());
+    }
 }
 
 #[test]
@@ -415,6 +495,12 @@ fn flags_out_of_range_are_usage_errors_not_panics() {
         err.contains("`model.image_size` is 70, allowed: a multiple of 16"),
         "{err}"
     );
+    // --config takes the model from the file: a trunk flag beside it would be ignored,
+    // so clap refuses the pair.
+    let result = garm(&["bench", "infer", "--config", "x.json", "--width", "8"]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
 }
 
 #[cfg(unix)]
@@ -460,4 +546,127 @@ fn an_interrupted_first_epoch_leaves_no_run_folder() {
     );
     assert_eq!(status.code(), Some(130));
     assert!(!run.exists(), "the unfinished run folder was left behind");
+}
+
+#[test]
+fn runs_recover_refuses_empty_and_headerless_logs_and_existing_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let text = dir.path().join("text.mcap");
+    std::fs::write(&text, b"this is not an mcap file at all\n").unwrap();
+    // MCAP's 8 magic bytes, then no header record.
+    let headerless = dir.path().join("magic.mcap");
+    std::fs::write(&headerless, b"\x89MCAP0\r\n").unwrap();
+    for (file, reason) in [
+        (&empty, "nothing to recover: the file is empty"),
+        (&text, "not an mcap file (bad magic bytes)"),
+        (
+            &headerless,
+            "nothing to recover: the file has no mcap header record",
+        ),
+    ] {
+        let result = garm(&["runs", "recover", s(file)]);
+        let err = stderr(&result);
+        assert_eq!(result.status.code(), Some(1), "{err}");
+        assert!(err.contains(reason), "{err}");
+        // Neither the output nor its temporary sibling is left behind.
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.contains("recovered") || n.contains(".tmp-"))
+            .collect();
+        assert!(names.is_empty(), "{names:?}");
+    }
+    // An existing output needs --force, and the input is never the output.
+    let out = dir.path().join("out.mcap");
+    std::fs::write(&out, b"keep").unwrap();
+    let result = garm(&["runs", "recover", s(&empty), "--out", s(&out)]);
+    assert!(stderr(&result).contains("refusing to overwrite (pass --force)"));
+    assert_eq!(std::fs::read(&out).unwrap(), b"keep");
+    let result = garm(&["runs", "recover", s(&empty), "--out", s(&empty), "--force"]);
+    assert!(
+        stderr(&result).contains("overlaps input"),
+        "{}",
+        stderr(&result)
+    );
+}
+
+#[test]
+fn predict_over_a_log_never_overwrites_its_output_or_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, run) = trained_run(dir.path());
+    let log = run.join("run.mcap");
+    let out = dir.path().join("annotated.mcap");
+    std::fs::write(&out, b"keep").unwrap();
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--mcap",
+        s(&log),
+        "--out",
+        s(&out),
+    ]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("refusing to overwrite (pass --force)"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"keep");
+    // The input log as the output, even with --force.
+    let before = std::fs::read(&log).unwrap();
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--mcap",
+        s(&log),
+        "--out",
+        s(&log),
+        "--force",
+    ]);
+    assert!(
+        stderr(&result).contains("overlaps input"),
+        "{}",
+        stderr(&result)
+    );
+    assert_eq!(std::fs::read(&log).unwrap(), before);
+}
+
+#[test]
+fn a_cut_or_flipped_model_file_is_a_clean_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+    let image = std::fs::read_dir(bundle.join("images"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let model = run.join("model.bpk");
+    // The weights were written beside their path and renamed: no temporary remains.
+    assert!(!run.join("model.bpk.tmp").exists());
+    assert!(!run.join("checkpoint/model.bpk.tmp").exists());
+    let bytes = std::fs::read(&model).unwrap();
+    // Cuts at fixed fractions (the header, the middle, the last byte) and one flip in the
+    // header's first bytes.
+    let mut cases: Vec<Vec<u8>> = [0.0, 0.01, 0.5, 0.999]
+        .iter()
+        .map(|f| bytes[..(bytes.len() as f64 * f) as usize].to_vec())
+        .collect();
+    let mut flipped = bytes.clone();
+    flipped[2] ^= 0xFF;
+    cases.push(flipped);
+    for (k, damaged) in cases.iter().enumerate() {
+        std::fs::write(&model, damaged).unwrap();
+        let result = garm(&["predict", "--run", s(&run), s(&image)]);
+        let err = stderr(&result);
+        assert_eq!(result.status.code(), Some(1), "case {k}: {err}");
+        assert!(
+            !err.contains("panicked") && err.contains("model.bpk"),
+            "case {k}: {err}"
+        );
+    }
 }

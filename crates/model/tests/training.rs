@@ -152,6 +152,13 @@ fn a_few_steps_reduce_the_loss() {
     let bundle = tiny_bundle(dir.path(), 12);
     let b = garm_data::bundle::Bundle::open(&bundle).unwrap();
     let samples = load_split(&b, garm_data::sample::Split::Train, 64).unwrap();
+    // A model input above the bundle's 64 px would upscale every image: refused.
+    let err = load_split(&b, garm_data::sample::Split::Train, 65).unwrap_err();
+    assert!(
+        err.to_string()
+            .starts_with("the model's 65 px input is larger than the bundle's 64 px images"),
+        "{err}"
+    );
     let refs: Vec<_> = samples.iter().collect();
     let config = tiny_config(1);
     let device = Device::default().autodiff();

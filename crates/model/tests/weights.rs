@@ -147,3 +147,50 @@ fn a_trunk_of_another_shape_is_refused_with_the_path() {
     let err = load_torchvision_trunk(&mut trunk, Path::new("/nonexistent/r50.pth")).unwrap_err();
     assert!(err.to_string().contains("/nonexistent/r50.pth"));
 }
+
+/// Seeded cuts and byte flips of both fixtures: each load ends in `Ok` (a flip inside a
+/// tensor's values changes only numbers) or a clean error naming the file, never a panic.
+#[test]
+fn cut_or_flipped_weight_files_give_clean_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let device = Device::default();
+    for name in ["tiny_resnet.pth", "tiny_resnet.safetensors"] {
+        let bytes = std::fs::read(data(name)).unwrap();
+        // A small xorshift: the same cases on every run.
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64 ^ bytes.len() as u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let mut errors = 0;
+        for case in 0..24 {
+            let mut damaged = bytes.clone();
+            if case % 2 == 0 {
+                damaged.truncate((next() % bytes.len() as u64) as usize);
+            } else {
+                for _ in 0..4 {
+                    let at = (next() % bytes.len() as u64) as usize;
+                    damaged[at] ^= 1 << (next() % 8);
+                }
+            }
+            let path = dir.path().join(format!("{case}-{name}"));
+            std::fs::write(&path, &damaged).unwrap();
+            let mut trunk = tiny_trunk(&device);
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                load_torchvision_trunk(&mut trunk, &path)
+            }));
+            match result {
+                Err(_) => panic!("{name} case {case} panicked"),
+                Ok(Ok(_)) => {}
+                Ok(Err(e)) => {
+                    assert!(e.to_string().contains(&path.display().to_string()), "{e}");
+                    errors += 1;
+                }
+            }
+        }
+        // Every cut of the file loses tensors: at least the 12 cuts are errors.
+        assert!(errors >= 12, "{name}: only {errors} errors");
+    }
+}

@@ -68,12 +68,18 @@ pub fn dir(run: &Path) -> PathBuf {
     run.join("checkpoint")
 }
 
-/// Saves model weights alone (what `garm predict` needs) to `path`.
+/// Saves model weights alone (what `garm predict` needs) to `path`: written beside it as
+/// `NAME.tmp` and renamed into place, so a run killed mid-write never leaves a cut file
+/// that [`load_model`] would be handed.
 pub fn save_model(model: &GarmNet, path: &Path) -> Result<(), CheckpointError> {
-    let mut store = BurnpackStore::from_file(path)
+    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
+    let mut store = BurnpackStore::from_file(&tmp)
         .overwrite(true)
         .auto_extension(false);
-    model.save_into(&mut store).map_err(|e| record(path, e))
+    model.save_into(&mut store).map_err(|e| record(path, e))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
 }
 
 /// Loads weights saved by [`save_model`] into `model`.

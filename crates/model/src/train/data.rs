@@ -34,6 +34,20 @@ pub enum DataLoadError {
         /// The bundle.
         dir: std::path::PathBuf,
     },
+    /// The model's input is larger than the bundle's images: they would be upscaled.
+    #[error(
+        "the model's {size} px input is larger than the bundle's {bundle_px} px images (import \
+         the data at that size): {}",
+        dir.display()
+    )]
+    Upscale {
+        /// The model's input side.
+        size: u32,
+        /// The bundle's image side.
+        bundle_px: u32,
+        /// The bundle.
+        dir: std::path::PathBuf,
+    },
 }
 
 /// Converts one bundle sample into the `size x size` input frame.
@@ -75,6 +89,13 @@ pub fn load_split(
 ) -> Result<Vec<InputSample>, DataLoadError> {
     if bundle.split.is_none() {
         return Err(DataLoadError::NoSplit {
+            dir: bundle.dir.clone(),
+        });
+    }
+    if size > bundle.image_size_px() {
+        return Err(DataLoadError::Upscale {
+            size,
+            bundle_px: bundle.image_size_px(),
             dir: bundle.dir.clone(),
         });
     }

@@ -250,6 +250,20 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     }
     let out = &options.out;
     let log_path = out.join("run.mcap");
+    // A run folder inside the bundle (or the bundle inside it) would write into an input.
+    let mut inputs = vec![options.data.as_path()];
+    inputs.extend(config.pretrained.as_deref().map(Path::new));
+    if let Err(garm_io::IoError::OverlapsInput { input, .. }) =
+        garm_io::check_output(out, true, &inputs)
+    {
+        return Err(refused(
+            format!(
+                "run folder overlaps input {}; choose another --out",
+                input.display()
+            ),
+            out,
+        ));
+    }
     let resume_state = if options.resume {
         let state = checkpoint::read_state(out)?.ok_or_else(|| {
             refused(

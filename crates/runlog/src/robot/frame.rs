@@ -315,3 +315,119 @@ impl Frame {
         Some((*width, *height, rgb))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `sensor_msgs/msg/Image` in CDR_LE, written field by field: the 4-byte
+    /// encapsulation header, then each field aligned to its size from the header's end.
+    fn ros_image(width: u32, height: u32, encoding: &str, step: u32, data: &[u8]) -> Vec<u8> {
+        let mut b = vec![0, 1, 0, 0];
+        let u32 = |b: &mut Vec<u8>, v: u32| {
+            while !(b.len() - 4).is_multiple_of(4) {
+                b.push(0);
+            }
+            b.extend_from_slice(&v.to_le_bytes());
+        };
+        u32(&mut b, 7); // header.stamp.sec
+        u32(&mut b, 9); // header.stamp.nanosec
+        u32(&mut b, 4); // header.frame_id: "cam" + NUL
+        b.extend_from_slice(b"cam\0");
+        u32(&mut b, height);
+        u32(&mut b, width);
+        u32(&mut b, encoding.len() as u32 + 1);
+        b.extend_from_slice(encoding.as_bytes());
+        b.push(0);
+        b.push(0); // is_bigendian
+        u32(&mut b, step);
+        u32(&mut b, data.len() as u32);
+        b.extend_from_slice(data);
+        b
+    }
+
+    #[test]
+    fn four_channel_rows_drop_alpha_and_padding_in_rgb_order() {
+        // 2 x 2 px, rows padded to a step of 10 B (8 used). Pixel (x, y) holds the bytes
+        // [10y + 4x + 1, ..+2, ..+3, 255] in wire order, so in RGB order rgba8 keeps them
+        // as they are and bgra8 swaps the first and third.
+        let mut data = Vec::new();
+        for y in 0..2u8 {
+            for x in 0..2u8 {
+                let base = 10 * y + 4 * x;
+                data.extend_from_slice(&[base + 1, base + 2, base + 3, 255]);
+            }
+            data.extend_from_slice(&[0xEE, 0xEE]);
+        }
+        let rgba =
+            Frame::parse(ImageSchema::RosImage, &ros_image(2, 2, "rgba8", 10, &data)).unwrap();
+        assert_eq!(rgba.stamp, Time { sec: 7, nsec: 9 });
+        assert_eq!(rgba.frame_id, "cam");
+        let (w, h, rgb) = rgba.raw_rgb().unwrap();
+        assert_eq!((w, h), (2, 2));
+        assert_eq!(rgb, [1, 2, 3, 5, 6, 7, 11, 12, 13, 15, 16, 17]);
+        let bgra =
+            Frame::parse(ImageSchema::RosImage, &ros_image(2, 2, "bgra8", 10, &data)).unwrap();
+        assert_eq!(
+            bgra.raw_rgb().unwrap().2,
+            [3, 2, 1, 7, 6, 5, 13, 12, 11, 17, 16, 15]
+        );
+    }
+
+    #[test]
+    fn a_raw_image_shorter_than_its_rows_is_refused_with_its_sizes() {
+        // 2 x 2 rgb8 at step 6 needs 12 B; 11 are present.
+        let err =
+            Frame::parse(ImageSchema::RosImage, &ros_image(2, 2, "rgb8", 6, &[0; 11])).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "raw image of 2 x 2 px, step 6 B, has 11 B of data (needs 12)"
+        );
+        // A step narrower than a row is refused even when the data would be long enough.
+        assert!(matches!(
+            Frame::parse(ImageSchema::RosImage, &ros_image(2, 2, "rgb8", 5, &[0; 12])),
+            Err(FrameError::RawSize { step: 5, .. })
+        ));
+        assert_eq!(
+            Frame::parse(ImageSchema::RosImage, &ros_image(1, 1, "16UC1", 2, &[0; 2])).unwrap_err(),
+            FrameError::Encoding("16UC1".into())
+        );
+    }
+
+    #[test]
+    fn foxglove_json_images_keep_their_stamp_and_are_checked_against_their_bytes() {
+        let png = b"\x89PNG\r\n\x1a\nrest".to_vec();
+        let message = |format: &str, data: &[u8]| {
+            serde_json::to_vec(&CompressedImage {
+                timestamp: Time { sec: 3, nsec: 4 },
+                frame_id: "cloA00001".into(),
+                data: data.to_vec(),
+                format: format.into(),
+            })
+            .unwrap()
+        };
+        let frame =
+            Frame::parse(ImageSchema::FoxgloveCompressedImage, &message("png", &png)).unwrap();
+        assert_eq!(frame.stamp, Time { sec: 3, nsec: 4 });
+        assert_eq!(frame.frame_id, "cloA00001");
+        assert_eq!(
+            frame.pixels,
+            Pixels::Encoded {
+                format: EncodedFormat::Png,
+                data: png.clone()
+            }
+        );
+        assert_eq!(frame.raw_rgb(), None);
+        // Named jpeg, but the bytes are a PNG's.
+        let err =
+            Frame::parse(ImageSchema::FoxgloveCompressedImage, &message("jpeg", &png)).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "unsupported image encoding `jpeg (the data does not start like a JPEG file)`"
+        );
+        assert!(matches!(
+            Frame::parse(ImageSchema::FoxgloveCompressedImage, b"{\"timestamp\":"),
+            Err(FrameError::Json(_))
+        ));
+    }
+}
