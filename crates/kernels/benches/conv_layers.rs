@@ -7,10 +7,14 @@
 //! 128 px, `conv3_x` detector, batch 16). Each figure is the fastest of three passes.
 //! The data are fresh buffers of normal numbers, so this is the kernels' best case: a
 //! training step reuses memory (see `conv/flush.rs` for what that costs without FTZ).
+//!
+//! The weight gradient is also timed in the operand order the kernel did not choose
+//! (`dw other`), alternating with the chosen one, and the line ends with their ratio:
+//! the measurement behind `WeightGradLayout::for_shape`.
 
 use std::time::Instant;
 
-use garm_kernels::conv::kernels::{self, ConvShape};
+use garm_kernels::conv::kernels::{self, ConvShape, WeightGradLayout};
 
 /// A square convolution with "same"-style padding `k / 2`.
 fn shape(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> ConvShape {
@@ -95,29 +99,38 @@ fn main() {
         ("resnet50", resnet50(30))
     };
     println!("threads={}", rayon::current_num_threads());
-    let mut total_ms = [0f64; 3];
+    let mut total_ms = [0f64; 4];
     for (name, s, count) in layers {
         let x = values(s.n * s.ci * s.h * s.w);
         let w = values(s.co * s.ci * s.kh * s.kw);
         let dy = values(s.n * s.co * s.oh() * s.ow());
-        let mut ms = [0f64; 3];
-        for (pass, ms) in ms.iter_mut().enumerate() {
-            *ms = f64::INFINITY;
-            for _ in 0..3 {
+        let chosen = WeightGradLayout::for_shape(&s);
+        let other = match chosen {
+            WeightGradLayout::CoByK => WeightGradLayout::KByCo,
+            WeightGradLayout::KByCo => WeightGradLayout::CoByK,
+        };
+        // Forward, input gradient, weight gradient, weight gradient in the other order;
+        // rounds alternate between the passes so that the last two see the same machine.
+        let mut ms = [f64::INFINITY; 4];
+        for _ in 0..3 {
+            for (pass, ms) in ms.iter_mut().enumerate() {
                 let t = Instant::now();
                 let out = match pass {
                     0 => kernels::forward(&s, &x, &w),
                     1 => kernels::backward_input(&s, &w, &dy),
-                    _ => kernels::backward_weight(&s, &x, &dy),
+                    2 => kernels::backward_weight_in(&s, &x, &dy, chosen),
+                    _ => kernels::backward_weight_in(&s, &x, &dy, other),
                 };
                 *ms = ms.min(t.elapsed().as_secs_f64() * 1000.0);
                 std::hint::black_box(out);
             }
-            total_ms[pass] += *ms * count as f64;
+        }
+        for (total, ms) in total_ms.iter_mut().zip(&ms) {
+            *total += ms * count as f64;
         }
         let mflop = s.flops() as f64 / 1e6;
         println!(
-            "{name:14} ci={:4} co={:4} side={:3} k={} stride={} x{count}: fwd {:6.1} ms {:4.0} GFLOP/s, dx {:6.1} ms {:4.0}, dw {:6.1} ms {:4.0}",
+            "{name:14} ci={:4} co={:4} side={:3} k={} stride={} x{count}: fwd {:6.1} ms {:4.0} GFLOP/s, dx {:6.1} ms {:4.0}, dw {:6.1} ms {:4.0} ({chosen:?}), dw other {:6.1} ms ({:.2}x)",
             s.ci,
             s.co,
             s.h,
@@ -128,11 +141,18 @@ fn main() {
             ms[1],
             mflop / ms[1],
             ms[2],
-            mflop / ms[2]
+            mflop / ms[2],
+            ms[3],
+            ms[3] / ms[2]
         );
     }
     println!(
-        "{model}_conv_fwd_ms={:.1} {model}_conv_dx_ms={:.1} {model}_conv_dw_ms={:.1}",
-        total_ms[0], total_ms[1], total_ms[2]
+        "{model}_conv_fwd_ms={:.1} {model}_conv_dx_ms={:.1} {model}_conv_dw_ms={:.1} \
+         {model}_conv_dw_other_layout_ms={:.1} dw_speedup={:.2}",
+        total_ms[0],
+        total_ms[1],
+        total_ms[2],
+        total_ms[3],
+        total_ms[3] / total_ms[2]
     );
 }

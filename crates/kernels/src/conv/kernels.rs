@@ -659,14 +659,55 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
     unsafe { dx.assume_init() }
 }
 
+/// Operand order of the weight gradient's per-image product. Both sum each element over
+/// the same `P` positions in the same order (gemm blocks the shared dimension alike), so
+/// they give the same bits (tested); they differ in which operand gemm packs how, and so
+/// in speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WeightGradLayout {
+    /// `dW [co, K] += dy [co, P] · colᵀ [P, K]`.
+    CoByK,
+    /// `dWᵀ [K, co] += col [K, P] · dyᵀ [P, co]`, transposed once at the end.
+    KByCo,
+}
+
+impl WeightGradLayout {
+    /// The faster order for `s`, measured on every layer of the quick model, ResNet-18 and
+    /// ResNet-50 (`cargo bench --workspace --bench conv_layers` prints both): `KByCo` when
+    /// the kernel volume is at least the output channels and at most twice the positions
+    /// (the stem and the thin early layers, where it halves the time), else `CoByK`.
+    pub fn for_shape(s: &ConvShape) -> Self {
+        if s.k() >= s.co && 2 * s.p() >= s.k() {
+            WeightGradLayout::KByCo
+        } else {
+            WeightGradLayout::CoByK
+        }
+    }
+}
+
 /// Weight gradient: `x [n, ci, h, w]`, `dy [n, co, oh, ow]` -> `dweight [co, ci, kh, kw]`.
 pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
+    backward_weight_in(s, x, dy, WeightGradLayout::for_shape(s))
+}
+
+/// [`backward_weight`] with the operand order given (for the benchmarks and tests).
+pub fn backward_weight_in(
+    s: &ConvShape,
+    x: &[f32],
+    dy: &[f32],
+    layout: WeightGradLayout,
+) -> Vec<f32> {
     timing::timed(Pass::WeightGrad, s.flops(), || {
-        backward_weight_untimed(s, x, dy)
+        backward_weight_untimed(s, x, dy, layout)
     })
 }
 
-fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
+fn backward_weight_untimed(
+    s: &ConvShape,
+    x: &[f32],
+    dy: &[f32],
+    layout: WeightGradLayout,
+) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv weight grad: input length");
     assert_eq!(
         dy.len(),
@@ -684,20 +725,34 @@ fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
             for img in first..last {
                 let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
                 let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
-                // col(x)ᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1, column
-                // stride P.
-                let col_t: &[f32] = if s.is_pointwise() {
+                // col(x) [K, P], row-major.
+                let col: &[f32] = if s.is_pointwise() {
                     x_img
                 } else {
                     im2col(s, x_img, col, inside);
                     col
                 };
-                gemm_add(s.co, k, p, &mut dw, k, dy_img, (p, 1), col_t, (1, p));
+                match layout {
+                    // colᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1,
+                    // column stride P.
+                    WeightGradLayout::CoByK => {
+                        gemm_add(s.co, k, p, &mut dw, k, dy_img, (p, 1), col, (1, p))
+                    }
+                    // dyᵀ [P, co]: element (q, o) is dy[o·P + q].
+                    WeightGradLayout::KByCo => {
+                        gemm_add(k, s.co, p, &mut dw, s.co, col, (p, 1), dy_img, (1, p))
+                    }
+                }
             }
         });
         dw
     };
     let partials: Vec<Vec<f32>> = (0..chunks).into_par_iter().map(partial).collect();
+    // Element `o·K + r` of the result, in the partials' own layout.
+    let source = |at: usize| match layout {
+        WeightGradLayout::CoByK => at,
+        WeightGradLayout::KByCo => (at % k) * s.co + at / k,
+    };
     // The partials are added in chunk order for every element, whichever thread does it.
     const SPAN: usize = 1 << 14;
     let mut dw = Uninit::new(s.co * k);
@@ -707,9 +762,10 @@ fn backward_weight_untimed(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
         .for_each(|(i, out)| {
             let at = i * SPAN;
             for (j, o) in out.iter_mut().enumerate() {
-                let mut acc = partials[0][at + j];
+                let from = source(at + j);
+                let mut acc = partials[0][from];
                 for part in &partials[1..] {
-                    acc += part[at + j];
+                    acc += part[from];
                 }
                 o.write(acc);
             }
@@ -1014,6 +1070,63 @@ mod tests {
                     "{s:?}"
                 );
             }
+        }
+    }
+
+    /// The quick profile's convolutions at its batch of 16 (ResNet-18 shape at width 16,
+    /// 128 px, the detector on conv3_x): the shapes behind the committed `runs/quick`.
+    fn quick_shapes() -> Vec<ConvShape> {
+        let c = |ci, side, co, k: usize, stride: usize| ConvShape {
+            n: 16,
+            ci,
+            h: side,
+            w: side,
+            co,
+            kh: k,
+            kw: k,
+            stride: [stride; 2],
+            pad: [k / 2; 4],
+        };
+        vec![
+            c(3, 128, 16, 7, 2),
+            c(16, 32, 16, 3, 1),
+            c(16, 32, 32, 3, 2),
+            c(16, 32, 32, 1, 2),
+            c(32, 16, 32, 3, 1),
+            c(32, 16, 64, 3, 2),
+            c(32, 16, 64, 1, 2),
+            c(64, 8, 64, 3, 1),
+            c(64, 8, 128, 3, 2),
+            c(64, 8, 128, 1, 2),
+            c(128, 4, 128, 3, 1),
+            c(32, 16, 64, 3, 1),
+            c(64, 14, 28, 1, 1),
+            c(64, 14, 2, 1, 1),
+        ]
+    }
+
+    /// The two operand orders of the weight gradient sum each element over the same
+    /// positions in the same gemm blocks, so they must agree bit for bit: the choice
+    /// between them is a matter of speed and leaves every training curve as it was.
+    #[test]
+    fn both_weight_gradient_layouts_give_the_same_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let all: Vec<ConvShape> = shapes().into_iter().chain(quick_shapes()).collect();
+        let chosen: Vec<WeightGradLayout> = all.iter().map(WeightGradLayout::for_shape).collect();
+        // Both orders are in use: the stem takes the transposed one, layer4 the other.
+        let quick = &chosen[shapes().len()..];
+        assert_eq!(quick[0], WeightGradLayout::KByCo);
+        assert_eq!(quick[10], WeightGradLayout::CoByK);
+        for s in &all {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let g = random(s.n * s.y_len(), &mut rng);
+            let a = backward_weight_in(s, &x, &g, WeightGradLayout::CoByK);
+            let b = backward_weight_in(s, &x, &g, WeightGradLayout::KByCo);
+            assert_eq!(a.len(), b.len());
+            assert!(
+                a.iter().zip(&b).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{s:?}"
+            );
         }
     }
 
