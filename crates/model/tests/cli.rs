@@ -17,6 +17,22 @@ fn garm(args: &[&str]) -> Output {
         .expect("garm runs")
 }
 
+/// `garm train --data DATA --ablation base --config CONFIG --out OUT --quiet`.
+fn train_base(data: &str, config: &str, out: &str) -> Output {
+    garm(&[
+        "train",
+        "--data",
+        data,
+        "--ablation",
+        "base",
+        "--config",
+        config,
+        "--out",
+        out,
+        "--quiet",
+    ])
+}
+
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -118,18 +134,7 @@ fn every_out_of_range_config_field_is_refused_before_the_run_folder_exists() {
                 let out = dir.path().join("run");
                 // The data path does not exist: the config must be refused before it is
                 // read.
-                let result = garm(&[
-                    "train",
-                    "--data",
-                    "no-such-bundle",
-                    "--ablation",
-                    "base",
-                    "--config",
-                    s(&path),
-                    "--out",
-                    s(&out),
-                    "--quiet",
-                ]);
+                let result = train_base("no-such-bundle", s(&path), s(&out));
                 let err = stderr(&result);
                 let case = format!("{preset}: {} = {bad}", rule.key);
                 assert_eq!(result.status.code(), Some(1), "{case}: {err}");
@@ -160,18 +165,7 @@ fn trained_run(dir: &Path) -> (PathBuf, PathBuf) {
     let path = dir.join("one-epoch.json");
     std::fs::write(&path, config.to_string()).unwrap();
     let run = dir.join("run");
-    let result = garm(&[
-        "train",
-        "--data",
-        s(&bundle),
-        "--ablation",
-        "base",
-        "--config",
-        s(&path),
-        "--out",
-        s(&run),
-        "--quiet",
-    ]);
+    let result = train_base(s(&bundle), s(&path), s(&run));
     assert!(result.status.success(), "{}", stderr(&result));
     (bundle, run)
 }
@@ -187,18 +181,7 @@ fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
     let big = dir.path().join("big.json");
     std::fs::write(&big, config.to_string()).unwrap();
     let out = dir.path().join("big-run");
-    let result = garm(&[
-        "train",
-        "--data",
-        s(&bundle),
-        "--ablation",
-        "base",
-        "--config",
-        s(&big),
-        "--out",
-        s(&out),
-        "--quiet",
-    ]);
+    let result = train_base(s(&bundle), s(&big), s(&out));
     let err = stderr(&result);
     assert_eq!(result.status.code(), Some(1), "{err}");
     assert!(
@@ -212,36 +195,14 @@ fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
     config["batch_size"] = serde_json::json!(100);
     let wide = dir.path().join("wide.json");
     std::fs::write(&wide, config.to_string()).unwrap();
-    let result = garm(&[
-        "train",
-        "--data",
-        s(&bundle),
-        "--ablation",
-        "base",
-        "--config",
-        s(&wide),
-        "--out",
-        s(&out),
-        "--quiet",
-    ]);
+    let result = train_base(s(&bundle), s(&wide), s(&out));
     assert!(stderr(&result).contains("batch_size 100 is larger than the training split"));
     assert!(!out.exists());
 
     // A run folder inside the bundle would write into an input.
     let inside = bundle.join("run");
     let tiny_config = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/tiny.json");
-    let result = garm(&[
-        "train",
-        "--data",
-        s(&bundle),
-        "--ablation",
-        "base",
-        "--config",
-        s(&tiny_config),
-        "--out",
-        s(&inside),
-        "--quiet",
-    ]);
+    let result = train_base(s(&bundle), s(&tiny_config), s(&inside));
     let err = stderr(&result);
     assert_eq!(result.status.code(), Some(1), "{err}");
     assert!(err.contains("run folder overlaps input"), "{err}");
