@@ -675,9 +675,13 @@ impl WeightGradLayout {
     /// The faster order for `s`, measured on every layer of the quick model, ResNet-18 and
     /// ResNet-50 (`cargo bench --workspace --bench conv_layers` prints both): `KByCo` when
     /// the kernel volume is at least the output channels and at most twice the positions
-    /// (the stem and the thin early layers, where it halves the time), else `CoByK`.
+    /// (the stem and the thin early layers, where it halves the time), else `CoByK`. A
+    /// single output channel stays on `CoByK`: gemm computes a product with one row or
+    /// column as a matrix-vector product, whose sums depend on the operand order. gemm
+    /// blocks the shared dimension by its length and the CPU's caches alone, never by
+    /// which operand is which, so on any CPU the two orders agree for wider products.
     pub fn for_shape(s: &ConvShape) -> Self {
-        if s.k() >= s.co && 2 * s.p() >= s.k() {
+        if s.co > 1 && s.k() >= s.co && 2 * s.p() >= s.k() {
             WeightGradLayout::KByCo
         } else {
             WeightGradLayout::CoByK
