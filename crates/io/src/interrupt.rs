@@ -56,13 +56,14 @@ pub fn registered() -> Vec<PathBuf> {
 }
 
 /// Removes every registered temporary path and returns those removed. Worker
-/// threads may still be writing into a staged directory, so each removal is
-/// retried a few times.
+/// threads may still be writing into a staged directory (a file created between the
+/// listing and the `rmdir` makes the removal fail), so each removal is retried for up
+/// to 2 s; writers that check [`interrupted`] stop within one file.
 pub fn remove_registered() -> Vec<PathBuf> {
     let paths = std::mem::take(&mut *STAGED.lock().unwrap_or_else(|e| e.into_inner()));
     let mut removed = Vec::new();
     for path in paths {
-        for _ in 0..5 {
+        for _ in 0..100 {
             if crate::staged::remove_path(&path).is_ok() && path.symlink_metadata().is_err() {
                 removed.push(path.clone());
                 break;

@@ -503,7 +503,15 @@ pub fn encode_png(
     Ok(out)
 }
 
+/// Writes one file of the staged tree; none once Ctrl-C has arrived, so that the signal
+/// thread's removal of the tree is not raced by new files.
 fn write(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    if garm_io::interrupt::interrupted() {
+        return Err(SynthError::Io {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::Interrupted, "interrupted"),
+        });
+    }
     std::fs::write(path, bytes).map_err(|source| SynthError::Io {
         path: path.to_path_buf(),
         source,
