@@ -155,11 +155,13 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     };
     model = step(model, 0);
     conv::timing::reset();
+    let kept_before = conv::keep::kept_calls();
     let t = Instant::now();
     for i in 0..options.steps {
         model = step(model, i as u64 + 1);
     }
     let secs = t.elapsed().as_secs_f64();
+    let kept = (conv::keep::kept_calls() - kept_before) / options.steps.max(1) as u64;
     let mut lines = vec![
         ("params".into(), trainable_params(&model).to_string()),
         (
@@ -172,6 +174,11 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
         ),
     ];
     lines.extend(conv_lines(options.steps));
+    lines.push(("conv_cols_kept_per_step".into(), kept.to_string()));
+    lines.push((
+        "conv_keep_limit_mb".into(),
+        (conv::keep::limit_bytes() >> 20).to_string(),
+    ));
     lines
 }
 

@@ -251,13 +251,7 @@ fn main() {
     // First, before any thread exists: Ctrl-C then removes staged outputs (garm-io).
     garm_io::interrupt::install();
     restore_default_sigpipe();
-    if let Some(mb) = std::env::var("GARM_ALLOC_CACHE_MB")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-    {
-        ALLOC.set_budget(mb << 20);
-    }
-    if let Err(err) = run(Cli::parse()) {
+    if let Err(err) = memory_limits_from_env().and_then(|()| run(Cli::parse())) {
         // A failure caused by Ctrl-C removing the output: exit 130, quietly.
         garm_io::interrupt::exit_if_interrupted();
         eprintln!("error: {err}");
@@ -311,6 +305,32 @@ fn image_ids(images: &[PathBuf]) -> Vec<String> {
         }
     }
     ids
+}
+
+/// `GARM_ALLOC_CACHE_MB` (freed large blocks the allocator keeps, default 3072) and
+/// `GARM_CONV_KEEP_MB` (the largest im2col matrix a training convolution keeps for its
+/// weight gradient, default 64; 0 rebuilds every one), both in MiB.
+fn memory_limits_from_env() -> Result<()> {
+    let mib = |name: &str| -> Result<Option<usize>> {
+        match std::env::var(name) {
+            Err(std::env::VarError::NotPresent) => Ok(None),
+            Err(std::env::VarError::NotUnicode(_)) => bail!("{name} is not valid UTF-8"),
+            Ok(v) => v
+                .trim()
+                .parse::<usize>()
+                .ok()
+                .filter(|mb| mb.checked_shl(20).is_some_and(|b| b >> 20 == *mb))
+                .map(Some)
+                .with_context(|| format!("{name}={v:?} is not a size in MiB (0 or more)")),
+        }
+    };
+    if let Some(mb) = mib("GARM_ALLOC_CACHE_MB")? {
+        ALLOC.set_budget(mb << 20);
+    }
+    if let Some(mb) = mib("GARM_CONV_KEEP_MB")? {
+        garm_kernels::conv::keep::set_limit_bytes(mb << 20);
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<()> {

@@ -631,3 +631,38 @@ fn a_cut_or_flipped_model_file_is_a_clean_error() {
         );
     }
 }
+
+/// The memory limits read from the environment are checked before anything runs: a
+/// value that is not a whole number of MiB (or overflows when shifted to bytes) is an
+/// error that names the variable, and a valid one lets the same command succeed.
+#[test]
+fn memory_limits_in_the_environment_are_checked() {
+    let tmp = tempfile::tempdir().unwrap();
+    let list = |name: &str, value: &str| {
+        Command::new(env!("CARGO_BIN_EXE_garm"))
+            .env(name, value)
+            .args(["runs", "list"])
+            .arg(tmp.path())
+            .output()
+            .expect("garm runs")
+    };
+    for (name, value) in [
+        ("GARM_CONV_KEEP_MB", "lots"),
+        ("GARM_CONV_KEEP_MB", "-1"),
+        // 2^44 MiB is 2^64 bytes: does not fit a usize.
+        ("GARM_CONV_KEEP_MB", "17592186044416"),
+        ("GARM_ALLOC_CACHE_MB", "1.5"),
+    ] {
+        let out = list(name, value);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}={value}: {stderr}");
+        assert!(
+            stderr.contains(name) && stderr.contains("is not a size in MiB"),
+            "{name}={value}: {stderr}"
+        );
+    }
+    for (name, value) in [("GARM_CONV_KEEP_MB", "0"), ("GARM_ALLOC_CACHE_MB", " 256 ")] {
+        let out = list(name, value);
+        assert!(out.status.success(), "{name}={value}: {out:?}");
+    }
+}

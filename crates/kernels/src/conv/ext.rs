@@ -15,6 +15,7 @@ use burn::backend::tensor::FloatTensor;
 use burn::backend::{Autodiff, Backend, Flex, TensorMetadata, backend_extension};
 use burn::tensor::{Bytes, DType, Shape};
 
+use super::keep;
 use super::kernels::{self, ConvShape};
 
 /// Stride and zero padding of a convolution (groups 1, dilation 1).
@@ -71,6 +72,33 @@ pub trait GarmConvOps: Backend {
         geom: ConvGeom,
     ) -> FloatTensor<Self> {
         Self::conv2d_x_backward(x, weight, grad, geom.options())
+    }
+
+    /// Training forward: [`Self::garm_conv2d`], plus the im2col matrices `cols [n, K, P]`
+    /// for [`Self::garm_conv2d_weight_backward_from_cols`] where this backend keeps them
+    /// (flex, under [`super::keep`]'s limit), else an empty `[0]` tensor.
+    fn garm_conv2d_keeping_cols(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>) {
+        let device = x.device();
+        let none = Self::float_zeros(Shape::new([0]), &device, x.dtype().into());
+        (Self::garm_conv2d(x, weight, geom), none)
+    }
+
+    /// [`Self::garm_conv2d_weight_backward`] reading the im2col matrices that
+    /// [`Self::garm_conv2d_keeping_cols`] kept instead of `x` (only its shape is read); an
+    /// empty `cols` falls back to `x`.
+    fn garm_conv2d_weight_backward_from_cols(
+        x: FloatTensor<Self>,
+        cols: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+        geom: ConvGeom,
+    ) -> FloatTensor<Self> {
+        let _ = cols;
+        Self::garm_conv2d_weight_backward(x, weight, grad, geom)
     }
 
     /// The gradient with respect to `weight` of `<grad, conv(x, weight)>`.
@@ -152,7 +180,7 @@ fn kernel_shape(
     (f32s && s.is_valid() && weight.shape()[1] == s.ci).then_some(s)
 }
 
-fn flex_f32(values: Vec<f32>, dims: [usize; 4]) -> FlexTensor {
+fn flex_f32<const D: usize>(values: Vec<f32>, dims: [usize; D]) -> FlexTensor {
     FlexTensor::new(
         Bytes::from_elems(values),
         Layout::contiguous(Shape::from(dims.to_vec())),
@@ -195,6 +223,39 @@ impl GarmConvOps for Flex {
         };
         let (x, grad) = (x.to_contiguous(), grad.to_contiguous());
         let dw = kernels::backward_weight(&s, x.storage::<f32>(), grad.storage::<f32>());
+        flex_f32(dw, [s.co, s.ci, s.kh, s.kw])
+    }
+
+    fn garm_conv2d_keeping_cols(
+        x: FlexTensor,
+        weight: FlexTensor,
+        geom: ConvGeom,
+    ) -> (FlexTensor, FlexTensor) {
+        let Some(s) = kernel_shape(geom, &x, &weight, &[]).filter(keep::keeps) else {
+            let y = Self::garm_conv2d(x, weight, geom);
+            return (y, flex_f32(Vec::new(), [0]));
+        };
+        let (x, weight) = (x.to_contiguous(), weight.to_contiguous());
+        let (y, cols) = kernels::forward_keeping_cols(&s, x.storage::<f32>(), weight.storage());
+        keep::count_kept_call();
+        let cols = flex_f32(cols, [s.n, s.k(), s.p()]);
+        (flex_f32(y, [s.n, s.co, s.oh(), s.ow()]), cols)
+    }
+
+    fn garm_conv2d_weight_backward_from_cols(
+        x: FlexTensor,
+        cols: FlexTensor,
+        weight: FlexTensor,
+        grad: FlexTensor,
+        geom: ConvGeom,
+    ) -> FlexTensor {
+        let shape = kernel_shape(geom, &x, &weight, &[&cols, &grad])
+            .filter(|s| !s.is_pointwise() && cols.shape().to_vec() == [s.n, s.k(), s.p()]);
+        let Some(s) = shape else {
+            return Self::garm_conv2d_weight_backward(x, weight, grad, geom);
+        };
+        let (cols, grad) = (cols.to_contiguous(), grad.to_contiguous());
+        let dw = kernels::backward_weight_from_cols(&s, cols.storage(), grad.storage());
         flex_f32(dw, [s.co, s.ci, s.kh, s.kw])
     }
 
@@ -247,7 +308,9 @@ impl GarmConvOps for Flex {
 struct GarmConvBackward;
 
 impl<B: Backend + GarmConvOps> Backward<B, 2> for GarmConvBackward {
-    type State = (NodeId, NodeId, ConvGeom);
+    /// The checkpointed input and weight, the geometry, and the im2col matrices the
+    /// forward kept (an empty tensor when it kept none).
+    type State = (NodeId, NodeId, ConvGeom, FloatTensor<B>);
 
     fn backward(
         self,
@@ -257,7 +320,7 @@ impl<B: Backend + GarmConvOps> Backward<B, 2> for GarmConvBackward {
     ) {
         let [node_x, node_weight] = ops.parents;
         let grad = grads.consume::<B>(&ops.node);
-        let (x_state, weight_state, geom) = ops.state;
+        let (x_state, weight_state, geom, cols) = ops.state;
         let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
         let weight = checkpointer.retrieve_node_output::<FloatTensor<B>>(weight_state);
         if let Some(node) = node_x {
@@ -265,7 +328,11 @@ impl<B: Backend + GarmConvOps> Backward<B, 2> for GarmConvBackward {
             grads.register::<B>(node.id, dx);
         }
         if let Some(node) = node_weight {
-            let dw = B::garm_conv2d_weight_backward(x, weight, grad, geom);
+            let dw = if cols.shape().num_elements() > 0 {
+                B::garm_conv2d_weight_backward_from_cols(x, cols, weight, grad, geom)
+            } else {
+                B::garm_conv2d_weight_backward(x, weight, grad, geom)
+            };
             grads.register::<B>(node.id, dw);
         }
     }
@@ -285,8 +352,15 @@ impl<B: Backend + GarmConvOps, C: CheckpointStrategy> GarmConvOps for Autodiff<B
             OpsKind::Tracked(mut prep) => {
                 let x_state = prep.checkpoint(&x);
                 let weight_state = prep.checkpoint(&weight);
-                let y = B::garm_conv2d(x.into_primitive(), weight.into_primitive(), geom);
-                prep.finish((x_state, weight_state, geom), y)
+                // The matrices are kept only when the weight gradient will be computed.
+                let (y, cols) = if !weight.is_tracked() {
+                    let y = B::garm_conv2d(x.into_primitive(), weight.into_primitive(), geom);
+                    let (device, dtype) = (y.device(), y.dtype());
+                    (y, B::float_zeros(Shape::new([0]), &device, dtype.into()))
+                } else {
+                    B::garm_conv2d_keeping_cols(x.into_primitive(), weight.into_primitive(), geom)
+                };
+                prep.finish((x_state, weight_state, geom, cols), y)
             }
             OpsKind::UnTracked(prep) => prep.finish(B::garm_conv2d(
                 x.into_primitive(),

@@ -584,11 +584,45 @@ pub fn forward_with(s: &ConvShape, x: &[f32], weight: &[f32], epilogue: &Epilogu
     })
 }
 
+/// [`forward`] that also returns every image's im2col matrix, `cols [n, K, P]`, for
+/// [`backward_weight_from_cols`] to reuse instead of building it again. The output is the
+/// same bits as [`forward`]'s (the product reads the same matrix, only from another
+/// buffer).
+///
+/// # Panics
+///
+/// On a 1x1 stride-1 convolution, which builds no im2col matrix (see
+/// [`ConvShape::col_len`]).
+pub fn forward_keeping_cols(s: &ConvShape, x: &[f32], weight: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    assert!(
+        !s.is_pointwise(),
+        "conv forward: a 1x1 convolution has no im2col to keep"
+    );
+    timing::timed(Pass::Forward, s.flops(), || {
+        let mut cols = Uninit::new(s.n * s.col_len());
+        let y = forward_into(s, x, weight, None, Some(cols.as_mut_slice()));
+        // SAFETY: im2col wrote every element of each image's matrix.
+        (y, unsafe { cols.assume_init() })
+    })
+}
+
 fn forward_untimed(
     s: &ConvShape,
     x: &[f32],
     weight: &[f32],
     epilogue: Option<&Epilogue<'_>>,
+) -> Vec<f32> {
+    forward_into(s, x, weight, epilogue, None)
+}
+
+/// The forward pass, building each image's im2col matrix in this thread's scratch buffer,
+/// or in its slot of `kept [n, K, P]` when given.
+fn forward_into(
+    s: &ConvShape,
+    x: &[f32],
+    weight: &[f32],
+    epilogue: Option<&Epilogue<'_>>,
+    kept: Option<&mut [MaybeUninit<f32>]>,
 ) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
     assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
@@ -615,10 +649,29 @@ fn forward_untimed(
         }
     };
     let col_len = s.col_len();
-    x.par_chunks(s.x_len())
+    let images = x
+        .par_chunks(s.x_len())
         .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
-        .enumerate()
-        .for_each(|item| with_scratch(col_len, |col| one(item, col)));
+        .enumerate();
+    match kept {
+        None => images.for_each(|item| with_scratch(col_len, |col| one(item, col))),
+        Some(kept) => {
+            assert_eq!(
+                kept.len(),
+                s.n * col_len,
+                "conv forward: kept im2col length"
+            );
+            images
+                .zip(kept.par_chunks_mut(col_len))
+                .for_each(|(item, col)| {
+                    // SAFETY: im2col writes every element of `col` before the product reads
+                    // it (`im2col_equals_its_definition_bit_for_bit`), and f32 has no
+                    // invalid bit patterns.
+                    let col = unsafe { &mut *(col as *mut [MaybeUninit<f32>] as *mut [f32]) };
+                    one(item, col)
+                });
+        }
+    }
     // SAFETY: each image's block of `co x P` outputs was written by its matrix product.
     unsafe { y.assume_init() }
 }
@@ -694,25 +747,61 @@ pub fn backward_weight(s: &ConvShape, x: &[f32], dy: &[f32]) -> Vec<f32> {
     backward_weight_in(s, x, dy, WeightGradLayout::for_shape(s))
 }
 
-/// [`backward_weight`] with the operand order given (for the benchmarks and tests).
+/// [`backward_weight_in`] with the operand order given (for the benchmarks and tests).
 pub fn backward_weight_in(
     s: &ConvShape,
     x: &[f32],
     dy: &[f32],
     layout: WeightGradLayout,
 ) -> Vec<f32> {
+    assert_eq!(x.len(), s.n * s.x_len(), "conv weight grad: input length");
     timing::timed(Pass::WeightGrad, s.flops(), || {
-        backward_weight_untimed(s, x, dy, layout)
+        backward_weight_untimed(s, ColSource::Input(x), dy, layout)
     })
+}
+
+/// [`backward_weight`] from the im2col matrices `cols [n, K, P]` that
+/// [`forward_keeping_cols`] kept: the same bits, without building them again.
+pub fn backward_weight_from_cols(s: &ConvShape, cols: &[f32], dy: &[f32]) -> Vec<f32> {
+    backward_weight_from_cols_in(s, cols, dy, WeightGradLayout::for_shape(s))
+}
+
+/// [`backward_weight_from_cols`] with the operand order given (for the tests).
+pub fn backward_weight_from_cols_in(
+    s: &ConvShape,
+    cols: &[f32],
+    dy: &[f32],
+    layout: WeightGradLayout,
+) -> Vec<f32> {
+    assert!(
+        !s.is_pointwise(),
+        "conv weight grad: a 1x1 convolution has no im2col"
+    );
+    assert_eq!(
+        cols.len(),
+        s.n * s.col_len(),
+        "conv weight grad: im2col length"
+    );
+    timing::timed(Pass::WeightGrad, s.flops(), || {
+        backward_weight_untimed(s, ColSource::Kept(cols), dy, layout)
+    })
+}
+
+/// Where the weight gradient reads each image's im2col matrix.
+#[derive(Clone, Copy)]
+enum ColSource<'a> {
+    /// Built from the input `x [n, ci, h, w]` (for a 1x1 stride-1 convolution, `x` itself).
+    Input(&'a [f32]),
+    /// Kept by the forward pass, `[n, K, P]`.
+    Kept(&'a [f32]),
 }
 
 fn backward_weight_untimed(
     s: &ConvShape,
-    x: &[f32],
+    source: ColSource<'_>,
     dy: &[f32],
     layout: WeightGradLayout,
 ) -> Vec<f32> {
-    assert_eq!(x.len(), s.n * s.x_len(), "conv weight grad: input length");
     assert_eq!(
         dy.len(),
         s.n * s.y_len(),
@@ -725,16 +814,25 @@ fn backward_weight_untimed(
         let (first, last) = (chunk * s.n / chunks, (chunk + 1) * s.n / chunks);
         let mut dw = vec![0f32; s.co * k];
         let col_len = s.col_len();
-        with_scratch(col_len, |col| {
+        let scratch_len = match source {
+            ColSource::Kept(_) => 0,
+            ColSource::Input(_) => col_len,
+        };
+        with_scratch(scratch_len, |col| {
             for img in first..last {
-                let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
                 let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
                 // col(x) [K, P], row-major.
-                let col: &[f32] = if s.is_pointwise() {
-                    x_img
-                } else {
-                    im2col(s, x_img, col, inside);
-                    col
+                let col: &[f32] = match source {
+                    ColSource::Kept(cols) => &cols[img * col_len..(img + 1) * col_len],
+                    ColSource::Input(x) => {
+                        let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
+                        if s.is_pointwise() {
+                            x_img
+                        } else {
+                            im2col(s, x_img, col, inside);
+                            col
+                        }
+                    }
                 };
                 match layout {
                     // colᵀ [P, K]: element (q, r) is col[r·P + q], so row stride 1,
@@ -1131,6 +1229,50 @@ mod tests {
                 a.iter().zip(&b).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{s:?}"
             );
+        }
+    }
+
+    /// The forward pass that keeps its im2col matrices writes the same output bits as the
+    /// plain one, keeps exactly im2col of each image (a copy, so bit for bit), and the
+    /// weight gradient read from them equals the one that builds them again, in both
+    /// operand orders: reusing the matrices changes no training curve. Every shape of the
+    /// test set and of the quick model that builds a matrix (1x1 stride-1 ones do not).
+    #[test]
+    fn kept_im2col_matrices_give_the_same_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let all: Vec<ConvShape> = shapes().into_iter().chain(quick_shapes()).collect();
+        let building: Vec<&ConvShape> = all.iter().filter(|s| !s.is_pointwise()).collect();
+        assert!(
+            building.len() >= 20,
+            "{} shapes build a matrix",
+            building.len()
+        );
+        let same = |a: &[f32], b: &[f32]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        for s in building {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let g = random(s.n * s.y_len(), &mut rng);
+            let (y, cols) = forward_keeping_cols(s, &x, &w);
+            assert!(same(&y, &forward(s, &x, &w)), "output, {s:?}");
+            assert_eq!(cols.len(), s.n * s.col_len());
+            for img in 0..s.n {
+                let mut col = vec![f32::NAN; s.col_len()];
+                im2col(
+                    s,
+                    &x[img * s.x_len()..(img + 1) * s.x_len()],
+                    &mut col,
+                    false,
+                );
+                let kept = &cols[img * s.col_len()..(img + 1) * s.col_len()];
+                assert!(same(kept, &col), "image {img}, {s:?}");
+            }
+            for layout in [WeightGradLayout::CoByK, WeightGradLayout::KByCo] {
+                let rebuilt = backward_weight_in(s, &x, &g, layout);
+                let reused = backward_weight_from_cols_in(s, &cols, &g, layout);
+                assert!(same(&reused, &rebuilt), "weight grad {layout:?}, {s:?}");
+            }
         }
     }
 

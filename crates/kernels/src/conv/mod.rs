@@ -16,6 +16,7 @@
 
 pub mod ext;
 pub mod flush;
+pub mod keep;
 pub mod kernels;
 pub mod timing;
 
@@ -208,6 +209,57 @@ pub(crate) mod tests {
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
             assert!((x - y).abs() <= 1e-5 * scale, "{what}[{i}]: {x} vs {y}");
         }
+    }
+
+    fn bits<const D: usize>(t: Tensor<D>) -> Vec<u32> {
+        let v = t.to_data().try_to_vec::<f32>().unwrap();
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Through autodiff, a convolution whose forward keeps its im2col matrices for the
+    /// weight gradient (the default limit) gives the same output and gradients, bit for
+    /// bit, as one that builds them again (limit 0), and the kept path is the one taken.
+    /// The flex op keeps `[n, K, P]`: K = 4·3·3 = 36 and, for 9x8 at stride 2 with
+    /// padding 1, oh = (9 + 2 - 3) / 2 + 1 = 5, ow = (8 + 2 - 3) / 2 + 1 = 4, so P = 20.
+    #[test]
+    fn keeping_im2col_changes_no_gradient_bit() {
+        let device = Device::flex().autodiff();
+        let geom = ConvGeom {
+            stride: [2, 2],
+            pad: [1; 4],
+        };
+        let x = tensor([3, 4, 9, 8], 41, &device);
+        let w = tensor([5, 4, 3, 3], 42, &device);
+        // Other tests may run meanwhile under either limit; their results do not depend
+        // on it, which is what this test checks.
+        let run = |limit| {
+            keep::set_limit_bytes(limit);
+            let calls = keep::kept_calls();
+            let (x, w) = (x.clone().require_grad(), w.clone().require_grad());
+            let y = conv2d(x.clone(), w.clone(), geom);
+            let kept = keep::kept_calls() > calls;
+            let r = tensor(y.dims(), 43, &device);
+            let grads = (y.clone() * r).sum().backward();
+            let gx = bits(x.grad(&grads).unwrap());
+            let gw = bits(w.grad(&grads).unwrap());
+            (kept, (bits(y.inner()), gx, gw))
+        };
+        let (kept, with_cols) = run(keep::DEFAULT_LIMIT_BYTES);
+        let (_, rebuilt) = run(0);
+        keep::set_limit_bytes(keep::DEFAULT_LIMIT_BYTES);
+        assert!(kept, "the training forward kept its matrices");
+        assert_eq!(with_cols, rebuilt);
+
+        let flex = Device::flex();
+        let (y, cols) = <Dispatch as GarmConvOps>::garm_conv2d_keeping_cols(
+            tensor([3, 4, 9, 8], 41, &flex).into_dispatch(),
+            tensor([5, 4, 3, 3], 42, &flex).into_dispatch(),
+            geom,
+        );
+        let cols: Tensor<3> = Tensor::from_dispatch(cols);
+        let y: Tensor<4> = Tensor::from_dispatch(y);
+        assert_eq!(cols.dims(), [3, 36, 20]);
+        assert_eq!(y.dims(), [3, 5, 5, 4]);
     }
 
     /// This crate's convolution against burn's own `Conv2d::forward` on the same module:
