@@ -1,3 +1,4 @@
-//! Optimizers that burn does not ship.
+//! Optimizers that burn does not ship, or ships slower.
 
 pub mod adadelta;
+pub mod adam;

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::GarmNetConfig;
 use crate::loss::LossWeights;
 use crate::optim::adadelta::AdadeltaConfig;
+use crate::optim::adam::FusedAdam;
 use crate::train::limits::FieldViolation;
 
 /// The paper's ablations.
@@ -107,11 +108,12 @@ impl OptimizerConfig {
                 beta_2,
                 epsilon,
                 ..
-            } => burn::optim::AdamConfig::new()
-                .with_beta_1(*beta_1)
-                .with_beta_2(*beta_2)
-                .with_epsilon(*epsilon)
-                .init(),
+            } => FusedAdam {
+                beta_1: *beta_1,
+                beta_2: *beta_2,
+                epsilon: *epsilon,
+            }
+            .init(),
         }
     }
 }
