@@ -7,8 +7,8 @@
 //!   at inference; [`conv::set_impl`] switches back to burn's `conv2d`.
 //! - [`norm`]: batch norm (training statistics, inference, fused ReLU and residual sum)
 //!   with a hand-written backward pass.
-//! - [`adam`]: Adam's step as one fused parallel pass per parameter tensor, the same bits
-//!   as burn's `Adam`.
+//! - [`optim`]: Adam's and Adadelta's steps as one fused parallel pass per parameter
+//!   tensor, the same bits as the tensor-operation versions.
 //! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
 //!   writes every element).
 //! - [`alloc`]: a global allocator that caches large blocks between training steps.
@@ -18,8 +18,8 @@
 //! and 2 threads; and every kernel is tested against burn's own module through autodiff
 //! (output and every gradient) and against a direct definition.
 
-pub mod adam;
 pub mod alloc;
 pub mod buffer;
 pub mod conv;
 pub mod norm;
+pub mod optim;

@@ -13,9 +13,14 @@
 //! default, the original GarmNet code is Keras; PyTorch uses 0.9) and `epsilon = 1e-6`
 //! (PyTorch's default; Keras uses 1e-7). The state (`v`, `u`) is a burn optimizer record,
 //! so [`ModuleOptimizer::save`](burn::optim::ModuleOptimizer::save) checkpoints it.
+//!
+//! On the CPU the step is one fused parallel pass per parameter
+//! (`garm_kernels::optim::adadelta`), the same bits as these formulas written as tensor
+//! operations (tested against that form below).
 
 use burn::optim::{ModuleOptimizer, Optimizer, RecordState, StateSink, StateSource};
 use burn::prelude::*;
+use garm_kernels::optim::{self, AdadeltaStep};
 
 /// Adadelta hyperparameters.
 #[derive(Config, Debug, PartialEq)]
@@ -75,15 +80,9 @@ impl Optimizer for Adadelta {
             Some(s) => (s.square_avg, s.acc_delta),
             None => (grad.zeros_like(), grad.zeros_like()),
         };
-        let rho = self.rho;
-        let square_avg =
-            square_avg.mul_scalar(rho) + grad.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
-        let delta = acc_delta.clone().add_scalar(self.epsilon).sqrt()
-            / square_avg.clone().add_scalar(self.epsilon).sqrt()
-            * grad;
-        let acc_delta =
-            acc_delta.mul_scalar(rho) + delta.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
-        let tensor = tensor - delta.mul_scalar(lr);
+        let scalars = AdadeltaStep::new(self.rho, self.epsilon, lr);
+        let (tensor, square_avg, acc_delta) =
+            optim::adadelta(tensor, grad, square_avg, acc_delta, scalars);
         (
             tensor,
             Some(AdadeltaState {
@@ -160,6 +159,74 @@ mod tests {
             let w = weight(&model);
             assert!((w - expected).abs() < 1e-6, "{w} vs {expected}");
         }
+    }
+
+    /// The update as it was written before the fused pass, tensor operation by tensor
+    /// operation: the reference the fused step must match bit for bit.
+    fn tensor_ops_step<const D: usize>(
+        rho: f64,
+        epsilon: f64,
+        lr: f64,
+        tensor: Tensor<D>,
+        grad: Tensor<D>,
+        square_avg: Tensor<D>,
+        acc_delta: Tensor<D>,
+    ) -> (Tensor<D>, Tensor<D>, Tensor<D>) {
+        let square_avg =
+            square_avg.mul_scalar(rho) + grad.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
+        let delta = acc_delta.clone().add_scalar(epsilon).sqrt()
+            / square_avg.clone().add_scalar(epsilon).sqrt()
+            * grad;
+        let acc_delta =
+            acc_delta.mul_scalar(rho) + delta.clone().powf_scalar(2.0).mul_scalar(1.0 - rho);
+        (tensor - delta.mul_scalar(lr), square_avg, acc_delta)
+    }
+
+    /// Thirty steps of the fused optimizer on a 300 x 70 parameter (two parallel chunks
+    /// and a ragged one) against the tensor-operation form, with gradients of every sign
+    /// and size and a learning rate that changes every step: the parameter and both
+    /// running averages agree bit for bit after every step.
+    #[test]
+    fn fused_step_is_the_tensor_operations_bit_for_bit() {
+        let device = Device::flex();
+        let values = |seed: usize, scale: f32| {
+            let v: Vec<f32> = (0..300 * 70)
+                .map(|i| (((i * 37 + seed * 101) % 211) as f32 - 105.0) / 105.0 * scale)
+                .collect();
+            Tensor::<2>::from_data(burn::tensor::TensorData::new(v, [300, 70]), &device)
+        };
+        let bits = |t: &Tensor<2>| -> Vec<u32> {
+            let v = t.to_data().try_to_vec::<f32>().unwrap();
+            v.iter().map(|x| x.to_bits()).collect()
+        };
+        let optim = AdadeltaConfig::new().build();
+        let (rho, epsilon) = (optim.rho, optim.epsilon);
+        let mut ours: (Tensor<2>, Option<AdadeltaState<2>>) = (values(0, 1.0), None);
+        let mut reference = (values(0, 1.0), values(0, 0.0), values(0, 0.0));
+        for step in 0..30 {
+            let grad = values(step + 1, 10f32.powi(step as i32 % 5 - 2));
+            let lr = 1.0 - step as f64 / 40.0;
+            let (p, state) = optim.step(lr, ours.0, grad.clone(), ours.1);
+            let (rp, rv, ru) = tensor_ops_step(
+                rho,
+                epsilon,
+                lr,
+                reference.0,
+                grad,
+                reference.1,
+                reference.2,
+            );
+            let state = state.unwrap();
+            assert!(bits(&p) == bits(&rp), "parameter after step {step}");
+            assert!(bits(&state.square_avg) == bits(&rv), "v after step {step}");
+            assert!(bits(&state.acc_delta) == bits(&ru), "u after step {step}");
+            ours = (p, Some(state));
+            reference = (rp, rv, ru);
+        }
+        assert!(
+            bits(&ours.0) != bits(&values(0, 1.0)),
+            "the parameter moved"
+        );
     }
 
     #[test]

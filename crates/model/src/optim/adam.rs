@@ -1,5 +1,5 @@
 //! Adam with the step fused into one parallel pass per parameter on the CPU
-//! (`garm_kernels::adam`): the same update, bit for bit, and the same optimizer record as
+//! (`garm_kernels::optim`): the same update, bit for bit, and the same optimizer record as
 //! burn's `Adam` (its `AdamState`), so checkpoints of either resume with the other.
 //!
 //! burn's `Adam` runs about a dozen element-wise tensor operations per parameter and
@@ -7,7 +7,7 @@
 
 use burn::optim::{AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer};
 use burn::prelude::*;
-use garm_kernels::adam::{self, AdamStep};
+use garm_kernels::optim::{self, AdamStep};
 
 /// Adam without weight decay, AMSGrad or gradient clipping (what `OptimizerConfig::Adam`
 /// configures).
@@ -39,7 +39,7 @@ impl Optimizer for FusedAdam {
             None => (1, None),
         };
         let scalars = AdamStep::new(self.beta_1, self.beta_2, self.epsilon, time, lr);
-        let (tensor, moment_1, moment_2) = adam::step(tensor, grad, moments, scalars);
+        let (tensor, moment_1, moment_2) = optim::adam(tensor, grad, moments, scalars);
         let momentum = AdaptiveMomentumState {
             time,
             moment_1,

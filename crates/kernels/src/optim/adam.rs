@@ -9,6 +9,8 @@ use rayon::prelude::*;
 
 use crate::buffer::Uninit;
 
+use super::SPAN;
+
 /// The scalars of one Adam step, computed as burn's `Adam` computes them (in `f32`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdamStep {
@@ -49,10 +51,6 @@ pub struct AdamUpdate {
     /// The second moment `v`.
     pub moment_2: Vec<f32>,
 }
-
-/// Elements per parallel chunk (a function of nothing but this constant, so the work is
-/// cut the same way whatever the threads; each element is independent anyway).
-const SPAN: usize = 1 << 14;
 
 /// One Adam step of `param` with gradient `grad`; `moments` are `(m, v)` from the step
 /// before, `None` on the first step. Per element, in burn's order of operations:
