@@ -74,3 +74,65 @@ pub fn adadelta<const D: usize>(
         Tensor::from_dispatch(u),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use burn::tensor::TensorData;
+
+    use super::*;
+
+    fn values(seed: usize, scale: f32, device: &Device) -> Tensor<2> {
+        let v: Vec<f32> = (0..40 * 1000)
+            .map(|i| (((i * 31 + seed * 97) % 199) as f32 - 99.0) / 99.0 * scale)
+            .collect();
+        Tensor::from_data(TensorData::new(v, [40, 1000]), device)
+    }
+
+    fn bits(t: Tensor<2>) -> Vec<u32> {
+        let v = t.to_data().try_to_vec::<f32>().unwrap();
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    type Step = (Tensor<2>, Tensor<2>, Tensor<2>);
+
+    fn same(a: Step, b: Step) -> bool {
+        bits(a.0) == bits(b.0) && bits(a.1) == bits(b.1) && bits(a.2) == bits(b.2)
+    }
+
+    /// The tensor-operation fallback that every non-CPU backend runs
+    /// ([`ext::adam_composed`], [`ext::adadelta_composed`]), evaluated here with flex's
+    /// own operations, gives the fused pass's bits: first and later Adam steps, and an
+    /// Adadelta step from non-zero running averages.
+    #[test]
+    fn the_fallback_for_other_backends_is_the_fused_step() {
+        let device = Device::flex();
+        let (p, g) = (values(1, 1.0, &device), values(2, 0.01, &device));
+        let (m, v) = (values(3, 0.001, &device), values(4, 1e-4, &device).abs());
+        let composed = |m: Tensor<2>, v: Tensor<2>, s: AdamStep, first: bool| -> Step {
+            let [p, g, m, v] = [p.clone(), g.clone(), m, v].map(Tensor::into_dispatch);
+            let (p, m, v) = ext::adam_composed::<Dispatch>(p, g, m, v, s, first);
+            (
+                Tensor::from_dispatch(p),
+                Tensor::from_dispatch(m),
+                Tensor::from_dispatch(v),
+            )
+        };
+        let first = AdamStep::new(0.9, 0.999, 1e-8, 1, 2e-3);
+        let fused = adam(p.clone(), g.clone(), None, first);
+        assert!(same(fused, composed(p.clone(), p.clone(), first, true)));
+        let later = AdamStep::new(0.9, 0.999, 1e-8, 7, 1e-3);
+        let fused = adam(p.clone(), g.clone(), Some((m.clone(), v.clone())), later);
+        assert!(same(fused, composed(m.clone(), v.clone(), later, false)));
+
+        let s = AdadeltaStep::new(0.95, 1e-6, 1.0);
+        let fused = adadelta(p.clone(), g.clone(), v.clone(), m.clone().abs(), s);
+        let [pd, gd, vd, ud] = [p, g, v, m.abs()].map(Tensor::into_dispatch);
+        let (cp, cv, cu) = ext::adadelta_composed::<Dispatch>(pd, gd, vd, ud, s);
+        let composed = (
+            Tensor::from_dispatch(cp),
+            Tensor::from_dispatch(cv),
+            Tensor::from_dispatch(cu),
+        );
+        assert!(same(fused, composed));
+    }
+}
