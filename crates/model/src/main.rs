@@ -26,7 +26,15 @@ static ALLOC: garm_kernels::alloc::BlockCache =
 
 /// GarmNet: garment class, box and landmarks from one top-view image.
 #[derive(Parser, Debug)]
-#[command(version, about, long_about = None)]
+#[command(
+    version,
+    about,
+    long_about = None,
+    after_help = "Environment (sizes in MiB; a value that is not one is an error):\n  \
+        GARM_ALLOC_CACHE_MB  freed large blocks kept for the next training step (default 3072)\n  \
+        GARM_CONV_KEEP_MB    largest im2col matrix a training convolution keeps for its \
+        weight gradient (default 64; 0 rebuilds every one)"
+)]
 struct Cli {
     /// Compute backend: cpu (burn flex), cuda or wgpu (when built with that feature).
     #[arg(long, global = true, default_value = "cpu")]
