@@ -16,25 +16,10 @@ use std::time::Instant;
 
 use garm_kernels::conv::kernels::{self, ConvShape, WeightGradLayout};
 
-/// A square convolution with "same"-style padding `k / 2`.
-fn shape(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> ConvShape {
-    ConvShape {
-        n,
-        ci,
-        h: hw,
-        w: hw,
-        co,
-        kh: k,
-        kw: k,
-        stride: [stride, stride],
-        pad: [k / 2; 4],
-    }
-}
-
 /// The convolutions of torchvision's ResNet-50 (stride on the 3x3, "v1.5"), as
 /// (name, shape, how many times it occurs).
 fn resnet50(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
-    let mut layers = vec![("conv1 7x7", shape(n, 3, 224, 64, 7, 2), 1)];
+    let mut layers = vec![("conv1 7x7", ConvShape::square(n, 3, 224, 64, 7, 2), 1)];
     // (width, output channels, input side, blocks, stride of the first block)
     let stages = [
         (64, 256, 56, 3, 1),
@@ -45,13 +30,41 @@ fn resnet50(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
     let mut c_in = 64;
     for (width, out, side, blocks, stride) in stages {
         let side_out = side / stride;
-        layers.push(("first 1x1 in", shape(n, c_in, side, width, 1, 1), 1));
-        layers.push(("first 3x3", shape(n, width, side, width, 3, stride), 1));
-        layers.push(("first 1x1 out", shape(n, width, side_out, out, 1, 1), 1));
-        layers.push(("downsample", shape(n, c_in, side, out, 1, stride), 1));
-        layers.push(("1x1 in", shape(n, out, side_out, width, 1, 1), blocks - 1));
-        layers.push(("3x3", shape(n, width, side_out, width, 3, 1), blocks - 1));
-        layers.push(("1x1 out", shape(n, width, side_out, out, 1, 1), blocks - 1));
+        layers.push((
+            "first 1x1 in",
+            ConvShape::square(n, c_in, side, width, 1, 1),
+            1,
+        ));
+        layers.push((
+            "first 3x3",
+            ConvShape::square(n, width, side, width, 3, stride),
+            1,
+        ));
+        layers.push((
+            "first 1x1 out",
+            ConvShape::square(n, width, side_out, out, 1, 1),
+            1,
+        ));
+        layers.push((
+            "downsample",
+            ConvShape::square(n, c_in, side, out, 1, stride),
+            1,
+        ));
+        layers.push((
+            "1x1 in",
+            ConvShape::square(n, out, side_out, width, 1, 1),
+            blocks - 1,
+        ));
+        layers.push((
+            "3x3",
+            ConvShape::square(n, width, side_out, width, 3, 1),
+            blocks - 1,
+        ));
+        layers.push((
+            "1x1 out",
+            ConvShape::square(n, width, side_out, out, 1, 1),
+            blocks - 1,
+        ));
         c_in = out;
     }
     layers
@@ -63,20 +76,24 @@ fn resnet50(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
 fn quick(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
     let w = 16;
     let mut layers = vec![
-        ("conv1 7x7", shape(n, 3, 128, w, 7, 2), 1),
-        ("layer1 3x3", shape(n, w, 32, w, 3, 1), 4),
+        ("conv1 7x7", ConvShape::square(n, 3, 128, w, 7, 2), 1),
+        ("layer1 3x3", ConvShape::square(n, w, 32, w, 3, 1), 4),
     ];
     let mut side = 32;
     for (i, name) in ["layer2", "layer3", "layer4"].into_iter().enumerate() {
         let (c_in, c_out) = (w << i, w << (i + 1));
-        layers.push((name, shape(n, c_in, side, c_out, 3, 2), 1));
-        layers.push(("  downsample", shape(n, c_in, side, c_out, 1, 2), 1));
+        layers.push((name, ConvShape::square(n, c_in, side, c_out, 3, 2), 1));
+        layers.push((
+            "  downsample",
+            ConvShape::square(n, c_in, side, c_out, 1, 2),
+            1,
+        ));
         side /= 2;
-        layers.push(("  3x3", shape(n, c_out, side, c_out, 3, 1), 3));
+        layers.push(("  3x3", ConvShape::square(n, c_out, side, c_out, 3, 1), 3));
     }
     let valid = |ci: usize, hw: usize, co: usize, k: usize| ConvShape {
         pad: [0; 4],
-        ..shape(n, ci, hw, co, k, 1)
+        ..ConvShape::square(n, ci, hw, co, k, 1)
     };
     layers.push(("detector 3x3", valid(2 * w, 16, 64, 3), 1));
     layers.push(("detector cls", valid(64, 14, 28, 1), 1));

@@ -82,9 +82,9 @@ pub trait GarmConvOps: Backend {
         weight: FloatTensor<Self>,
         geom: ConvGeom,
     ) -> (FloatTensor<Self>, FloatTensor<Self>) {
-        let device = x.device();
-        let none = Self::float_zeros(Shape::new([0]), &device, x.dtype().into());
-        (Self::garm_conv2d(x, weight, geom), none)
+        let y = Self::garm_conv2d(x, weight, geom);
+        let none = no_cols::<Self>(&y);
+        (y, none)
     }
 
     /// [`Self::garm_conv2d_weight_backward`] reading the im2col matrices that
@@ -132,6 +132,12 @@ pub trait GarmConvOps: Backend {
     ) -> FloatTensor<Self> {
         composed::<Self>(x, weight, bias, Some(residual), geom, Activation::Relu)
     }
+}
+
+/// The empty `[0]` tensor that stands for "no im2col matrices kept", on `like`'s device
+/// and in its float type.
+fn no_cols<B: Backend>(like: &FloatTensor<B>) -> FloatTensor<B> {
+    B::float_zeros(Shape::new([0]), &like.device(), like.dtype().into())
 }
 
 /// The activation an inference convolution applies to its output.
@@ -355,8 +361,8 @@ impl<B: Backend + GarmConvOps, C: CheckpointStrategy> GarmConvOps for Autodiff<B
                 // The matrices are kept only when the weight gradient will be computed.
                 let (y, cols) = if !weight.is_tracked() {
                     let y = B::garm_conv2d(x.into_primitive(), weight.into_primitive(), geom);
-                    let (device, dtype) = (y.device(), y.dtype());
-                    (y, B::float_zeros(Shape::new([0]), &device, dtype.into()))
+                    let none = no_cols::<B>(&y);
+                    (y, none)
                 } else {
                     B::garm_conv2d_keeping_cols(x.into_primitive(), weight.into_primitive(), geom)
                 };

@@ -65,30 +65,15 @@ pub fn keeps_under(s: &ConvShape, limit_bytes: usize) -> bool {
 mod tests {
     use super::*;
 
-    fn shape(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> ConvShape {
-        let pad = if k == 1 { 0 } else { k / 2 };
-        ConvShape {
-            n,
-            ci,
-            h: hw,
-            w: hw,
-            co,
-            kh: k,
-            kw: k,
-            stride: [stride, stride],
-            pad: [pad; 4],
-        }
-    }
-
     /// The quick model's stem: 7x7 stride 2 on 3 channels at 128 px gives a 64x64 output,
     /// so K = 3·49 = 147 and P = 4096; at batch 16 that is 16·147·4096·4 B = 38,535,168 B
     /// (36.75 MiB), under the 64 MiB default. ResNet-18's at 224 px and batch 30: P =
     /// 112² = 12,544, 30·147·12,544·4 B = 221,276,160 B, over it.
     #[test]
     fn the_default_keeps_the_quick_stem_and_not_resnet_stems_at_224() {
-        let quick = shape(16, 3, 128, 16, 7, 2);
+        let quick = ConvShape::square(16, 3, 128, 16, 7, 2);
         assert_eq!(cols_bytes(&quick), 38_535_168);
-        let r18 = shape(30, 3, 224, 64, 7, 2);
+        let r18 = ConvShape::square(30, 3, 224, 64, 7, 2);
         assert_eq!(cols_bytes(&r18), 221_276_160);
         assert!(keeps_under(&quick, DEFAULT_LIMIT_BYTES));
         assert!(!keeps_under(&r18, DEFAULT_LIMIT_BYTES));
@@ -104,10 +89,10 @@ mod tests {
     /// whatever the limit; a 1x1 stride-2 one (a downsample) builds a gather.
     #[test]
     fn pointwise_convolutions_keep_nothing() {
-        let pointwise = shape(16, 64, 8, 128, 1, 1);
+        let pointwise = ConvShape::square(16, 64, 8, 128, 1, 1);
         assert_eq!(cols_bytes(&pointwise), 0);
         assert!(!keeps_under(&pointwise, usize::MAX));
         // 1x1 stride 2 on 8x8: P = 16, K = 64, so 16·64·16·4 B = 65,536 B.
-        assert_eq!(cols_bytes(&shape(16, 64, 8, 128, 1, 2)), 65_536);
+        assert_eq!(cols_bytes(&ConvShape::square(16, 64, 8, 128, 1, 2)), 65_536);
     }
 }

@@ -62,6 +62,22 @@ pub struct ConvShape {
 }
 
 impl ConvShape {
+    /// A square `k x k` convolution of a square `hw x hw` input, stride `stride` both ways,
+    /// with "same"-style padding `k / 2` on every side (none for a 1x1 kernel).
+    pub fn square(n: usize, ci: usize, hw: usize, co: usize, k: usize, stride: usize) -> Self {
+        ConvShape {
+            n,
+            ci,
+            h: hw,
+            w: hw,
+            co,
+            kh: k,
+            kw: k,
+            stride: [stride, stride],
+            pad: [k / 2; 4],
+        }
+    }
+
     /// Output height.
     pub fn oh(&self) -> usize {
         (self.h + self.pad[0] + self.pad[1] - self.kh) / self.stride[0] + 1
@@ -1178,17 +1194,7 @@ mod tests {
     /// The quick profile's convolutions at its batch of 16 (ResNet-18 shape at width 16,
     /// 128 px, the detector on conv3_x): the shapes behind the committed `runs/quick`.
     fn quick_shapes() -> Vec<ConvShape> {
-        let c = |ci, side, co, k: usize, stride: usize| ConvShape {
-            n: 16,
-            ci,
-            h: side,
-            w: side,
-            co,
-            kh: k,
-            kw: k,
-            stride: [stride; 2],
-            pad: [k / 2; 4],
-        };
+        let c = |ci, side, co, k, stride| ConvShape::square(16, ci, side, co, k, stride);
         vec![
             c(3, 128, 16, 7, 2),
             c(16, 32, 16, 3, 1),

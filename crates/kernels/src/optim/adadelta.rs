@@ -2,11 +2,7 @@
 //! with the arithmetic of the model crate's tensor-operation Adadelta operation by
 //! operation, so that the bits are the same.
 
-use rayon::prelude::*;
-
-use crate::buffer::Uninit;
-
-use super::SPAN;
+use super::map3;
 
 /// The scalars of one Adadelta step, rounded to `f32` as the tensor operations round them
 /// (`mul_scalar(1.0 - rho)` computes `1 - rho` in `f64` first).
@@ -73,34 +69,17 @@ pub fn adadelta_step(
         "adadelta: lengths"
     );
     let s = *step;
-    let mut out = [Uninit::new(len), Uninit::new(len), Uninit::new(len)];
-    let [p_out, v_out, u_out] = &mut out;
-    p_out
-        .as_mut_slice()
-        .par_chunks_mut(SPAN)
-        .zip(v_out.as_mut_slice().par_chunks_mut(SPAN))
-        .zip(u_out.as_mut_slice().par_chunks_mut(SPAN))
-        .enumerate()
-        .for_each(|(i, ((p_out, v_out), u_out))| {
-            let at = i * SPAN;
-            for j in 0..p_out.len() {
-                let (g, v, u) = (grad[at + j], square_avg[at + j], acc_delta[at + j]);
-                let v = v * s.rho + (g * g) * s.one_minus_rho;
-                let delta = ((u + s.epsilon).sqrt() / (v + s.epsilon).sqrt()) * g;
-                let u = u * s.rho + (delta * delta) * s.one_minus_rho;
-                p_out[j].write(param[at + j] - delta * s.learning_rate);
-                v_out[j].write(v);
-                u_out[j].write(u);
-            }
-        });
-    let [p, v, u] = out;
-    // SAFETY: the chunks cover the three buffers, and every element of each was written.
-    unsafe {
-        AdadeltaUpdate {
-            param: p.assume_init(),
-            square_avg: v.assume_init(),
-            acc_delta: u.assume_init(),
-        }
+    let [param, square_avg, acc_delta] = map3(len, |i| {
+        let (g, v, u) = (grad[i], square_avg[i], acc_delta[i]);
+        let v = v * s.rho + (g * g) * s.one_minus_rho;
+        let delta = ((u + s.epsilon).sqrt() / (v + s.epsilon).sqrt()) * g;
+        let u = u * s.rho + (delta * delta) * s.one_minus_rho;
+        (param[i] - delta * s.learning_rate, v, u)
+    });
+    AdadeltaUpdate {
+        param,
+        square_avg,
+        acc_delta,
     }
 }
 

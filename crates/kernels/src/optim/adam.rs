@@ -5,11 +5,7 @@
 //! step, each a full pass over the tensor; here each element is read once from the
 //! parameter, its gradient and the two moments, and the three results are written once.
 
-use rayon::prelude::*;
-
-use crate::buffer::Uninit;
-
-use super::SPAN;
+use super::map3;
 
 /// The scalars of one Adam step, computed as burn's `Adam` computes them (in `f32`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,48 +74,27 @@ pub fn adam_step(
         assert_eq!((m.len(), v.len()), (len, len), "adam: moment lengths");
     }
     let (f1, f2) = (1.0 - step.beta_1, 1.0 - step.beta_2);
-    let mut out = [Uninit::new(len), Uninit::new(len), Uninit::new(len)];
-    let [p_out, m_out, v_out] = &mut out;
-    p_out
-        .as_mut_slice()
-        .par_chunks_mut(SPAN)
-        .zip(m_out.as_mut_slice().par_chunks_mut(SPAN))
-        .zip(v_out.as_mut_slice().par_chunks_mut(SPAN))
-        .enumerate()
-        .for_each(|(i, ((p_out, m_out), v_out))| {
-            let at = i * SPAN;
-            let n = p_out.len();
-            let (p, g) = (&param[at..at + n], &grad[at..at + n]);
-            for j in 0..n {
-                let gj = g[j];
-                let g_sq = gj * gj;
-                let (m, v) = match moments {
-                    Some((m, v)) => (
-                        m[at + j] * step.beta_1 + gj * f1,
-                        v[at + j] * step.beta_2 + g_sq * f2,
-                    ),
-                    None => (gj * f1, g_sq * f2),
-                };
-                let update = (m * step.combined_factor) / (v.sqrt() + step.epsilon_scaled);
-                p_out[j].write(p[j] - update * step.learning_rate);
-                m_out[j].write(m);
-                v_out[j].write(v);
-            }
-        });
-    let [p, m, v] = out;
-    // SAFETY: the chunks cover the three buffers, and every element of each was written.
-    unsafe {
-        AdamUpdate {
-            param: p.assume_init(),
-            moment_1: m.assume_init(),
-            moment_2: v.assume_init(),
-        }
+    let [param, moment_1, moment_2] = map3(len, |i| {
+        let g = grad[i];
+        let g_sq = g * g;
+        let (m, v) = match moments {
+            Some((m, v)) => (m[i] * step.beta_1 + g * f1, v[i] * step.beta_2 + g_sq * f2),
+            None => (g * f1, g_sq * f2),
+        };
+        let update = (m * step.combined_factor) / (v.sqrt() + step.epsilon_scaled);
+        (param[i] - update * step.learning_rate, m, v)
+    });
+    AdamUpdate {
+        param,
+        moment_1,
+        moment_2,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::optim::SPAN;
 
     /// One element by hand, first and second step, β₁ = 0.5, β₂ = 0.75, ε = 0, lr = 0.5
     /// (every intermediate is exact in binary):

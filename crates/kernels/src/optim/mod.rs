@@ -18,12 +18,37 @@ pub use ext::GarmOptimOps;
 
 use burn::backend::Dispatch;
 use burn::prelude::*;
+use rayon::prelude::*;
 
+use crate::buffer::Uninit;
 use crate::conv::on_flex;
 
 /// Elements per parallel chunk (a constant, so the work is cut the same way whatever the
 /// threads; each element is independent anyway).
 pub(crate) const SPAN: usize = 1 << 14;
+
+/// Three `[len]` outputs written in parallel chunks of [`SPAN`], never zeroed first:
+/// `element(i)` gives element `i` of each (an optimizer step's parameter and its two
+/// running averages).
+pub(crate) fn map3(len: usize, element: impl Fn(usize) -> (f32, f32, f32) + Sync) -> [Vec<f32>; 3] {
+    let mut out = [Uninit::new(len), Uninit::new(len), Uninit::new(len)];
+    let [a, b, c] = &mut out;
+    a.as_mut_slice()
+        .par_chunks_mut(SPAN)
+        .zip(b.as_mut_slice().par_chunks_mut(SPAN))
+        .zip(c.as_mut_slice().par_chunks_mut(SPAN))
+        .enumerate()
+        .for_each(|(chunk, ((a, b), c))| {
+            for (j, ((a, b), c)) in a.iter_mut().zip(b).zip(c).enumerate() {
+                let (x, y, z) = element(chunk * SPAN + j);
+                a.write(x);
+                b.write(y);
+                c.write(z);
+            }
+        });
+    // SAFETY: the chunks cover the three buffers, and every element of each was written.
+    out.map(|buf| unsafe { buf.assume_init() })
+}
 
 /// One Adam step of `param` with gradient `grad` and the moments `(m, v)` of the step
 /// before (`None` on the first): `(param', m', v')`. On flex one fused pass
