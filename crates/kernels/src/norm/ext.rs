@@ -44,6 +44,22 @@ pub trait GarmNormOps: Backend {
         (r.x_grad, r.gamma_grad, r.beta_grad)
     }
 
+    /// Gradients of `<grad, relu(bn(x))>` with respect to (x, gamma, beta), given the kept
+    /// `output` of the forward (the ReLU mask).
+    #[allow(clippy::too_many_arguments)]
+    fn garm_batch_norm_relu_train_backward(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+        grad: FloatTensor<Self>,
+        output: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let grad = Self::garm_relu_backward(grad, output);
+        Self::garm_batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad)
+    }
+
     /// `relu(bn(x))` with batch statistics: (output, mean, biased variance).
     fn garm_batch_norm_relu_train(
         x: FloatTensor<Self>,
@@ -200,51 +216,108 @@ impl GarmNormOps for Flex {
         epsilon: f64,
         grad: FlexTensor,
     ) -> (FlexTensor, FlexTensor, FlexTensor) {
-        let shape = x.shape();
-        let all_f32 = [&x, &gamma, &mean, &variance, &grad]
-            .iter()
-            .all(|t| t.dtype() == DType::F32);
-        let Some(s) = norm_shape(&shape).filter(|s| all_f32 && s.n * s.plane > 0) else {
-            let r = Self::batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
-            return (r.x_grad, r.gamma_grad, r.beta_grad);
+        flex_backward(x, gamma, mean, variance, epsilon, grad, None)
+    }
+
+    fn garm_batch_norm_relu_train_backward(
+        x: FlexTensor,
+        gamma: FlexTensor,
+        mean: FlexTensor,
+        variance: FlexTensor,
+        epsilon: f64,
+        grad: FlexTensor,
+        output: FlexTensor,
+    ) -> (FlexTensor, FlexTensor, FlexTensor) {
+        flex_backward(x, gamma, mean, variance, epsilon, grad, Some(output))
+    }
+}
+
+/// The batch-norm backward on flex, with the ReLU mask of `relu_output` applied where the
+/// gradient is read; burn's own operations for anything the kernels do not take.
+fn flex_backward(
+    x: FlexTensor,
+    gamma: FlexTensor,
+    mean: FlexTensor,
+    variance: FlexTensor,
+    epsilon: f64,
+    grad: FlexTensor,
+    relu_output: Option<FlexTensor>,
+) -> (FlexTensor, FlexTensor, FlexTensor) {
+    let shape = x.shape();
+    let all_f32 = [
+        Some(&x),
+        Some(&gamma),
+        Some(&mean),
+        Some(&variance),
+        Some(&grad),
+    ]
+    .into_iter()
+    .chain([relu_output.as_ref()])
+    .flatten()
+    .all(|t| t.dtype() == DType::F32);
+    let shapes_fit =
+        grad.shape() == shape && relu_output.as_ref().is_none_or(|o| o.shape() == shape);
+    let Some(s) = norm_shape(&shape).filter(|s| all_f32 && shapes_fit && s.n * s.plane > 0) else {
+        let grad = match relu_output {
+            Some(output) => Flex::garm_relu_backward(grad, output),
+            None => grad,
         };
-        let [x, gamma, mean, variance, grad] =
-            [x, gamma, mean, variance, grad].map(|t| t.to_contiguous());
-        let r = kernels::backward_train(
+        let r = Flex::batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
+        return (r.x_grad, r.gamma_grad, r.beta_grad);
+    };
+    let [x, gamma, mean, variance, grad] =
+        [x, gamma, mean, variance, grad].map(|t| t.to_contiguous());
+    let args = (
+        x.storage(),
+        gamma.storage(),
+        mean.storage(),
+        variance.storage(),
+    );
+    let r = match relu_output.map(|o| o.to_contiguous()) {
+        Some(output) => kernels::backward_train_relu(
             &s,
-            x.storage(),
-            gamma.storage(),
-            mean.storage(),
-            variance.storage(),
+            args.0,
+            args.1,
+            args.2,
+            args.3,
             epsilon,
             grad.storage(),
-        );
-        let c = Shape::from(vec![s.c]);
-        (
-            flex_f32(r.x_grad, shape),
-            flex_f32(r.gamma_grad, c.clone()),
-            flex_f32(r.beta_grad, c),
-        )
-    }
+            output.storage(),
+        ),
+        None => {
+            kernels::backward_train(&s, args.0, args.1, args.2, args.3, epsilon, grad.storage())
+        }
+    };
+    let c = Shape::from(vec![s.c]);
+    (
+        flex_f32(r.x_grad, shape),
+        flex_f32(r.gamma_grad, c.clone()),
+        flex_f32(r.beta_grad, c),
+    )
 }
 
 /// What the backward steps keep: the checkpointed input and γ, the batch statistics, ε.
 type NormState<B> = (NodeId, NodeId, FloatTensor<B>, FloatTensor<B>, f64);
 
-/// Registers the gradients of x, γ and β given the output gradient `grad` (after the
-/// ReLU mask, if any).
+/// Registers the gradients of x, γ and β given the output gradient `grad`, masked by the
+/// ReLU of `relu_output` when there is one (applied inside the backward pass).
 fn norm_grads<B: Backend + GarmNormOps>(
     state: NormState<B>,
     [id_x, id_gamma, id_beta]: [Option<NodeId>; 3],
     grad: FloatTensor<B>,
+    relu_output: Option<FloatTensor<B>>,
     grads: &mut Gradients,
     checkpointer: &mut Checkpointer,
 ) {
     let (x_state, gamma_state, mean, variance, epsilon) = state;
     let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
     let gamma = checkpointer.retrieve_node_output::<FloatTensor<B>>(gamma_state);
-    let (dx, dgamma, dbeta) =
-        B::garm_batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad);
+    let (dx, dgamma, dbeta) = match relu_output {
+        Some(output) => {
+            B::garm_batch_norm_relu_train_backward(x, gamma, mean, variance, epsilon, grad, output)
+        }
+        None => B::garm_batch_norm_train_backward(x, gamma, mean, variance, epsilon, grad),
+    };
     for (id, grad) in [(id_x, dx), (id_gamma, dgamma), (id_beta, dbeta)] {
         if let Some(id) = id {
             grads.register::<B>(id, grad);
@@ -267,12 +340,12 @@ impl<B: Backend + GarmNormOps> Backward<B, 3> for GarmNormBackward {
     ) {
         let grad = grads.consume::<B>(&ops.node);
         let ids = ops.parents.map(|p| p.map(|n| n.id));
-        norm_grads::<B>(ops.state, ids, grad, grads, checkpointer);
+        norm_grads::<B>(ops.state, ids, grad, None, grads, checkpointer);
     }
 }
 
-/// The backward step of [`GarmNormOps::garm_batch_norm_relu_train`]: the ReLU mask from
-/// the kept output, then the batch-norm gradients.
+/// The backward step of [`GarmNormOps::garm_batch_norm_relu_train`]: the batch-norm
+/// gradients with the ReLU mask of the kept output applied inside the same pass.
 #[derive(Debug)]
 struct GarmNormReluBackward;
 
@@ -287,9 +360,8 @@ impl<B: Backend + GarmNormOps> Backward<B, 3> for GarmNormReluBackward {
     ) {
         let grad = grads.consume::<B>(&ops.node);
         let (state, output) = ops.state;
-        let grad = B::garm_relu_backward(grad, output);
         let ids = ops.parents.map(|p| p.map(|n| n.id));
-        norm_grads::<B>(state, ids, grad, grads, checkpointer);
+        norm_grads::<B>(state, ids, grad, Some(output), grads, checkpointer);
     }
 }
 
@@ -314,7 +386,14 @@ impl<B: Backend + GarmNormOps> Backward<B, 4> for GarmNormAddReluBackward {
         if let Some(id) = id_residual {
             grads.register::<B>(id, grad.clone());
         }
-        norm_grads::<B>(state, [id_x, id_gamma, id_beta], grad, grads, checkpointer);
+        norm_grads::<B>(
+            state,
+            [id_x, id_gamma, id_beta],
+            grad,
+            None,
+            grads,
+            checkpointer,
+        );
     }
 }
 

@@ -224,6 +224,31 @@ pub fn relu_backward(dy: &[f32], output: &[f32]) -> Vec<f32> {
     unsafe { out.assume_init() }
 }
 
+/// `Σ f(a_i, b_i, c_i)` over three slices of the same length, lanes as in [`lane_sum`].
+fn lane_sum3(a: &[f32], b: &[f32], c: &[f32], f: impl Fn(f32, f32, f32) -> f64) -> f64 {
+    debug_assert!(a.len() == b.len() && b.len() == c.len());
+    let mut acc = [0f64; LANES];
+    let (mut ca, mut cb, mut cc) = (
+        a.chunks_exact(LANES),
+        b.chunks_exact(LANES),
+        c.chunks_exact(LANES),
+    );
+    for ((xa, xb), xc) in (&mut ca).zip(&mut cb).zip(&mut cc) {
+        for (((s, va), vb), vc) in acc.iter_mut().zip(xa).zip(xb).zip(xc) {
+            *s += f(*va, *vb, *vc);
+        }
+    }
+    let rest = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .zip(cc.remainder());
+    for (s, ((va, vb), vc)) in acc.iter_mut().zip(rest) {
+        *s += f(*va, *vb, *vc);
+    }
+    acc.iter().sum()
+}
+
 /// Gradients of [`forward_train`] given the output gradient `dy`.
 pub fn backward_train(
     s: &NormShape,
@@ -234,8 +259,44 @@ pub fn backward_train(
     epsilon: f64,
     dy: &[f32],
 ) -> TrainBackward {
+    // The mask argument is never read without the ReLU; `dy` stands in for it.
+    backward_masked::<false>(s, x, gamma, mean, variance, epsilon, dy, dy)
+}
+
+/// Gradients of `relu(bn(x))` given the output gradient `dy` and the kept `output`: the
+/// same bits as [`relu_backward`] followed by [`backward_train`], without writing the
+/// masked gradient out (the mask is applied where `dy` is read).
+#[allow(clippy::too_many_arguments)]
+pub fn backward_train_relu(
+    s: &NormShape,
+    x: &[f32],
+    gamma: &[f32],
+    mean: &[f32],
+    variance: &[f32],
+    epsilon: f64,
+    dy: &[f32],
+    output: &[f32],
+) -> TrainBackward {
+    assert_eq!(output.len(), s.len(), "batch norm grad: output length");
+    backward_masked::<true>(s, x, gamma, mean, variance, epsilon, dy, output)
+}
+
+/// The batch-norm backward on `g = dy` (`RELU = false`) or `g = dy` where `output > 0`,
+/// else 0 (`RELU = true`).
+#[allow(clippy::too_many_arguments)]
+fn backward_masked<const RELU: bool>(
+    s: &NormShape,
+    x: &[f32],
+    gamma: &[f32],
+    mean: &[f32],
+    variance: &[f32],
+    epsilon: f64,
+    dy: &[f32],
+    output: &[f32],
+) -> TrainBackward {
     assert_eq!(x.len(), s.len(), "batch norm grad: input length");
     assert_eq!(dy.len(), s.len(), "batch norm grad: output grad length");
+    let masked = |g: f32, y: f32| if !RELU || y > 0.0 { g } else { 0.0 };
     let inv_std: Vec<f64> = variance
         .iter()
         .map(|v| 1.0 / (*v as f64 + epsilon).sqrt())
@@ -246,9 +307,19 @@ pub fn backward_train(
             let m = mean[ch] as f64;
             let mut sum_dy = 0f64;
             let mut sum_dy_xhat = 0f64;
-            for (xp, gp) in s.planes(x, ch).zip(s.planes(dy, ch)) {
-                sum_dy += lane_sum(gp, |g| g as f64);
-                sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
+            let planes = s
+                .planes(x, ch)
+                .zip(s.planes(dy, ch))
+                .zip(s.planes(output, ch));
+            for ((xp, gp), yp) in planes {
+                if RELU {
+                    sum_dy += lane_sum2(gp, yp, |g, y| masked(g, y) as f64);
+                    sum_dy_xhat +=
+                        lane_sum3(xp, gp, yp, |xv, g, y| masked(g, y) as f64 * (xv as f64 - m));
+                } else {
+                    sum_dy += lane_sum(gp, |g| g as f64);
+                    sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
+                }
             }
             (sum_dy, sum_dy_xhat * inv_std[ch])
         })
@@ -267,8 +338,15 @@ pub fn backward_train(
         let (a, b, c) = coeffs[ch];
         let xs = &x[i * s.plane..][..s.plane];
         let gs = &dy[i * s.plane..][..s.plane];
-        for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
-            o.write(a * gv + b * xv + c);
+        if RELU {
+            let ys = &output[i * s.plane..][..s.plane];
+            for (((o, xv), gv), yv) in out.iter_mut().zip(xs).zip(gs).zip(ys) {
+                o.write(a * masked(*gv, *yv) + b * xv + c);
+            }
+        } else {
+            for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
+                o.write(a * gv + b * xv + c);
+            }
         }
     });
     TrainBackward {
@@ -334,6 +412,66 @@ mod tests {
         assert_eq!(lane_sum(&a, |v| v as f64), 666.0);
         assert_eq!(lane_sum2(&a, &b, |x, y| x as f64 * y as f64), 16872.0);
         assert_eq!(lane_sum(&[], |v| v as f64), 0.0);
+    }
+
+    /// The fused ReLU backward reads the mask where it reads `dy`; it must give exactly
+    /// the bits of the two passes it replaces (mask written out, then the plain backward),
+    /// on planes whose lengths leave a remainder after the 16 lanes (7·5 = 35 pixels).
+    #[test]
+    fn fused_relu_backward_gives_the_bits_of_mask_then_backward() {
+        let s = NormShape {
+            n: 3,
+            c: 4,
+            plane: 35,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let x = random(s.len(), &mut rng);
+        let (gamma, beta) = (random(s.c, &mut rng), random(s.c, &mut rng));
+        let dy = random(s.len(), &mut rng);
+        let fwd = forward_train_then(
+            &s,
+            &x,
+            &gamma,
+            &beta,
+            1e-5,
+            Then {
+                residual: None,
+                relu: true,
+            },
+        );
+        // About half the outputs are clamped: the mask is really exercised.
+        let zeros = fwd.output.iter().filter(|v| **v == 0.0).count();
+        assert!(zeros > s.len() / 4 && zeros < 3 * s.len() / 4, "{zeros}");
+        let masked = relu_backward(&dy, &fwd.output);
+        let two_pass = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, 1e-5, &masked);
+        let fused = backward_train_relu(
+            &s,
+            &x,
+            &gamma,
+            &fwd.mean,
+            &fwd.variance,
+            1e-5,
+            &dy,
+            &fwd.output,
+        );
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fused.x_grad), bits(&two_pass.x_grad));
+        assert_eq!(bits(&fused.gamma_grad), bits(&two_pass.gamma_grad));
+        assert_eq!(bits(&fused.beta_grad), bits(&two_pass.beta_grad));
+        // And the unmasked gradient gives another answer.
+        let unmasked = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, 1e-5, &dy);
+        assert_ne!(bits(&fused.x_grad), bits(&unmasked.x_grad));
+    }
+
+    #[test]
+    fn lane_sum3_adds_every_element_once() {
+        // Σ_{i<37} i·1·2 = 2·666 = 1332 (two full lanes of 16 and a remainder of 5).
+        let a: Vec<f32> = (0..37).map(|i| i as f32).collect();
+        let (ones, twos) = (vec![1.0; 37], vec![2.0; 37]);
+        assert_eq!(
+            lane_sum3(&a, &ones, &twos, |x, y, z| (x * y * z) as f64),
+            1332.0
+        );
     }
 
     fn random(len: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
