@@ -83,9 +83,23 @@ pub struct Ctx {
 const ABLATIONS: [&str; 4] = ["ad", "base", "sc", "bridge"];
 
 /// The workspace folder (the parent of this crate).
+///
+/// `cargo xtask` (`cargo run`) sets `CARGO_MANIFEST_DIR` for the process: that is the
+/// checkout the user runs in. The compile-time value is only the fallback, because two
+/// checkouts that share one `CARGO_TARGET_DIR` share the binary too: cargo finds each
+/// checkout's build fresh and runs whichever checkout's binary was copied out last, which
+/// would otherwise read the other checkout's configs and build there.
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
+    manifest_dir_parent(std::env::var_os("CARGO_MANIFEST_DIR").map(PathBuf::from))
+}
+
+/// The parent of `runtime_manifest_dir` when it holds a `Cargo.toml`, else of the
+/// compile-time one.
+fn manifest_dir_parent(runtime_manifest_dir: Option<PathBuf>) -> PathBuf {
+    let dir = runtime_manifest_dir
+        .filter(|d| d.join("Cargo.toml").is_file())
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    dir.parent()
         .expect("xtask lives in the workspace")
         .to_path_buf()
 }
@@ -546,5 +560,24 @@ impl Ctx {
     /// The output folder.
     pub fn out(&self) -> &Path {
         &self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_runtime_manifest_dir_wins_over_the_compiled_one() {
+        let compiled = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let other = std::env::temp_dir().join(format!("xtask-root-{}", std::process::id()));
+        let member = other.join("xtask");
+        std::fs::create_dir_all(&member).unwrap();
+        // Without a Cargo.toml the folder is not a checkout: the compiled path stands.
+        assert_eq!(manifest_dir_parent(Some(member.clone())), compiled);
+        std::fs::write(member.join("Cargo.toml"), "[package]\n").unwrap();
+        assert_eq!(manifest_dir_parent(Some(member)), other);
+        assert_eq!(manifest_dir_parent(None), compiled);
+        std::fs::remove_dir_all(&other).unwrap();
     }
 }
