@@ -8,20 +8,21 @@
 
 use std::mem::{ManuallyDrop, MaybeUninit};
 
-/// A buffer of `f32` whose elements are written before it is read.
-pub struct Uninit(Vec<MaybeUninit<f32>>);
+/// A buffer of `T` (`f32` unless said otherwise) whose elements are written before it is
+/// read.
+pub struct Uninit<T: Copy = f32>(Vec<MaybeUninit<T>>);
 
-impl Uninit {
+impl<T: Copy> Uninit<T> {
     /// `len` unwritten elements (no memory is touched).
     pub fn new(len: usize) -> Self {
         let mut v = Vec::with_capacity(len);
-        // SAFETY: `MaybeUninit<f32>` needs no initialisation, and the capacity is `len`.
+        // SAFETY: `MaybeUninit<T>` needs no initialisation, and the capacity is `len`.
         unsafe { v.set_len(len) };
         Self(v)
     }
 
     /// The elements, to be written.
-    pub fn as_mut_slice(&mut self) -> &mut [MaybeUninit<f32>] {
+    pub fn as_mut_slice(&mut self) -> &mut [MaybeUninit<T>] {
         &mut self.0
     }
 
@@ -30,11 +31,11 @@ impl Uninit {
     /// # Safety
     ///
     /// Every element must have been written.
-    pub unsafe fn assume_init(self) -> Vec<f32> {
+    pub unsafe fn assume_init(self) -> Vec<T> {
         let mut v = ManuallyDrop::new(self.0);
-        // SAFETY: same allocation, length and capacity; `MaybeUninit<f32>` has the layout
-        // of `f32`, and the caller guarantees that every element is initialised.
-        unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<f32>(), v.len(), v.capacity()) }
+        // SAFETY: same allocation, length and capacity; `MaybeUninit<T>` has the layout
+        // of `T`, and the caller guarantees that every element is initialised.
+        unsafe { Vec::from_raw_parts(v.as_mut_ptr().cast::<T>(), v.len(), v.capacity()) }
     }
 }
 

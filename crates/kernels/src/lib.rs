@@ -7,6 +7,8 @@
 //!   at inference; [`conv::set_impl`] switches back to burn's `conv2d`.
 //! - [`norm`]: batch norm (training statistics, inference, fused ReLU and residual sum)
 //!   with a hand-written backward pass.
+//! - [`pool`]: the stem's max pool without burn-flex's per-element integer divisions,
+//!   the same maxima and indices (so burn's own backward pass gives the same bits).
 //! - [`optim`]: Adam's and Adadelta's steps as one fused parallel pass per parameter
 //!   tensor, the same bits as the tensor-operation versions.
 //! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
@@ -23,3 +25,4 @@ pub mod buffer;
 pub mod conv;
 pub mod norm;
 pub mod optim;
+pub mod pool;

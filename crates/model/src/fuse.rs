@@ -109,9 +109,8 @@ impl FusedTrunk {
 
     /// Same as [`ResNetTrunk::forward`] in inference mode.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self
-            .maxpool
-            .forward(conv::forward_act(&self.conv1, x, Activation::Relu));
+        let stem = conv::forward_act(&self.conv1, x, Activation::Relu);
+        let mut x = garm_kernels::pool::forward(&self.maxpool, stem);
         for b in &self.blocks2 {
             x = b.forward(x);
         }

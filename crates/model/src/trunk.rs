@@ -19,7 +19,7 @@ use burn::prelude::*;
 
 use crate::config::{BlockKind, TrunkConfig};
 use crate::init::InitRng;
-use garm_kernels::{conv, norm};
+use garm_kernels::{conv, norm, pool};
 
 fn conv(
     c_in: usize,
@@ -209,9 +209,8 @@ impl TrunkConfig {
 impl ResNetTrunk {
     /// `[batch, 3, S, S]` -> `conv3_x` and `conv4_x` maps and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
-        let mut x = self
-            .maxpool
-            .forward(norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x)));
+        let stem = norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x));
+        let mut x = pool::forward(&self.maxpool, stem);
         for block in self.layer1.iter().chain(&self.layer2) {
             x = block.forward(x);
         }
