@@ -14,8 +14,7 @@ use burn::nn::{Initializer, PaddingConfig2d};
 use burn::prelude::*;
 
 use crate::init::InitRng;
-use burn::tensor::activation::relu;
-use garm_kernels::conv;
+use garm_kernels::conv::{self, Activation};
 
 /// Initialiser pair of the paper's heads: normal kernels, constant biases.
 #[derive(Debug, Clone, Copy)]
@@ -75,7 +74,8 @@ impl LandmarkDetector {
 
     /// `conv4_x` -> `(class_logits, offsets_box)`.
     pub fn forward(&self, conv4: Tensor<4>) -> (Tensor<4>, Tensor<4>) {
-        let h = relu(conv::forward(&self.inter, conv4));
+        // At inference on the CPU the bias and the ReLU run inside the convolution's pass.
+        let h = conv::forward_act(&self.inter, conv4, Activation::Relu);
         (
             conv::forward(&self.cls, h.clone()),
             conv::forward(&self.reg, h),
