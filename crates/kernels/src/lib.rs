@@ -7,8 +7,8 @@
 //!   at inference; [`conv::set_impl`] switches back to burn's `conv2d`.
 //! - [`norm`]: batch norm (training statistics, inference, fused ReLU and residual sum)
 //!   with a hand-written backward pass.
-//! - [`pool`]: the stem's max pool without burn-flex's per-element integer divisions,
-//!   the same maxima and indices (so burn's own backward pass gives the same bits).
+//! - [`pool`]: the stem's max pool at inference without burn-flex's per-element integer
+//!   divisions, the same maxima and indices.
 //! - [`optim`]: Adam's and Adadelta's steps as one fused parallel pass per parameter
 //!   tensor, the same bits as the tensor-operation versions.
 //! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
