@@ -55,17 +55,25 @@ pub trait GarmPoolOps: Backend {
         x: FloatTensor<Self>,
         geom: PoolGeom,
     ) -> (FloatTensor<Self>, IntTensor<Self>) {
-        let r = Self::max_pool2d_with_indices(
-            x,
-            geom.kernel,
-            geom.stride,
-            geom.pad,
-            [1, 1],
-            false,
-            IntDType::I64,
-        );
-        (r.output, r.indices)
+        burn_with_indices::<Self>(x, geom)
     }
+}
+
+/// burn's own max pool with `i64` indices (the default body, and flex's fallback).
+fn burn_with_indices<B: Backend>(
+    x: FloatTensor<B>,
+    geom: PoolGeom,
+) -> (FloatTensor<B>, IntTensor<B>) {
+    let r = B::max_pool2d_with_indices(
+        x,
+        geom.kernel,
+        geom.stride,
+        geom.pad,
+        [1, 1],
+        false,
+        IntDType::I64,
+    );
+    (r.output, r.indices)
 }
 
 /// The kernel's shape when flex's kernels take `x` (f32, four dimensions, a window that
@@ -99,16 +107,7 @@ impl GarmPoolOps for Flex {
 
     fn garm_max_pool2d_with_indices(x: FlexTensor, geom: PoolGeom) -> (FlexTensor, FlexTensor) {
         let Some(s) = kernel_shape(&x, &geom) else {
-            let r = Self::max_pool2d_with_indices(
-                x,
-                geom.kernel,
-                geom.stride,
-                geom.pad,
-                [1, 1],
-                false,
-                IntDType::I64,
-            );
-            return (r.output, r.indices);
+            return burn_with_indices::<Self>(x, geom);
         };
         let x = x.to_contiguous();
         let (out, idx) = kernels::max_pool2d_with_indices(&s, x.storage());
