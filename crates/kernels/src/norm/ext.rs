@@ -267,27 +267,17 @@ fn flex_backward(
     };
     let [x, gamma, mean, variance, grad] =
         [x, gamma, mean, variance, grad].map(|t| t.to_contiguous());
-    let args = (
+    let relu_output = relu_output.map(|o| o.to_contiguous());
+    let r = kernels::backward_train(
+        &s,
         x.storage(),
         gamma.storage(),
         mean.storage(),
         variance.storage(),
+        epsilon,
+        grad.storage(),
+        relu_output.as_ref().map(|o| o.storage()),
     );
-    let r = match relu_output.map(|o| o.to_contiguous()) {
-        Some(output) => kernels::backward_train_relu(
-            &s,
-            args.0,
-            args.1,
-            args.2,
-            args.3,
-            epsilon,
-            grad.storage(),
-            output.storage(),
-        ),
-        None => {
-            kernels::backward_train(&s, args.0, args.1, args.2, args.3, epsilon, grad.storage())
-        }
-    };
     let c = Shape::from(vec![s.c]);
     (
         flex_f32(r.x_grad, shape),

@@ -249,7 +249,11 @@ fn lane_sum3(a: &[f32], b: &[f32], c: &[f32], f: impl Fn(f32, f32, f32) -> f64) 
     acc.iter().sum()
 }
 
-/// Gradients of [`forward_train`] given the output gradient `dy`.
+/// Gradients of [`forward_train`] given the output gradient `dy`; with `relu_output` (the
+/// kept output of `relu(bn(x))`), the gradients of that instead: the same bits as
+/// [`relu_backward`] followed by the plain backward, without writing the masked gradient
+/// out (the mask is applied where `dy` is read).
+#[allow(clippy::too_many_arguments)]
 pub fn backward_train(
     s: &NormShape,
     x: &[f32],
@@ -258,27 +262,16 @@ pub fn backward_train(
     variance: &[f32],
     epsilon: f64,
     dy: &[f32],
+    relu_output: Option<&[f32]>,
 ) -> TrainBackward {
-    // The mask argument is never read without the ReLU; `dy` stands in for it.
-    backward_masked::<false>(s, x, gamma, mean, variance, epsilon, dy, dy)
-}
-
-/// Gradients of `relu(bn(x))` given the output gradient `dy` and the kept `output`: the
-/// same bits as [`relu_backward`] followed by [`backward_train`], without writing the
-/// masked gradient out (the mask is applied where `dy` is read).
-#[allow(clippy::too_many_arguments)]
-pub fn backward_train_relu(
-    s: &NormShape,
-    x: &[f32],
-    gamma: &[f32],
-    mean: &[f32],
-    variance: &[f32],
-    epsilon: f64,
-    dy: &[f32],
-    output: &[f32],
-) -> TrainBackward {
-    assert_eq!(output.len(), s.len(), "batch norm grad: output length");
-    backward_masked::<true>(s, x, gamma, mean, variance, epsilon, dy, output)
+    match relu_output {
+        Some(output) => {
+            assert_eq!(output.len(), s.len(), "batch norm grad: output length");
+            backward_masked::<true>(s, x, gamma, mean, variance, epsilon, dy, output)
+        }
+        // The mask argument is never read without the ReLU; `dy` stands in for it.
+        None => backward_masked::<false>(s, x, gamma, mean, variance, epsilon, dy, dy),
+    }
 }
 
 /// The batch-norm backward on `g = dy` (`RELU = false`) or `g = dy` where `output > 0`,
@@ -443,8 +436,17 @@ mod tests {
         let zeros = fwd.output.iter().filter(|v| **v == 0.0).count();
         assert!(zeros > s.len() / 4 && zeros < 3 * s.len() / 4, "{zeros}");
         let masked = relu_backward(&dy, &fwd.output);
-        let two_pass = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, 1e-5, &masked);
-        let fused = backward_train_relu(
+        let two_pass = backward_train(
+            &s,
+            &x,
+            &gamma,
+            &fwd.mean,
+            &fwd.variance,
+            1e-5,
+            &masked,
+            None,
+        );
+        let fused = backward_train(
             &s,
             &x,
             &gamma,
@@ -452,14 +454,14 @@ mod tests {
             &fwd.variance,
             1e-5,
             &dy,
-            &fwd.output,
+            Some(&fwd.output),
         );
         let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fused.x_grad), bits(&two_pass.x_grad));
         assert_eq!(bits(&fused.gamma_grad), bits(&two_pass.gamma_grad));
         assert_eq!(bits(&fused.beta_grad), bits(&two_pass.beta_grad));
         // And the unmasked gradient gives another answer.
-        let unmasked = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, 1e-5, &dy);
+        let unmasked = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, 1e-5, &dy, None);
         assert_ne!(bits(&fused.x_grad), bits(&unmasked.x_grad));
     }
 
@@ -528,7 +530,7 @@ mod tests {
                 .sum()
         };
         let fwd = forward_train(&s, &x, &gamma, &beta, eps);
-        let grads = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, eps, &g);
+        let grads = backward_train(&s, &x, &gamma, &fwd.mean, &fwd.variance, eps, &g, None);
         let h = 1e-2f32;
         let numeric = |f: &dyn Fn(f32) -> f64| (f(h) - f(-h)) / (2.0 * h as f64);
         for i in 0..x.len() {

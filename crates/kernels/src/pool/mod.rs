@@ -43,15 +43,11 @@ fn geom(pool: &MaxPool2d) -> Option<PoolGeom> {
 /// through the indices) measured 0.6x at the quick stem's shape, for a reason not yet
 /// found; the autodiff path is kept, tested bit for bit, for whoever finds it.
 pub fn forward(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
-    match geom(pool) {
-        Some(g) if !x.device().is_autodiff() && routed(&x) => garm(g, x),
-        _ => pool.forward(x),
+    if x.device().is_autodiff() {
+        pool.forward(x)
+    } else {
+        forward_extension(pool, x)
     }
-}
-
-/// Whether `x` is on flex with this crate's kernels chosen.
-fn routed(x: &Tensor<4>) -> bool {
-    current_impl() == ConvImpl::Garm && on_flex(&x.device())
 }
 
 /// The extension's max pool on any device, training included (its autodiff backward
@@ -59,16 +55,14 @@ fn routed(x: &Tensor<4>) -> bool {
 /// benchmark and the tests of the training path, which [`forward`] does not take.
 pub fn forward_extension(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
     match geom(pool) {
-        Some(g) if routed(&x) => garm(g, x),
+        Some(g) if current_impl() == ConvImpl::Garm && on_flex(&x.device()) => {
+            Tensor::from_dispatch(<Dispatch as GarmPoolOps>::garm_max_pool2d(
+                x.into_dispatch(),
+                g,
+            ))
+        }
         _ => pool.forward(x),
     }
-}
-
-fn garm(g: PoolGeom, x: Tensor<4>) -> Tensor<4> {
-    Tensor::from_dispatch(<Dispatch as GarmPoolOps>::garm_max_pool2d(
-        x.into_dispatch(),
-        g,
-    ))
 }
 
 #[cfg(test)]
