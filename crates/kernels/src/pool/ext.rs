@@ -1,6 +1,7 @@
 //! Max pooling as a burn backend extension: [`kernels`] on the flex CPU backend, burn's
 //! own operations everywhere else, and on burn's autodiff decorator a backward pass that
-//! scatters by the kept indices with burn's own `max_pool2d_with_indices_backward`.
+//! scatters by the kept indices ([`kernels::max_pool2d_backward`] on flex, burn's own
+//! `max_pool2d_with_indices_backward` elsewhere).
 
 use burn::backend::autodiff::NodeId;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -56,6 +57,27 @@ pub trait GarmPoolOps: Backend {
         geom: PoolGeom,
     ) -> (FloatTensor<Self>, IntTensor<Self>) {
         burn_with_indices::<Self>(x, geom)
+    }
+
+    /// The input gradient `[n, c, h, w]` of a max pool over `x`, from the output gradient
+    /// and the indices of [`GarmPoolOps::garm_max_pool2d_with_indices`].
+    fn garm_max_pool2d_backward(
+        x: FloatTensor<Self>,
+        geom: PoolGeom,
+        grad: FloatTensor<Self>,
+        indices: IntTensor<Self>,
+    ) -> FloatTensor<Self> {
+        Self::max_pool2d_with_indices_backward(
+            x,
+            geom.kernel,
+            geom.stride,
+            geom.pad,
+            [1, 1],
+            false,
+            grad,
+            indices,
+        )
+        .x_grad
     }
 }
 
@@ -125,6 +147,36 @@ impl GarmPoolOps for Flex {
             ),
         )
     }
+
+    fn garm_max_pool2d_backward(
+        x: FlexTensor,
+        geom: PoolGeom,
+        grad: FlexTensor,
+        indices: FlexTensor,
+    ) -> FlexTensor {
+        let fits = kernel_shape(&x, &geom)
+            .filter(|_| grad.dtype() == DType::F32 && indices.dtype() == DType::I64);
+        let Some(s) = fits else {
+            return Self::max_pool2d_with_indices_backward(
+                x,
+                geom.kernel,
+                geom.stride,
+                geom.pad,
+                [1, 1],
+                false,
+                grad,
+                indices,
+            )
+            .x_grad;
+        };
+        let (grad, indices) = (grad.to_contiguous(), indices.to_contiguous());
+        let dx = kernels::max_pool2d_backward(&s, grad.storage(), indices.storage());
+        FlexTensor::new(
+            Bytes::from_elems(dx),
+            Layout::contiguous(x.shape()),
+            DType::F32,
+        )
+    }
 }
 
 /// The backward step recorded by [`GarmPoolOps::garm_max_pool2d`] on autodiff: the kept
@@ -132,7 +184,7 @@ impl GarmPoolOps for Flex {
 #[derive(Debug)]
 struct GarmMaxPoolBackward;
 
-impl<B: Backend> Backward<B, 1> for GarmMaxPoolBackward {
+impl<B: Backend + GarmPoolOps> Backward<B, 1> for GarmMaxPoolBackward {
     type State = (NodeId, IntTensor<B>, PoolGeom);
 
     fn backward(
@@ -146,17 +198,8 @@ impl<B: Backend> Backward<B, 1> for GarmMaxPoolBackward {
         let (x_state, indices, geom) = ops.state;
         let x = checkpointer.retrieve_node_output::<FloatTensor<B>>(x_state);
         if let Some(node) = parent {
-            let r = B::max_pool2d_with_indices_backward(
-                x,
-                geom.kernel,
-                geom.stride,
-                geom.pad,
-                [1, 1],
-                false,
-                grad,
-                indices,
-            );
-            grads.register::<B>(node.id, r.x_grad);
+            let dx = B::garm_max_pool2d_backward(x, geom, grad, indices);
+            grads.register::<B>(node.id, dx);
         }
     }
 }

@@ -1,5 +1,5 @@
-//! Max pooling for GarmNet's stem: this crate's kernel at inference on the CPU (flex)
-//! backend; burn's `MaxPool2d::forward` in training and everywhere else (see [`forward`]).
+//! Max pooling for GarmNet's stem: this crate's kernels on the CPU (flex) backend, in
+//! training and at inference; burn's `MaxPool2d::forward` everywhere else (see [`forward`]).
 //!
 //! # Shapes
 //!
@@ -35,25 +35,10 @@ fn geom(pool: &MaxPool2d) -> Option<PoolGeom> {
     })
 }
 
-/// `pool.forward(x)`: at inference on flex through [`GarmPoolOps`] when the module is one
-/// [`kernels`] runs, else (training included) burn's own forward.
-///
-/// Training stays on burn's pool: in `benches/pool_layers.rs` this crate's forward with
-/// indices is 1.8x burn-flex's, but the whole step (forward, then burn's backward scatter
-/// through the indices) measured 0.6x at the quick stem's shape, for a reason not yet
-/// found; the autodiff path is kept, tested bit for bit, for whoever finds it.
+/// `pool.forward(x)`: on flex through [`GarmPoolOps`] (this crate's kernels, and on
+/// autodiff its backward scatter) when the module is one [`kernels`] runs, else burn's
+/// own forward. The maxima, the indices and so the gradients are burn's, bit for bit.
 pub fn forward(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
-    if x.device().is_autodiff() {
-        pool.forward(x)
-    } else {
-        forward_extension(pool, x)
-    }
-}
-
-/// The extension's max pool on any device, training included (its autodiff backward
-/// when `x` is tracked); burn's forward for a module the kernels do not run. For the
-/// benchmark and the tests of the training path, which [`forward`] does not take.
-pub fn forward_extension(pool: &MaxPool2d, x: Tensor<4>) -> Tensor<4> {
     match geom(pool) {
         Some(g) if current_impl() == ConvImpl::Garm && on_flex(&x.device()) => {
             Tensor::from_dispatch(<Dispatch as GarmPoolOps>::garm_max_pool2d(
@@ -101,7 +86,7 @@ mod tests {
         let run = |ours: bool| {
             let x = x.clone().detach().require_grad();
             let y = if ours {
-                forward_extension(&pool, x.clone())
+                forward(&pool, x.clone())
             } else {
                 pool.forward(x.clone())
             };
