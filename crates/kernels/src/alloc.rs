@@ -15,8 +15,12 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Blocks smaller than this (bytes) are not cached.
-pub const MIN_BLOCK: usize = 1 << 20;
+/// Blocks smaller than this (bytes) are not cached: 128 KiB, glibc's initial `mmap`
+/// threshold. The quick model's activations are 128 KiB to 1 MiB; with a 1 MiB floor they
+/// went to glibc, and a `garm bench train --config configs/quick.json` run took 93 k page
+/// faults against 51 k with this floor, and ran about 8 % slower (medians of eight
+/// alternating rounds on 2 threads, 155 against 169 img/s).
+pub const MIN_BLOCK: usize = 1 << 17;
 
 /// Default cache budget in bytes (freed memory kept for reuse).
 pub const DEFAULT_BUDGET: usize = 3 << 30;
