@@ -67,17 +67,7 @@ pub trait GarmPoolOps: Backend {
         grad: FloatTensor<Self>,
         indices: IntTensor<Self>,
     ) -> FloatTensor<Self> {
-        Self::max_pool2d_with_indices_backward(
-            x,
-            geom.kernel,
-            geom.stride,
-            geom.pad,
-            [1, 1],
-            false,
-            grad,
-            indices,
-        )
-        .x_grad
+        burn_backward::<Self>(x, geom, grad, indices)
     }
 }
 
@@ -96,6 +86,26 @@ fn burn_with_indices<B: Backend>(
         IntDType::I64,
     );
     (r.output, r.indices)
+}
+
+/// burn's own max-pool backward scatter (the default body, and flex's fallback).
+fn burn_backward<B: Backend>(
+    x: FloatTensor<B>,
+    geom: PoolGeom,
+    grad: FloatTensor<B>,
+    indices: IntTensor<B>,
+) -> FloatTensor<B> {
+    B::max_pool2d_with_indices_backward(
+        x,
+        geom.kernel,
+        geom.stride,
+        geom.pad,
+        [1, 1],
+        false,
+        grad,
+        indices,
+    )
+    .x_grad
 }
 
 /// The kernel's shape when flex's kernels take `x` (f32, four dimensions, a window that
@@ -157,17 +167,7 @@ impl GarmPoolOps for Flex {
         let fits = kernel_shape(&x, &geom)
             .filter(|_| grad.dtype() == DType::F32 && indices.dtype() == DType::I64);
         let Some(s) = fits else {
-            return Self::max_pool2d_with_indices_backward(
-                x,
-                geom.kernel,
-                geom.stride,
-                geom.pad,
-                [1, 1],
-                false,
-                grad,
-                indices,
-            )
-            .x_grad;
+            return burn_backward::<Self>(x, geom, grad, indices);
         };
         let (grad, indices) = (grad.to_contiguous(), indices.to_contiguous());
         let dx = kernels::max_pool2d_backward(&s, grad.storage(), indices.storage());
