@@ -9,9 +9,10 @@
 //! Both sides read their output back (`into_data`), which costs them the same.
 //!
 //! Blocks, not single calls: with the previous kernel, alternating one call of each
-//! measured a training step at 0.7x burn's, and twenty calls in a row of each at 1.4x. One side's frees leave the
-//! allocator in a state that the other side's first allocations pay for; a training step
-//! runs the same layer at the same shapes every step, which the blocks resemble.
+//! measured a training step at 0.7x burn's, and twenty calls in a row of each at 1.4x.
+//! One side's frees leave the allocator in a state that the other side's first
+//! allocations pay for; a training step runs the same layer at the same shapes every
+//! step, which the blocks resemble.
 
 use std::time::Instant;
 

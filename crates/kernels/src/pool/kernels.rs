@@ -99,6 +99,31 @@ fn pick(take: bool, new: f32, old: f32) -> f32 {
     f32::from_bits(select_unpredictable(take, new.to_bits(), old.to_bits()))
 }
 
+/// Merges `new` into the running maxima `best`, lane by lane, by [`takes`]; with
+/// `INDICES`, `at[i]` becomes `new_at(i)` where `new[i]` wins (`at` is empty without).
+/// Plain slices and selects, so the compiler vectorises the loop.
+#[inline(always)]
+fn merge<const INDICES: bool>(
+    best: &mut [f32],
+    at: &mut [u32],
+    new: &[f32],
+    new_at: impl Fn(usize) -> u32,
+) {
+    let new = &new[..best.len()];
+    if INDICES {
+        let at = &mut at[..best.len()];
+        for i in 0..best.len() {
+            let take = takes(new[i], best[i]);
+            best[i] = pick(take, new[i], best[i]);
+            at[i] = select_unpredictable(take, new_at(i), at[i]);
+        }
+    } else {
+        for (b, &v) in best.iter_mut().zip(new) {
+            *b = pick(takes(v, *b), v, *b);
+        }
+    }
+}
+
 /// One plane, in two passes that give the row-major scan's answer: along each input row,
 /// the maximum of every window's columns (first of equal values, last NaN); then down
 /// each window's rows, the same rule over those row maxima, so the first row holding the
@@ -149,32 +174,22 @@ fn one_plane<const INDICES: bool>(
         // column of every window is copied into a contiguous row first, so that the
         // selects run over plain slices, which the compiler vectorises (a strided or
         // scalar select becomes a branch, which mispredicts on noisy data).
-        let (row_max, row_col) = (&mut row_max[lo..hi], &mut row_col[..]);
+        let row_max = &mut row_max[lo..hi];
+        let row_col = &mut row_col[if INDICES { lo..hi } else { 0..0 }];
         let taps = &mut sc.taps[..hi - lo];
         for kx in 0..kernel_w {
             let first_iw = lo * stride_w + kx - pad_w;
+            let iw = |i: usize| (first_iw + i * stride_w) as u32;
             for (i, t) in taps.iter_mut().enumerate() {
-                *t = line[first_iw + i * stride_w];
+                *t = line[iw(i) as usize];
             }
             if kx == 0 {
                 row_max.copy_from_slice(taps);
-                if INDICES {
-                    for (i, col) in row_col[lo..hi].iter_mut().enumerate() {
-                        *col = (first_iw + i * stride_w) as u32;
-                    }
-                }
-            } else if INDICES {
-                let row_col = &mut row_col[lo..hi];
-                for i in 0..taps.len() {
-                    let take = takes(taps[i], row_max[i]);
-                    row_max[i] = pick(take, taps[i], row_max[i]);
-                    let iw = (first_iw + i * stride_w) as u32;
-                    row_col[i] = select_unpredictable(take, iw, row_col[i]);
+                for (i, col) in row_col.iter_mut().enumerate() {
+                    *col = iw(i);
                 }
             } else {
-                for i in 0..taps.len() {
-                    row_max[i] = pick(takes(taps[i], row_max[i]), taps[i], row_max[i]);
-                }
+                merge::<INDICES>(row_max, row_col, taps, iw);
             }
         }
     }
@@ -188,23 +203,18 @@ fn one_plane<const INDICES: bool>(
             }
         }
         for ih in win.clone().skip(1) {
-            let row = &sc.row_max[ih * ow..][..ow];
-            let best = &mut sc.best[..ow];
-            if INDICES {
-                let row_col = &sc.row_col[ih * ow..][..ow];
-                let at = &mut sc.at[..ow];
-                let base = (ih * w) as u32;
-                for c in 0..ow {
-                    let take = takes(row[c], best[c]);
-                    best[c] = pick(take, row[c], best[c]);
-                    at[c] = select_unpredictable(take, base + row_col[c], at[c]);
-                }
+            let row_col = &sc.row_col[if INDICES {
+                ih * ow..(ih + 1) * ow
             } else {
-                for c in 0..ow {
-                    let take = takes(row[c], best[c]);
-                    best[c] = pick(take, row[c], best[c]);
-                }
-            }
+                0..0
+            }];
+            let base = (ih * w) as u32;
+            merge::<INDICES>(
+                &mut sc.best,
+                &mut sc.at,
+                &sc.row_max[ih * ow..][..ow],
+                |c| base + row_col[c],
+            );
         }
         for (o, &b) in out[r * ow..][..ow].iter_mut().zip(&sc.best) {
             o.write(b);
