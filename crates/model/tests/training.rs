@@ -68,6 +68,11 @@ fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
     assert_eq!(config["batch_size"], "4");
     let attached: serde_json::Value = serde_json::from_str(log.config_json().unwrap()).unwrap();
     assert_eq!(attached["epochs"], 2);
+    assert_eq!(
+        log.augment_json(),
+        None,
+        "a plain bundle has no augment.json"
+    );
     // Two logged validation images per epoch (tiny.json), each a decodable 64x64 PNG.
     assert_eq!(log.val_images.len(), 4);
     let png = image::load_from_memory(&log.val_images[0].data).unwrap();
@@ -139,6 +144,10 @@ fn ad_needs_an_augmented_bundle_and_trains_on_one() {
         stages.contains(&"before_balance") && stages.contains(&"after_balance"),
         "{stages:?}"
     );
+    // The bundle's augment.json travels in the log byte for byte; the plain run has none.
+    let augment_json = std::fs::read_to_string(aug.join("augment.json")).unwrap();
+    assert_eq!(log.augment_json(), Some(augment_json.as_str()));
+    assert!(augment_json.contains("hue_sigma"), "{augment_json}");
 }
 
 #[test]

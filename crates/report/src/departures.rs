@@ -1,29 +1,42 @@
 //! "How this reproduction departs from the paper": the `departures_from_paper` lists of the
-//! runs' configs, one list per distinct list, naming the runs that share it.
+//! runs' configs, one list per distinct list, naming the runs that share it; then the same for
+//! the departures of the runs' augmented data (their `augment.json`).
 
 use crate::document::Block;
 use crate::runs::RunSummary;
 
-/// The distinct non-empty departure lists of `runs`, in order of first appearance, each with
-/// the names of the runs whose config has exactly that list.
-pub fn departure_groups(runs: &[RunSummary]) -> Vec<(&[String], Vec<&str>)> {
+/// The distinct non-empty lists `list_of(run)` of `runs`, in order of first appearance, each
+/// with the names of the runs that have exactly that list.
+pub fn departure_groups<'a>(
+    runs: &'a [RunSummary],
+    list_of: impl Fn(&'a RunSummary) -> &'a [String],
+) -> Vec<(&'a [String], Vec<&'a str>)> {
     let mut groups: Vec<(&[String], Vec<&str>)> = Vec::new();
-    for run in runs.iter().filter(|r| !r.departures.is_empty()) {
-        match groups
-            .iter_mut()
-            .find(|(d, _)| *d == run.departures.as_slice())
-        {
+    for run in runs.iter().filter(|r| !list_of(r).is_empty()) {
+        let list = list_of(run);
+        match groups.iter_mut().find(|(d, _)| *d == list) {
             Some((_, names)) => names.push(&run.name),
-            None => groups.push((&run.departures, vec![&run.name])),
+            None => groups.push((list, vec![&run.name])),
         }
     }
     groups
 }
 
+/// `runs` as the report names them: `` `a`, `b` ``, after "run" or "runs".
+fn run_names(names: &[&str]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    format!(
+        "{} {}",
+        if names.len() == 1 { "run" } else { "runs" },
+        quoted.join(", ")
+    )
+}
+
 /// The section's blocks (without its heading): nothing when no config lists departures; one
-/// list when every run shares one; otherwise a line naming the runs before each list.
+/// list when every run shares one; otherwise a line naming the runs before each list. Then one
+/// list per distinct departure list of the augmented data, naming its runs.
 pub fn departure_blocks(runs: &[RunSummary]) -> Vec<Block> {
-    let groups = departure_groups(runs);
+    let groups = departure_groups(runs, |r| &r.departures);
     let mut blocks = Vec::new();
     if let [(list, names)] = groups.as_slice()
         && names.len() == runs.len()
@@ -34,14 +47,21 @@ pub fn departure_blocks(runs: &[RunSummary]) -> Vec<Block> {
                 .to_owned(),
         ));
         blocks.push(Block::List(list.to_vec()));
-        return blocks;
+    } else {
+        for (list, names) in groups {
+            blocks.push(Block::Para(format!(
+                "From the `departures_from_paper` list of the configuration of {}:",
+                run_names(&names)
+            )));
+            blocks.push(Block::List(list.to_vec()));
+        }
     }
-    for (list, names) in groups {
-        let names: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    for (list, names) in departure_groups(runs, |r| &r.augment_departures) {
         blocks.push(Block::Para(format!(
-            "From the `departures_from_paper` list of the configuration of {} {}:",
-            if names.len() == 1 { "run" } else { "runs" },
-            names.join(", ")
+            "The augmented training data of {} (from the `augment.json` in {} log) departs \
+             from the paper's A.D. data:",
+            run_names(&names),
+            if names.len() == 1 { "its" } else { "their" }
         )));
         blocks.push(Block::List(list.to_vec()));
     }
@@ -76,6 +96,33 @@ mod tests {
     }
 
     #[test]
+    fn augmented_data_departures_follow_the_config_ones() {
+        let mut runs = [
+            run("base-s0", &["x"]),
+            run("ad-s0", &["x"]),
+            run("ad-s1", &["x"]),
+        ];
+        runs[1].augment_departures = vec!["no hue noise".into()];
+        runs[2].augment_departures = vec!["no hue noise".into()];
+        let blocks = departure_blocks(&runs);
+        assert_eq!(blocks.len(), 4, "{blocks:#?}");
+        assert_eq!(blocks[1], Block::List(vec!["x".into()]));
+        assert_eq!(
+            blocks[2],
+            Block::Para(
+                "The augmented training data of runs `ad-s0`, `ad-s1` (from the `augment.json` \
+                 in their log) departs from the paper's A.D. data:"
+                    .into()
+            )
+        );
+        assert_eq!(blocks[3], Block::List(vec!["no hue noise".into()]));
+        // Augmentation departures alone still make the section.
+        let mut plain = [run("ad-s0", &[])];
+        plain[0].augment_departures = vec!["y".into()];
+        assert_eq!(departure_blocks(&plain).len(), 2);
+    }
+
+    #[test]
     fn distinct_lists_name_their_runs() {
         let runs = [
             run("a", &["x"]),
@@ -83,7 +130,7 @@ mod tests {
             run("c", &["x"]),
             run("d", &[]),
         ];
-        let groups = departure_groups(&runs);
+        let groups = departure_groups(&runs, |r| &r.departures);
         assert_eq!(groups.len(), 2);
         assert_eq!(groups[0].1, ["a", "c"]);
         assert_eq!(groups[1].1, ["b"]);

@@ -11,7 +11,8 @@
 //! used up to their cut and reported as warnings. Runs whose `run` record has `split` =
 //! `unseen-garments` ([`runs::UNSEEN_SPLIT`]) are kept out of every paper comparison and
 //! shown in their own section ([`unseen`]); a config's `departures_from_paper` list is
-//! printed ([`departures`]); `RUNS/ceiling.json`, if present, adds the detector ceiling
+//! printed ([`departures`]), as is how a run's augmented data departs from the paper's
+//! ([`augmentation`], from the `augment.json` attached to its log); `RUNS/ceiling.json`, if present, adds the detector ceiling
 //! table to the appendix ([`ceiling`]).
 //!
 //! # Output
@@ -66,6 +67,7 @@
 
 pub mod ablation;
 pub mod appendix;
+pub mod augmentation;
 pub mod ceiling;
 pub mod claims;
 pub mod departures;

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use garm_runlog::{ClassCounts, RunLog, TrainLoss, ValMetrics, ValSample};
 
 use crate::ablation::Ablation;
+use crate::augmentation::Augmentation;
 use crate::error::ReportError;
 
 /// The file name of a run log inside its run folder.
@@ -55,6 +56,10 @@ pub struct RunSummary {
     pub split: Option<String>,
     /// The config's `departures_from_paper` list (empty when the config has none).
     pub departures: Vec<String>,
+    /// How the run's augmented data departs from the paper's
+    /// ([`crate::augmentation::Augmentation::departures`] of its `augment.json`); empty for
+    /// runs on plain data and for logs written before the attachment existed.
+    pub augment_departures: Vec<String>,
 }
 
 impl RunSummary {
@@ -71,6 +76,7 @@ impl RunSummary {
             samples: Vec::new(),
             split: None,
             departures: Vec::new(),
+            augment_departures: Vec::new(),
         }
     }
 
@@ -123,6 +129,15 @@ impl RunSummary {
             samples,
             split: meta.extra.get("split").cloned(),
             departures: departures(log, path)?,
+            augment_departures: match log.augment_json() {
+                None => Vec::new(),
+                Some(text) => Augmentation::from_json(text)
+                    .map_err(|reason| ReportError::Departures {
+                        reason,
+                        path: path.to_path_buf(),
+                    })?
+                    .departures(),
+            },
         })
     }
 

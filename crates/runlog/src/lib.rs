@@ -20,6 +20,7 @@
 //! | `run` | metadata | [`RunMeta`]: `ablation`, `seed`, `git_commit` (if known), `start_time_unix_ns`, `backend`, `threads`, plus `extra` keys |
 //! | `resume` | metadata | one per resume: the resuming process's [`RunMeta`] keys plus `keep_through_epoch`, `kept_messages`, `dropped_messages` |
 //! | `config.json` | attachment, `application/json` | the config file as given |
+//! | `augment.json` | attachment, `application/json` | runs on an augmented bundle only: the bundle's `augment.json` as written by `garm-data augment` (balance, factors, noise and hue settings, seed) |
 //!
 //! # Topics
 //!

@@ -12,8 +12,8 @@ use crate::error::{Result, RunLogError};
 use crate::foxglove::{CompressedImage, ImageAnnotations};
 use crate::messages::{ClassCounts, RunMeta, TrainLoss, ValMetrics, ValSample};
 use crate::schema::{
-    ATTACHMENT_CONFIG, METADATA_CONFIG, METADATA_RUN, TOPIC_CLASS_COUNTS, TOPIC_TRAIN_LOSS,
-    TOPIC_VAL_ANNOTATIONS, TOPIC_VAL_IMAGE, TOPIC_VAL_METRICS, TOPIC_VAL_SAMPLE,
+    ATTACHMENT_AUGMENT, ATTACHMENT_CONFIG, METADATA_CONFIG, METADATA_RUN, TOPIC_CLASS_COUNTS,
+    TOPIC_TRAIN_LOSS, TOPIC_VAL_ANNOTATIONS, TOPIC_VAL_IMAGE, TOPIC_VAL_METRICS, TOPIC_VAL_SAMPLE,
 };
 
 /// A schema record.
@@ -201,6 +201,12 @@ impl RunLog {
     /// The config file (`config.json` attachment), if present and UTF-8.
     pub fn config_json(&self) -> Option<&str> {
         self.attachment(ATTACHMENT_CONFIG)
+            .and_then(|a| std::str::from_utf8(&a.data).ok())
+    }
+
+    /// The `augment.json` of the augmented bundle the run trained on, if attached and UTF-8.
+    pub fn augment_json(&self) -> Option<&str> {
+        self.attachment(ATTACHMENT_AUGMENT)
             .and_then(|a| std::str::from_utf8(&a.data).ok())
     }
 

@@ -41,6 +41,9 @@ pub const METADATA_RESUME: &str = "resume";
 pub const ATTACHMENT_CONFIG: &str = "config.json";
 /// Media type of the config attachment.
 pub const CONFIG_MEDIA_TYPE: &str = "application/json";
+/// Name of the attachment holding the `augment.json` of the augmented bundle a run trained
+/// on (absent for runs on plain bundles).
+pub const ATTACHMENT_AUGMENT: &str = "augment.json";
 
 /// A message type with its own topic and schema.
 pub trait Topic: Serialize + DeserializeOwned {

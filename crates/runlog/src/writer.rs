@@ -200,13 +200,19 @@ impl RunLogWriter {
     }
 
     fn attach_config(&mut self, config_json: &str) -> Result<()> {
+        self.attach_json(ATTACHMENT_CONFIG, config_json.as_bytes())
+    }
+
+    /// Attaches a JSON file as it is, named `name` (e.g. [`crate::schema::ATTACHMENT_AUGMENT`]),
+    /// with the `application/json` media type. The bytes are not checked.
+    pub fn attach_json(&mut self, name: &str, json: &[u8]) -> Result<()> {
         let now = now_unix_ns();
         self.attach(&Attachment {
             log_time: now,
             create_time: now,
-            name: ATTACHMENT_CONFIG.into(),
+            name: name.into(),
             media_type: CONFIG_MEDIA_TYPE.into(),
-            data: Cow::Borrowed(config_json.as_bytes()),
+            data: Cow::Borrowed(json),
         })
     }
 

@@ -30,6 +30,11 @@ pub const GARMENT_NAMES: [&str; N_GARMENTS] = [
     "bluse",
 ];
 
+/// The class repeat factors of the original GarmNet code's augmented data (the paper's
+/// A.D. run), indexed by garment id: pants 1, polo 2, hoody 5, tshirt 3, tshirt-long 3,
+/// polo-long 5, towel 6, skirt 8, bluse 8.
+pub const ORIGINAL_BALANCE_FACTORS: [u32; N_GARMENTS] = [1, 2, 5, 3, 3, 5, 6, 8, 8];
+
 /// Landmark class names, indexed by `landmark_id - 1` (id 0 is background).
 pub const LANDMARK_NAMES: [&str; N_LANDMARKS] = [
     "left-leg-outer",

@@ -5,7 +5,7 @@ use garm_taxonomy::{GARMENT_NAMES, N_GARMENTS};
 
 /// The repeat factors of the original GarmNet code, in class-id order
 /// (`pants, polo, hoody, tshirt, tshirt-long, polo-long, towel, skirt, bluse`).
-pub const ORIGINAL_FACTORS: [u32; N_GARMENTS] = [1, 2, 5, 3, 3, 5, 6, 8, 8];
+pub const ORIGINAL_FACTORS: [u32; N_GARMENTS] = garm_taxonomy::ORIGINAL_BALANCE_FACTORS;
 
 /// The largest repeat factor accepted (explicit or `auto`): more copies of one
 /// sample than this add no information and only fill the disk.

@@ -397,6 +397,12 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             writer.log_class_counts(&class_counts(&train_samples, CountStage::Train))?;
             writer.log_class_counts(&class_counts(&val_samples, CountStage::Val))?;
             if bundle.is_augmented() {
+                // The exact augmentation, so that the report can say how it departs from
+                // the paper's without the bundle at hand.
+                let path = bundle.dir.join(garm_data::bundle::AUGMENT_FILE);
+                let augment_json =
+                    std::fs::read(&path).map_err(|source| TrainError::Io { source, path })?;
+                writer.attach_json(garm_runlog::schema::ATTACHMENT_AUGMENT, &augment_json)?;
                 let mut before: BTreeMap<String, u32> =
                     GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
                 let mut seen = std::collections::BTreeSet::new();

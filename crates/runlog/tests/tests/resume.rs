@@ -17,6 +17,9 @@ fn resume_drops_later_epochs_and_continues_the_log() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("run.mcap");
     let mut w = create(&path);
+    // An augmented run's second attachment must survive the copy.
+    w.attach_json("augment.json", b"{\"hue_sigma\":0.0}")
+        .unwrap();
     for epoch in 1..=3 {
         log_epoch(&mut w, epoch, 0.0);
     }
@@ -52,7 +55,8 @@ fn resume_drops_later_epochs_and_continues_the_log() {
     assert_eq!(resume["keep_through_epoch"], "2");
     assert_eq!(resume["dropped_messages"], epoch3.to_string());
     assert_eq!(resume["threads"], "4");
-    assert_eq!(after.attachments.len(), 1);
+    assert_eq!(after.attachments.len(), 2);
+    assert_eq!(after.augment_json(), Some("{\"hue_sigma\":0.0}"));
 
     // Epochs 1-2 from the old log, epoch 3 only from the resumed process (salt 100).
     let epochs: Vec<u32> = after.val_metrics.iter().map(|m| m.epoch).collect();

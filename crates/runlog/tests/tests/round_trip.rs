@@ -7,6 +7,8 @@ use garm_runlog::{
     RunLogError, TOPICS, Time,
 };
 
+use garm_runlog::schema::ATTACHMENT_AUGMENT;
+
 use crate::common::*;
 
 #[test]
@@ -24,6 +26,8 @@ fn every_topic_metadata_and_attachment_read_back() {
     };
     w.log_class_counts(&before).unwrap();
     w.log_class_counts(&after).unwrap();
+    let augment = br#"{"noise_sigma":10.0,"hue_mode":"hsv","hue_sigma":0.0}"#;
+    w.attach_json(ATTACHMENT_AUGMENT, augment).unwrap();
     log_epoch(&mut w, 1, 0.0);
     log_epoch(&mut w, 2, 0.0);
     w.finish().unwrap();
@@ -37,6 +41,11 @@ fn every_topic_metadata_and_attachment_read_back() {
     let attachment = log.attachment("config.json").unwrap();
     assert_eq!(attachment.media_type, "application/json");
     assert_eq!(log.config_json(), Some(CONFIG_JSON));
+    assert_eq!(log.augment_json().map(str::as_bytes), Some(&augment[..]));
+    assert_eq!(
+        log.attachment(ATTACHMENT_AUGMENT).unwrap().media_type,
+        "application/json"
+    );
 
     assert_eq!(log.class_counts, [before, after]);
     let expected_losses: Vec<_> = (1..=2)
