@@ -355,6 +355,9 @@ fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
 fn im2col_rows(s: &ConvShape, phases: &[f32], pw: usize, col: &mut [f32]) {
     let (oh, ow) = (s.oh(), s.ow());
     let [sh, sw] = s.stride;
+    if sh == 1 && sw == 1 && ow == s.w {
+        return im2col_rows_same_width(s, phases, col);
+    }
     let [pt, _, pl, _] = s.pad;
     for ky in 0..s.kh {
         for kx in 0..s.kw {
@@ -376,6 +379,50 @@ fn im2col_rows(s: &ConvShape, phases: &[f32], pw: usize, col: &mut [f32]) {
                 out_row[hi..].fill(0.0);
                 let src = &phases[(r * s.h + iy as usize) * pw..];
                 out_row[lo..hi].copy_from_slice(&src[j0..j0 + (hi - lo)]);
+            }
+        }
+    }
+}
+
+/// [`im2col_rows`] for stride 1 when the output rows are as wide as the input's (`ow = w`,
+/// e.g. 3x3 with pad 1, most of a ResNet): consecutive output rows then read consecutive
+/// input rows at one fixed offset `(ky - pt)·w + kx - pl`, so all in-bounds rows of a kernel
+/// tap are one copy, after which the `|kx - pl|` columns of each row that the copy took from
+/// the neighbouring input row are zeroed. The copy of rows of 8-32 floats one by one spent
+/// more in the calls than in the copying. The values are [`im2col_rows`]'s, bit for bit.
+fn im2col_rows_same_width(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
+    let (oh, w) = (s.oh(), s.w);
+    let [pt, _, pl, _] = s.pad;
+    for ky in 0..s.kh {
+        // Output rows whose input row `oy + ky - pt` lies in `[0, h)`.
+        let oy_lo = pt.saturating_sub(ky).min(oh);
+        let oy_hi = (s.h + pt).saturating_sub(ky).clamp(oy_lo, oh);
+        for kx in 0..s.kw {
+            let row = ky * s.kw + kx;
+            let dst = &mut col[row * oh * w..(row + 1) * oh * w];
+            let (lo, hi) = valid_range(w, 1, kx, pl, w);
+            if lo >= hi || oy_lo == oy_hi {
+                dst.fill(0.0);
+                continue;
+            }
+            dst[..oy_lo * w].fill(0.0);
+            dst[oy_hi * w..].fill(0.0);
+            let block = &mut dst[oy_lo * w..oy_hi * w];
+            // Source of block[0]; the first (last) block element may fall one `lo` (`w -
+            // hi`) before (after) the plane: those are edge columns, zeroed below.
+            let start = ((oy_lo + ky) * w + kx) as isize - (pt * w + pl) as isize;
+            let end = start + block.len() as isize;
+            let lead = (-start).max(0) as usize;
+            let tail = (end - plane.len() as isize).max(0) as usize;
+            let n = block.len();
+            block[lead..n - tail]
+                .copy_from_slice(&plane[(start + lead as isize) as usize..end as usize - tail]);
+            // Column by column down the rows: a per-row `fill` of one or two floats became a
+            // `memset` call per row.
+            for c in (0..lo).chain(hi..w) {
+                for v in block[c..].iter_mut().step_by(w) {
+                    *v = 0.0;
+                }
             }
         }
     }
@@ -1000,6 +1047,19 @@ mod tests {
         all.push(strided(10, 9, 3, 3, [1; 4]));
         all.push(strided(11, 13, 5, 3, [2, 0, 4, 1]));
         all.push(strided(16, 16, 7, 2, [3; 4]));
+        // Stride 1 with `ow = w` (the one-copy path): a 1x1 image under a 3x3 kernel, taps
+        // two columns off the row, a 2-wide kernel padded on one side, and pads that shift
+        // the rows (whole rows of zeros above or below).
+        all.push(strided(1, 1, 3, 1, [1; 4]));
+        all.push(strided(6, 5, 5, 1, [2; 4]));
+        all.push(strided(4, 3, 5, 1, [2; 4]));
+        all.push(strided(5, 4, 3, 1, [2, 0, 1, 1]));
+        all.push(strided(5, 4, 3, 1, [0, 2, 1, 1]));
+        all.push(ConvShape {
+            kw: 2,
+            ..strided(3, 6, 3, 1, [1, 1, 1, 0])
+        });
+        all.push(strided(2, 3, 5, 1, [4, 0, 2, 2]));
         for s in all {
             let x: Vec<f32> = (0..s.n * s.x_len()).map(|i| i as f32 + 0.5).collect();
             let (oh, ow, kk) = (s.oh(), s.ow(), s.kh * s.kw);
