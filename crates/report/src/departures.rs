@@ -22,7 +22,7 @@ pub fn departure_groups<'a>(
     groups
 }
 
-/// `runs` as the report names them: `` `a`, `b` ``, after "run" or "runs".
+/// Run names as the report lists them: "run `a`" or "runs `a`, `b`".
 fn run_names(names: &[&str]) -> String {
     let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
     format!(
@@ -58,10 +58,14 @@ pub fn departure_blocks(runs: &[RunSummary]) -> Vec<Block> {
     }
     for (list, names) in departure_groups(runs, |r| &r.augment_departures) {
         blocks.push(Block::Para(format!(
-            "The augmented training data of {} (from the `augment.json` in {} log) departs \
-             from the paper's A.D. data:",
+            "The augmented training data of {} (from the `augment.json` in {}) departs from \
+             the paper's A.D. data:",
             run_names(&names),
-            if names.len() == 1 { "its" } else { "their" }
+            if names.len() == 1 {
+                "its log"
+            } else {
+                "their logs"
+            }
         )));
         blocks.push(Block::List(list.to_vec()));
     }
@@ -111,7 +115,7 @@ mod tests {
             blocks[2],
             Block::Para(
                 "The augmented training data of runs `ad-s0`, `ad-s1` (from the `augment.json` \
-                 in their log) departs from the paper's A.D. data:"
+                 in their logs) departs from the paper's A.D. data:"
                     .into()
             )
         );
