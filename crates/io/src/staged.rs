@@ -109,6 +109,9 @@ pub struct Staged {
     temp: PathBuf,
     kind: Kind,
     committed: bool,
+    /// The parent folders this output created, deepest first: removed again, if still
+    /// empty, when it is dropped uncommitted (a failed command leaves no empty folders).
+    created_parents: Vec<PathBuf>,
 }
 
 impl Staged {
@@ -140,18 +143,27 @@ impl Staged {
             }
         }
         let temp = temp_sibling(target, kind)?;
+        let mut created_parents = Vec::new();
         if let Some(parent) = temp.parent().filter(|p| !p.as_os_str().is_empty()) {
+            let mut missing = Some(parent);
+            while let Some(dir) = missing.filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
+                created_parents.push(dir.to_path_buf());
+                missing = dir.parent();
+            }
             std::fs::create_dir_all(parent)
                 .map_err(|e| IoError::io("create directory", parent, e))?;
         }
-        remove_path(&temp).map_err(|e| IoError::io("remove stale", &temp, e))?;
-        interrupt::register(&temp);
-        Ok(Staged {
+        let staged = Staged {
             target: target.to_path_buf(),
             temp,
             kind,
             committed: false,
-        })
+            created_parents,
+        };
+        // From here on, an error drops `staged`, which removes the folders it created.
+        remove_path(&staged.temp).map_err(|e| IoError::io("remove stale", &staged.temp, e))?;
+        interrupt::register(&staged.temp);
+        Ok(staged)
     }
 
     /// Where to write: the temporary path.
@@ -198,6 +210,12 @@ impl Drop for Staged {
         if !self.committed {
             let _ = remove_path(&self.temp);
             interrupt::unregister(&self.temp);
+            // Deepest first; `remove_dir` refuses a folder that something else wrote into.
+            for dir in &self.created_parents {
+                if std::fs::remove_dir(dir).is_err() {
+                    break;
+                }
+            }
         }
     }
 }
@@ -298,6 +316,33 @@ mod tests {
         }
         assert!(!target.exists());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn a_dropped_output_removes_the_parents_it_created_and_only_those() {
+        let dir = tempfile::tempdir().unwrap();
+        // Two missing levels: both go again with the uncommitted output.
+        drop(Staged::dir(&dir.path().join("a/b/out"), false, &[]).unwrap());
+        assert!(
+            !dir.path().join("a").exists(),
+            "created parents left behind"
+        );
+        // A parent that existed before stays, even empty; one that another output wrote
+        // into stays too.
+        std::fs::create_dir(dir.path().join("kept")).unwrap();
+        drop(Staged::file(&dir.path().join("kept/new/x.json"), false, &[]).unwrap());
+        assert!(dir.path().join("kept").is_dir());
+        assert!(!dir.path().join("kept/new").exists());
+        let first = Staged::file(&dir.path().join("c/d/x.json"), false, &[]).unwrap();
+        std::fs::write(dir.path().join("c/other.txt"), b"x").unwrap();
+        drop(first);
+        assert!(!dir.path().join("c/d").exists());
+        assert!(dir.path().join("c/other.txt").is_file());
+        // Committed: the parents are the output's and stay.
+        let staged = Staged::file(&dir.path().join("e/f/x.json"), false, &[]).unwrap();
+        std::fs::write(staged.path(), "{}").unwrap();
+        staged.commit().unwrap();
+        assert!(dir.path().join("e/f/x.json").is_file());
     }
 
     #[test]
