@@ -143,24 +143,26 @@ impl Staged {
             }
         }
         let temp = temp_sibling(target, kind)?;
+        let parent = temp.parent().filter(|p| !p.as_os_str().is_empty());
         let mut created_parents = Vec::new();
-        if let Some(parent) = temp.parent().filter(|p| !p.as_os_str().is_empty()) {
-            let mut missing = Some(parent);
-            while let Some(dir) = missing.filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
-                created_parents.push(dir.to_path_buf());
-                missing = dir.parent();
-            }
-            std::fs::create_dir_all(parent)
-                .map_err(|e| IoError::io("create directory", parent, e))?;
+        let mut missing = parent;
+        while let Some(dir) = missing.filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
+            created_parents.push(dir.to_path_buf());
+            missing = dir.parent();
         }
         let staged = Staged {
             target: target.to_path_buf(),
-            temp,
+            temp: temp.clone(),
             kind,
             committed: false,
             created_parents,
         };
-        // From here on, an error drops `staged`, which removes the folders it created.
+        // From here on, an error drops `staged`, which removes the folders it created (also
+        // those a failing `create_dir_all` made before it failed).
+        if let Some(parent) = parent {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| IoError::io("create directory", parent, e))?;
+        }
         remove_path(&staged.temp).map_err(|e| IoError::io("remove stale", &staged.temp, e))?;
         interrupt::register(&staged.temp);
         Ok(staged)

@@ -198,16 +198,20 @@ impl RunLog {
         self.attachments.iter().find(|a| a.name == name)
     }
 
+    /// The first attachment called `name` as text, if present and UTF-8.
+    pub fn attachment_text(&self, name: &str) -> Option<&str> {
+        self.attachment(name)
+            .and_then(|a| std::str::from_utf8(&a.data).ok())
+    }
+
     /// The config file (`config.json` attachment), if present and UTF-8.
     pub fn config_json(&self) -> Option<&str> {
-        self.attachment(ATTACHMENT_CONFIG)
-            .and_then(|a| std::str::from_utf8(&a.data).ok())
+        self.attachment_text(ATTACHMENT_CONFIG)
     }
 
     /// The `augment.json` of the augmented bundle the run trained on, if attached and UTF-8.
     pub fn augment_json(&self) -> Option<&str> {
-        self.attachment(ATTACHMENT_AUGMENT)
-            .and_then(|a| std::str::from_utf8(&a.data).ok())
+        self.attachment_text(ATTACHMENT_AUGMENT)
     }
 
     /// The last finished epoch: the highest epoch with a `/val/metrics` message.
