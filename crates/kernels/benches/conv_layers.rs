@@ -7,14 +7,25 @@
 //! 128 px, `conv3_x` detector, batch 16). Each figure is the fastest of three passes.
 //! The data are fresh buffers of normal numbers, so this is the kernels' best case: a
 //! training step reuses memory (see `conv/flush.rs` for what that costs without FTZ).
+//! Like the `garm` binary, the bench allocates through [`BlockCache`], so a pass that
+//! allocates a large buffer reuses the previous pass's block instead of paying its page
+//! faults again.
 //!
 //! The weight gradient is also timed in the operand order the kernel did not choose
 //! (`dw other`), alternating with the chosen one, and the line ends with their ratio:
-//! the measurement behind `WeightGradLayout::for_shape`.
+//! the measurement behind `WeightGradLayout::for_shape`. A layer that builds an im2col
+//! matrix gets a second line: training's forward and weight gradient keeping the matrices
+//! (`conv/keep.rs`) and building them again. A layer whose forward pass is cut into row
+//! blocks (`kernels::forward_block_rows`) gets a third: that forward against the matrix
+//! whole. Each line ends with the ratio.
 
 use std::time::Instant;
 
+use garm_kernels::alloc::{BlockCache, DEFAULT_BUDGET};
 use garm_kernels::conv::kernels::{self, ConvShape, WeightGradLayout};
+
+#[global_allocator]
+static ALLOC: BlockCache = BlockCache::new(DEFAULT_BUDGET);
 
 /// The convolutions of torchvision's ResNet-50 (stride on the 3x3, "v1.5"), as
 /// (name, shape, how many times it occurs).
@@ -117,6 +128,11 @@ fn main() {
     };
     println!("threads={}", rayon::current_num_threads());
     let mut total_ms = [0f64; 4];
+    // Training's forward + weight gradient of the layers that build an im2col matrix:
+    // keeping it, building it again.
+    let mut pair_ms = [0f64; 2];
+    // Forward of the layers cut into row blocks: blocked, whole.
+    let mut blocked_ms = [0f64; 2];
     for (name, s, count) in layers {
         let x = values(s.n * s.ci * s.h * s.w);
         let w = values(s.co * s.ci * s.kh * s.kw);
@@ -126,19 +142,38 @@ fn main() {
             WeightGradLayout::CoByK => WeightGradLayout::KByCo,
             WeightGradLayout::KByCo => WeightGradLayout::CoByK,
         };
-        // Forward, input gradient, weight gradient, weight gradient in the other order;
-        // rounds alternate between the passes so that the last two see the same machine.
-        let mut ms = [f64::INFINITY; 4];
+        let rows = kernels::forward_block_rows(&s);
+        // Passes: forward, input gradient, weight gradient, weight gradient in the other
+        // order; for a layer that builds an im2col matrix, training's forward + weight
+        // gradient keeping the matrix and building it again; for a layer cut into row
+        // blocks, the forward with the matrix whole. Rounds alternate between the passes
+        // so that the pairs compared see the same machine.
+        let passes: &[usize] = match (s.is_pointwise(), rows.is_some()) {
+            (true, _) => &[0, 1, 2, 3],
+            (false, false) => &[0, 1, 2, 3, 4, 5],
+            (false, true) => &[0, 1, 2, 3, 4, 5, 6],
+        };
+        let mut ms = [f64::INFINITY; 7];
         for _ in 0..3 {
-            for (pass, ms) in ms.iter_mut().enumerate() {
+            for &pass in passes {
                 let t = Instant::now();
                 let out = match pass {
                     0 => kernels::forward(&s, &x, &w),
                     1 => kernels::backward_input(&s, &w, &dy),
                     2 => kernels::backward_weight_in(&s, &x, &dy, chosen),
-                    _ => kernels::backward_weight_in(&s, &x, &dy, other),
+                    3 => kernels::backward_weight_in(&s, &x, &dy, other),
+                    4 => {
+                        let (y, cols) = kernels::forward_keeping_cols(&s, &x, &w);
+                        std::hint::black_box(y);
+                        kernels::backward_weight_from_cols(&s, &cols, &dy)
+                    }
+                    5 => {
+                        std::hint::black_box(kernels::forward(&s, &x, &w));
+                        kernels::backward_weight(&s, &x, &dy)
+                    }
+                    _ => kernels::forward_in(&s, &x, &w, None),
                 };
-                *ms = ms.min(t.elapsed().as_secs_f64() * 1000.0);
+                ms[pass] = ms[pass].min(t.elapsed().as_secs_f64() * 1000.0);
                 std::hint::black_box(out);
             }
         }
@@ -162,6 +197,28 @@ fn main() {
             ms[3],
             ms[3] / ms[2]
         );
+        if !s.is_pointwise() {
+            pair_ms[0] += ms[4] * count as f64;
+            pair_ms[1] += ms[5] * count as f64;
+            println!(
+                "{:14} fwd + dw keeping the im2col matrices {:6.1} ms, building them again {:6.1} ms ({:.2}x)",
+                "",
+                ms[4],
+                ms[5],
+                ms[5] / ms[4]
+            );
+        }
+        if let Some(rows) = rows {
+            blocked_ms[0] += ms[0] * count as f64;
+            blocked_ms[1] += ms[6] * count as f64;
+            println!(
+                "{:14} fwd in blocks of {rows} output rows {:6.1} ms, the matrix whole {:6.1} ms ({:.2}x)",
+                "",
+                ms[0],
+                ms[6],
+                ms[6] / ms[0]
+            );
+        }
     }
     println!(
         "{model}_conv_fwd_ms={:.1} {model}_conv_dx_ms={:.1} {model}_conv_dw_ms={:.1} \
@@ -171,5 +228,17 @@ fn main() {
         total_ms[2],
         total_ms[3],
         total_ms[3] / total_ms[2]
+    );
+    println!(
+        "{model}_fwd_dw_keeping_ms={:.1} {model}_fwd_dw_rebuilding_ms={:.1} keeping_speedup={:.2}",
+        pair_ms[0],
+        pair_ms[1],
+        pair_ms[1] / pair_ms[0]
+    );
+    println!(
+        "{model}_row_blocked_fwd_ms={:.1} {model}_whole_fwd_ms={:.1} row_block_speedup={:.2}",
+        blocked_ms[0],
+        blocked_ms[1],
+        blocked_ms[1] / blocked_ms[0].max(f64::MIN_POSITIVE)
     );
 }

@@ -1,20 +1,31 @@
 //! Which training convolutions keep their im2col matrices from the forward pass for the
-//! weight gradient, instead of building them a second time: the memory limit.
+//! weight gradient, instead of building them a second time: those whose matrix is small
+//! against their input, under a memory limit.
 //!
 //! A kept matrix, `[n, K, P]` floats, lives from the forward pass until the layer's
-//! backward step. For the thin, wide early layers of a small model it is a few megabytes
-//! per image, and building it is a real share of the step (the quick model's 7x7 stem
-//! spends about as long in im2col as in its product); for ResNet-50's first stages at
-//! batch 30 it is hundreds of megabytes per layer, so those build it again instead. The
-//! results are the same bits either way: the product reads the same matrix.
+//! backward step: it is written out of the cache once and read back once. Building it
+//! again reads the input instead, in cache-sized pieces. Which costs less depends on how
+//! much larger than its input the matrix is, about `kh·kw / (sh·sw)`:
+//! - a strided 1x1 (a downsample, `1/4`) or 3x3 (`9/4`) convolution gathers a matrix no
+//!   larger than a few inputs, and the gather costs more than the copy: keeping pays
+//!   (`cargo bench --workspace --bench conv_layers -- quick`, forward + weight gradient:
+//!   1.12-1.50x on the quick model's; 0.99-1.26x on ResNet-50's);
+//! - a stride-1 3x3 convolution's matrix is 9 inputs and the stem's (7x7, stride 2) 12:
+//!   building them again is cheaper (0.72-0.74x for the quick model's when kept, 0.66x for
+//!   its stem; 0.75-0.98x on ResNet-50's), and keeping them filled 76 of the quick
+//!   model's 100 MB of kept matrices per step.
+//!
+//! So a convolution keeps its matrices when they are at most [`MAX_EXPANSION`] times its
+//! input and the batch's fit the limit. The results are the same bits either way: the
+//! product reads the same matrix.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 use super::kernels::ConvShape;
 
-/// The default limit per convolution call: 64 MiB (the quick model's stem at batch 16
-/// needs 37 MiB; ResNet-18's and ResNet-50's first stages at 224 px and batch 30 need
-/// more than 200 MiB and build theirs again).
+/// The default limit per convolution call: 64 MiB (the quick model's strided 3x3 at batch
+/// 16 needs 2.25 MiB; ResNet-50's stage-2 one at 224 px and batch 30 needs 103 MiB and
+/// builds its matrices again).
 pub const DEFAULT_LIMIT_BYTES: usize = 64 << 20;
 
 static LIMIT_BYTES: AtomicUsize = AtomicUsize::new(DEFAULT_LIMIT_BYTES);
@@ -49,8 +60,12 @@ pub fn cols_bytes(s: &ConvShape) -> usize {
         .saturating_mul(std::mem::size_of::<f32>())
 }
 
+/// The largest ratio of an image's im2col matrix to its input that is kept: 3 (a strided
+/// 3x3 convolution's is `9/4`, a stride-1 3x3's 9).
+pub const MAX_EXPANSION: usize = 3;
+
 /// Whether a training convolution of shape `s` keeps its im2col matrices: it builds
-/// some, and they fit the limit.
+/// some, at most [`MAX_EXPANSION`] times its input, and they fit the limit.
 pub fn keeps(s: &ConvShape) -> bool {
     keeps_under(s, limit_bytes())
 }
@@ -58,31 +73,47 @@ pub fn keeps(s: &ConvShape) -> bool {
 /// [`keeps`] under the limit `limit_bytes`.
 pub fn keeps_under(s: &ConvShape, limit_bytes: usize) -> bool {
     let bytes = cols_bytes(s);
-    bytes > 0 && bytes <= limit_bytes
+    let input = s.ci * s.h * s.w;
+    bytes > 0 && bytes <= limit_bytes && s.col_len() <= MAX_EXPANSION.saturating_mul(input)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The quick model's stem: 7x7 stride 2 on 3 channels at 128 px gives a 64x64 output,
-    /// so K = 3·49 = 147 and P = 4096; at batch 16 that is 16·147·4096·4 B = 38,535,168 B
-    /// (36.75 MiB), under the 64 MiB default. ResNet-18's at 224 px and batch 30: P =
-    /// 112² = 12,544, 30·147·12,544·4 B = 221,276,160 B, over it.
+    /// The quick model's convolutions at batch 16 (ResNet-18 shape, width 16, 128 px):
+    /// - the stem, 7x7 stride 2 on 3 channels: K = 3·49 = 147, P = 64² = 4096, so its
+    ///   matrix is 147·4096 = 602,112 floats against an input of 3·128² = 49,152, 12.25
+    ///   times: built again (its 38,535,168 B at batch 16 would fit the limit);
+    /// - layer1's 3x3 stride 1 at 32 px: K·P = 144·1024 = 147,456 against 16·1024, 9
+    ///   times: built again;
+    /// - layer2's 3x3 stride 2 from 32 px: K·P = 144·256 = 36,864 against 16,384, 2.25
+    ///   times, 16·36,864·4 B = 2,359,296 B: kept, while that fits the limit;
+    /// - the downsample 1x1 stride 2: K·P = 16·256 = 4096 against 16,384: kept.
+    ///
+    /// ResNet-50's stage-2 first 3x3 stride 2 at 224 px and batch 30 (128 channels at 56
+    /// px): K·P = 1152·784 per image, 30·1152·784·4 B = 108,380,160 B, over the limit.
     #[test]
-    fn the_default_keeps_the_quick_stem_and_not_resnet_stems_at_224() {
-        let quick = ConvShape::square(16, 3, 128, 16, 7, 2);
-        assert_eq!(cols_bytes(&quick), 38_535_168);
-        let r18 = ConvShape::square(30, 3, 224, 64, 7, 2);
-        assert_eq!(cols_bytes(&r18), 221_276_160);
-        assert!(keeps_under(&quick, DEFAULT_LIMIT_BYTES));
-        assert!(!keeps_under(&r18, DEFAULT_LIMIT_BYTES));
+    fn strided_gathers_are_kept_and_expanding_copies_built_again() {
+        let quick = |ci, side, co, k, stride| ConvShape::square(16, ci, side, co, k, stride);
+        let stem = quick(3, 128, 16, 7, 2);
+        assert_eq!(cols_bytes(&stem), 38_535_168);
+        assert!(!keeps_under(&stem, DEFAULT_LIMIT_BYTES));
+        assert!(!keeps_under(&quick(16, 32, 16, 3, 1), usize::MAX));
+        let layer2 = quick(16, 32, 32, 3, 2);
+        assert_eq!(cols_bytes(&layer2), 2_359_296);
+        assert!(keeps_under(&layer2, DEFAULT_LIMIT_BYTES));
         assert!(
-            keeps_under(&quick, 38_535_168),
+            keeps_under(&layer2, 2_359_296),
             "a matrix of exactly the limit is kept"
         );
-        assert!(!keeps_under(&quick, 38_535_167));
-        assert!(!keeps_under(&quick, 0));
+        assert!(!keeps_under(&layer2, 2_359_295));
+        assert!(!keeps_under(&layer2, 0));
+        assert!(keeps_under(&quick(16, 32, 32, 1, 2), DEFAULT_LIMIT_BYTES));
+        let r50 = ConvShape::square(30, 128, 56, 128, 3, 2);
+        assert_eq!(cols_bytes(&r50), 108_380_160);
+        assert!(!keeps_under(&r50, DEFAULT_LIMIT_BYTES));
+        assert!(keeps_under(&r50, usize::MAX));
     }
 
     /// A 1x1 stride-1 convolution reads its input as the matrix, so it has nothing to keep

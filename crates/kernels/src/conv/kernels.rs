@@ -31,6 +31,7 @@
 
 use std::cell::RefCell;
 use std::mem::MaybeUninit;
+use std::ops::Range;
 
 use rayon::prelude::*;
 
@@ -302,38 +303,42 @@ fn valid_range(out: usize, s: usize, k_off: usize, pad: usize, w: usize) -> (usi
 /// `parallel` spreads the channels over the thread pool (for a single image).
 fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32], parallel: bool) {
     let (plane, rows) = (s.h * s.w, s.kh * s.kw * s.p());
+    let one = |(plane, rows): (&[f32], &mut [f32])| im2col_channel(s, plane, rows);
     if parallel {
         x.par_chunks(plane)
             .zip(col.par_chunks_mut(rows))
-            .for_each(|(plane, rows)| im2col_channel(s, plane, rows));
+            .for_each(one);
     } else {
-        x.chunks(plane)
-            .zip(col.chunks_mut(rows))
-            .for_each(|(plane, rows)| im2col_channel(s, plane, rows));
+        x.chunks(plane).zip(col.chunks_mut(rows)).for_each(one);
     }
 }
 
 thread_local! {
-    /// Each thread's buffer for the column phases of one input plane (strided im2col).
+    /// Each thread's buffer for the column phases of input planes (strided im2col).
     static PHASES: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
-/// The `kh·kw` rows of `col` that one input channel `plane [h, w]` fills.
-///
-/// With a horizontal stride `sw > 1` the plane's columns are first split into their `sw`
-/// phases (phase `r` holds columns `r, r + sw, r + 2·sw, ...` of every row), so that each
-/// output row is one contiguous copy instead of a strided gather (the 7x7 stride-2 stem
-/// spent most of its im2col time in that gather). With `sw = 1` the plane is its own
-/// single phase. The values written are the gather's, bit for bit.
-fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
-    let sw = s.stride[1];
-    if sw == 1 {
-        return im2col_rows(s, plane, s.w, col);
-    }
-    // Phase r has ceil((w - r) / sw) columns; every phase is stored `pw` wide.
-    let pw = s.w.div_ceil(sw);
-    let mut split = |phases: &mut Vec<f32>| {
-        phases.resize(sw * s.h * pw, 0.0);
+/// Runs `f` on this thread's phase buffer (a fresh one if it is already borrowed).
+fn with_phases<T>(f: impl FnOnce(&mut Vec<f32>) -> T) -> T {
+    PHASES.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => f(&mut buf),
+        Err(_) => f(&mut Vec::new()),
+    })
+}
+
+/// Width of each column phase of an input row under horizontal stride `sw`.
+fn phase_width(s: &ConvShape) -> usize {
+    s.w.div_ceil(s.stride[1])
+}
+
+/// Splits the planes `x [c, h, w]` into their `sw` column phases, `phases [c, sw, h, pw]`:
+/// phase `r` of a row holds its columns `r, r + sw, r + 2·sw, ...`.
+fn split_phases(s: &ConvShape, x: &[f32], phases: &mut Vec<f32>) {
+    let (sw, pw) = (s.stride[1], phase_width(s));
+    let planes = x.len() / (s.h * s.w);
+    phases.resize(planes * sw * s.h * pw, 0.0);
+    for (c, plane) in x.chunks_exact(s.h * s.w).enumerate() {
+        let phases = &mut phases[c * sw * s.h * pw..(c + 1) * sw * s.h * pw];
         for (y, row) in plane.chunks_exact(s.w).enumerate() {
             for r in 0..sw.min(s.w) {
                 let dst = &mut phases[(r * s.h + y) * pw..(r * s.h + y + 1) * pw];
@@ -342,34 +347,56 @@ fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
                 }
             }
         }
-        im2col_rows(s, phases, pw, col);
-    };
-    PHASES.with(|cell| match cell.try_borrow_mut() {
-        Ok(mut buf) => split(&mut buf),
-        Err(_) => split(&mut Vec::new()),
+    }
+}
+
+/// The `kh·kw` rows of `col` that one input channel `plane [h, w]` fills.
+///
+/// With a horizontal stride `sw > 1` the plane's columns are first split into their `sw`
+/// phases ([`split_phases`]), so that each output row is one contiguous copy instead of a
+/// strided gather (the 7x7 stride-2 stem spent most of its im2col time in that gather).
+/// With `sw = 1` the plane is its own single phase. The values written are the gather's,
+/// bit for bit.
+fn im2col_channel(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
+    let rows = 0..s.oh();
+    if s.stride[1] == 1 {
+        return im2col_rows(s, plane, s.w, col, s.p(), rows);
+    }
+    with_phases(|phases| {
+        split_phases(s, plane, phases);
+        im2col_rows(s, phases, phase_width(s), col, s.p(), rows);
     });
 }
 
-/// Fills the `kh·kw` rows of `col` from one plane stored as `sw` column phases of width
-/// `pw` (`phases[(r·h + y)·pw + j]` = input `(y, j·sw + r)`; for `sw = 1` the plane).
-fn im2col_rows(s: &ConvShape, phases: &[f32], pw: usize, col: &mut [f32]) {
-    let (oh, ow) = (s.oh(), s.ow());
+/// Fills output rows `oys` of the `kh·kw` rows of `col` from one plane stored as `sw`
+/// column phases of width `pw` (`phases[(r·h + y)·pw + j]` = input `(y, j·sw + r)`; for
+/// `sw = 1` the plane). Row `t` of `col` starts at `t·col_rs`, and output row `oy` of the
+/// range at column `(oy - oys.start)·ow` of it.
+fn im2col_rows(
+    s: &ConvShape,
+    phases: &[f32],
+    pw: usize,
+    col: &mut [f32],
+    col_rs: usize,
+    oys: Range<usize>,
+) {
+    let ow = s.ow();
     let [sh, sw] = s.stride;
     if sh == 1 && sw == 1 && ow == s.w {
-        return im2col_rows_same_width(s, phases, col);
+        return im2col_rows_same_width(s, phases, col, col_rs, oys);
     }
     let [pt, _, pl, _] = s.pad;
+    let width = oys.len() * ow;
     for ky in 0..s.kh {
         for kx in 0..s.kw {
             let row = ky * s.kw + kx;
-            let dst = &mut col[row * oh * ow..(row + 1) * oh * ow];
+            let dst = &mut col[row * col_rs..row * col_rs + width];
             let (lo, hi) = valid_range(ow, sw, kx, pl, s.w);
             // Columns ox in [lo, hi) read input columns ix0 + (ox - lo)·sw: phase
             // ix0 % sw, from its column ix0 / sw on.
             let ix0 = (lo * sw + kx).saturating_sub(pl);
             let (r, j0) = (ix0 % sw, ix0 / sw);
-            for oy in 0..oh {
-                let out_row = &mut dst[oy * ow..(oy + 1) * ow];
+            for (out_row, oy) in dst.chunks_exact_mut(ow).zip(oys.clone()) {
                 let iy = (oy * sh + ky) as isize - pt as isize;
                 if iy < 0 || iy >= s.h as isize || lo >= hi {
                     out_row.fill(0.0);
@@ -390,24 +417,31 @@ fn im2col_rows(s: &ConvShape, phases: &[f32], pw: usize, col: &mut [f32]) {
 /// tap are one copy, after which the `|kx - pl|` columns of each row that the copy took from
 /// the neighbouring input row are zeroed. The copy of rows of 8-32 floats one by one spent
 /// more in the calls than in the copying. The values are [`im2col_rows`]'s, bit for bit.
-fn im2col_rows_same_width(s: &ConvShape, plane: &[f32], col: &mut [f32]) {
+fn im2col_rows_same_width(
+    s: &ConvShape,
+    plane: &[f32],
+    col: &mut [f32],
+    col_rs: usize,
+    oys: Range<usize>,
+) {
     let (oh, w) = (s.oh(), s.w);
     let [pt, _, pl, _] = s.pad;
+    let first = oys.start;
     for ky in 0..s.kh {
-        // Output rows whose input row `oy + ky - pt` lies in `[0, h)`.
-        let oy_lo = pt.saturating_sub(ky).min(oh);
-        let oy_hi = (s.h + pt).saturating_sub(ky).clamp(oy_lo, oh);
+        // Output rows of the range whose input row `oy + ky - pt` lies in `[0, h)`.
+        let oy_lo = pt.saturating_sub(ky).min(oh).clamp(oys.start, oys.end);
+        let oy_hi = (s.h + pt).saturating_sub(ky).min(oh).clamp(oy_lo, oys.end);
         for kx in 0..s.kw {
             let row = ky * s.kw + kx;
-            let dst = &mut col[row * oh * w..(row + 1) * oh * w];
+            let dst = &mut col[row * col_rs..row * col_rs + oys.len() * w];
             let (lo, hi) = valid_range(w, 1, kx, pl, w);
             if lo >= hi || oy_lo == oy_hi {
                 dst.fill(0.0);
                 continue;
             }
-            dst[..oy_lo * w].fill(0.0);
-            dst[oy_hi * w..].fill(0.0);
-            let block = &mut dst[oy_lo * w..oy_hi * w];
+            dst[..(oy_lo - first) * w].fill(0.0);
+            dst[(oy_hi - first) * w..].fill(0.0);
+            let block = &mut dst[(oy_lo - first) * w..(oy_hi - first) * w];
             // Source of block[0]; the first (last) block element may fall one `lo` (`w -
             // hi`) before (after) the plane: those are edge columns, zeroed below.
             let start = ((oy_lo + ky) * w + kx) as isize - (pt * w + pl) as isize;
@@ -631,8 +665,14 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
 
 /// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    forward_in(s, x, weight, forward_block_rows(s))
+}
+
+/// [`forward`] in blocks of `block_rows` output rows, or each image's matrix whole for
+/// `None` (for the benchmarks and tests; the same bits either way).
+pub fn forward_in(s: &ConvShape, x: &[f32], weight: &[f32], block_rows: Option<usize>) -> Vec<f32> {
     timing::timed(Pass::Forward, s.flops(), || {
-        forward_untimed(s, x, weight, None)
+        forward_into(s, x, weight, None, None, block_rows)
     })
 }
 
@@ -643,7 +683,7 @@ pub fn forward_with(s: &ConvShape, x: &[f32], weight: &[f32], epilogue: &Epilogu
         assert_eq!(r.len(), s.n * s.y_len(), "conv epilogue: residual length");
     }
     timing::timed(Pass::Forward, s.flops(), || {
-        forward_untimed(s, x, weight, Some(epilogue))
+        forward_into(s, x, weight, Some(epilogue), None, forward_block_rows(s))
     })
 }
 
@@ -657,53 +697,70 @@ pub fn forward_with(s: &ConvShape, x: &[f32], weight: &[f32], epilogue: &Epilogu
 /// On a 1x1 stride-1 convolution, which builds no im2col matrix (see
 /// [`ConvShape::col_len`]).
 pub fn forward_keeping_cols(s: &ConvShape, x: &[f32], weight: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    forward_keeping_cols_in(s, x, weight, forward_block_rows(s))
+}
+
+/// [`forward_keeping_cols`] with the row blocks given, as [`forward_in`].
+pub fn forward_keeping_cols_in(
+    s: &ConvShape,
+    x: &[f32],
+    weight: &[f32],
+    block_rows: Option<usize>,
+) -> (Vec<f32>, Vec<f32>) {
     assert!(
         !s.is_pointwise(),
         "conv forward: a 1x1 convolution has no im2col to keep"
     );
     timing::timed(Pass::Forward, s.flops(), || {
         let mut cols = Uninit::new(s.n * s.col_len());
-        let y = forward_into(s, x, weight, None, Some(cols.as_mut_slice()));
+        let y = forward_into(s, x, weight, None, Some(cols.as_mut_slice()), block_rows);
         // SAFETY: im2col wrote every element of each image's matrix.
         (y, unsafe { cols.assume_init() })
     })
 }
 
-fn forward_untimed(
-    s: &ConvShape,
-    x: &[f32],
-    weight: &[f32],
-    epilogue: Option<&Epilogue<'_>>,
-) -> Vec<f32> {
-    forward_into(s, x, weight, epilogue, None)
-}
-
 /// The forward pass, building each image's im2col matrix in this thread's scratch buffer,
-/// or in its slot of `kept [n, K, P]` when given.
+/// or in its slot of `kept [n, K, P]` when given; in blocks of `block_rows` output rows
+/// when given (see [`forward_block_rows`]).
 fn forward_into(
     s: &ConvShape,
     x: &[f32],
     weight: &[f32],
     epilogue: Option<&Epilogue<'_>>,
     kept: Option<&mut [MaybeUninit<f32>]>,
+    block_rows: Option<usize>,
 ) -> Vec<f32> {
     assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
     assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
     let (k, p) = (s.k(), s.p());
     let mut y = Uninit::new(s.n * s.y_len());
     let inside = parallel_inside(s.n);
+    // A single image keeping its matrix (a training batch of one) spreads im2col over
+    // channels and the product over blocks instead of taking row blocks one by one.
+    let block_rows = block_rows.filter(|_| !(inside && kept.is_some()));
     let one = |(img, (x_img, y_img)): (usize, (&[f32], &mut [MaybeUninit<f32>])),
-               col: &mut [f32]| {
-        let rhs: &[f32] = if s.is_pointwise() {
-            x_img
+               kept_col: Option<&mut [f32]>| {
+        if s.is_pointwise() {
+            if inside {
+                gemm_into_blocks(s, y_img, weight, x_img);
+            } else {
+                gemm_into(s.co, p, k, y_img, p, weight, (k, 1), x_img, (p, 1));
+            }
+        } else if let Some(rows) = block_rows {
+            forward_in_row_blocks(s, x_img, y_img, weight, kept_col, rows, inside);
         } else {
-            im2col(s, x_img, col, inside);
-            col
-        };
-        if inside {
-            gemm_into_blocks(s, y_img, weight, rhs);
-        } else {
-            gemm_into(s.co, p, k, y_img, p, weight, (k, 1), rhs, (p, 1));
+            let mut product = |col: &mut [f32]| {
+                im2col(s, x_img, col, inside);
+                if inside {
+                    gemm_into_blocks(s, y_img, weight, col);
+                } else {
+                    gemm_into(s.co, p, k, y_img, p, weight, (k, 1), col, (p, 1));
+                }
+            };
+            match kept_col {
+                Some(col) => product(col),
+                None => with_scratch(s.col_len(), product),
+            }
         }
         if let Some(e) = epilogue {
             // SAFETY: the product has just written every element of the block.
@@ -717,7 +774,7 @@ fn forward_into(
         .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
         .enumerate();
     match kept {
-        None => images.for_each(|item| with_scratch(col_len, |col| one(item, col))),
+        None => images.for_each(|item| one(item, None)),
         Some(kept) => {
             assert_eq!(
                 kept.len(),
@@ -731,12 +788,130 @@ fn forward_into(
                     // it (`im2col_equals_its_definition_bit_for_bit`), and f32 has no
                     // invalid bit patterns.
                     let col = unsafe { &mut *(col as *mut [MaybeUninit<f32>] as *mut [f32]) };
-                    one(item, col)
+                    one(item, Some(col))
                 });
         }
     }
     // SAFETY: each image's block of `co x P` outputs was written by its matrix product.
     unsafe { y.assume_init() }
+}
+
+/// An image's im2col matrix above this size is built and multiplied in row blocks (the
+/// quick stem's is 2.4 MB, ResNet stems' at 224 px 7.4 MB; an L2 cache holds 1-2 MB).
+const ROW_BLOCKS_FROM_BYTES: usize = 1 << 20;
+
+/// The im2col columns one row block aims at, in bytes: a few hundred kilobytes, which stay
+/// in the L2 cache from im2col to the product.
+const ROW_BLOCK_BYTES: usize = 256 << 10;
+
+/// The fewest output columns of a row block. gemm takes another code path for products
+/// of at most 64 columns (another `kc` for `K > 512`, so other sums); above that its
+/// blocking of the shared dimension depends on `K` and the caches alone, so every
+/// element is summed as in the whole product. With blocks of equal rows (see
+/// [`row_block`]) the narrowest is more than half this wide.
+const ROW_BLOCK_MIN_COLUMNS: usize = 256;
+
+/// Output rows per block of the forward pass of `s`, or `None` to build and multiply each
+/// image's im2col matrix whole.
+///
+/// A large matrix written whole has left the cache by the time gemm packs it, so the
+/// product reads it back from memory; built and multiplied a few output rows at a time,
+/// it is read while still in cache. Each block's output columns are summed over the same
+/// `K` as in the whole product, so the result is the same bits (tested).
+pub fn forward_block_rows(s: &ConvShape) -> Option<usize> {
+    let bytes = s.col_len() * std::mem::size_of::<f32>();
+    if bytes <= ROW_BLOCKS_FROM_BYTES {
+        return None;
+    }
+    let columns =
+        (ROW_BLOCK_BYTES / (s.k() * std::mem::size_of::<f32>())).max(ROW_BLOCK_MIN_COLUMNS);
+    let rows = columns.div_ceil(s.ow());
+    (rows < s.oh()).then_some(rows)
+}
+
+/// Block `b` of the `oh` output rows cut into `count` blocks of equal rows (within one).
+fn row_block(oh: usize, count: usize, b: usize) -> Range<usize> {
+    b * oh / count..(b + 1) * oh / count
+}
+
+/// The forward product of one image, `y_img [co, P] = W · col(x_img)`, in blocks of about
+/// `rows` output rows: each block's im2col columns are built and multiplied at once.
+/// Into `kept [K, P]` when given (its blocks one after another), else into scratch
+/// matrices `[K, block columns]` (the blocks spread over the pool when `parallel`).
+fn forward_in_row_blocks(
+    s: &ConvShape,
+    x_img: &[f32],
+    y_img: &mut [MaybeUninit<f32>],
+    weight: &[f32],
+    kept: Option<&mut [f32]>,
+    rows: usize,
+    parallel: bool,
+) {
+    let (oh, ow, k, p) = (s.oh(), s.ow(), s.k(), s.p());
+    let taps = s.kh * s.kw;
+    let count = oh.div_ceil(rows.max(1));
+    // Blocks of equal rows are at most `rows` high.
+    let widest = rows.max(1) * ow;
+    assert_eq!(y_img.len(), s.co * p, "conv forward: output length");
+    let out = SharedOut(y_img.as_mut_ptr().cast::<f32>());
+    // `phases` holds every channel's column phases (`pw` wide, `plane` floats each), or
+    // the planes themselves for stride 1.
+    let blocks = |phases: &[f32], pw: usize, plane: usize| {
+        // Output rows `oys` into `col`, whose rows are `col_rs` apart.
+        let block = |oys: Range<usize>, col: &mut [f32], col_rs: usize| {
+            for c in 0..s.ci {
+                let rows = &mut col[c * taps * col_rs..];
+                im2col_rows(s, &phases[c * plane..], pw, rows, col_rs, oys.clone());
+            }
+            let (q0, width) = (oys.start * ow, oys.len() * ow);
+            // SAFETY: columns q0..q0 + width of every output row, `(co - 1)·P + width`
+            // elements from offset q0, inside `y_img`; blocks own disjoint column ranges,
+            // and gemm does not read the destination when it does not accumulate.
+            unsafe {
+                gemm_raw(
+                    s.co,
+                    width,
+                    k,
+                    (out.at(q0), (s.co - 1) * p + width, p),
+                    false,
+                    weight,
+                    (k, 1),
+                    col,
+                    (col_rs, 1),
+                )
+            }
+        };
+        match kept {
+            Some(kept) => {
+                assert_eq!(kept.len(), s.col_len(), "conv forward: kept im2col length");
+                for b in 0..count {
+                    let oys = row_block(oh, count, b);
+                    block(oys.clone(), &mut kept[oys.start * ow..], p);
+                }
+            }
+            None => {
+                let scratch = |b: usize| {
+                    let oys = row_block(oh, count, b);
+                    let width = oys.len() * ow;
+                    with_scratch(k * widest, |col| block(oys, &mut col[..k * width], width));
+                };
+                if parallel {
+                    (0..count).into_par_iter().for_each(scratch);
+                } else {
+                    (0..count).for_each(scratch);
+                }
+            }
+        }
+    };
+    if s.stride[1] == 1 {
+        blocks(x_img, s.w, s.h * s.w);
+    } else {
+        with_phases(|phases| {
+            split_phases(s, x_img, phases);
+            let pw = phase_width(s);
+            blocks(phases, pw, s.stride[1] * s.h * pw);
+        });
+    }
 }
 
 /// Input gradient: `weight [co, ci, kh, kw]`, `dy [n, co, oh, ow]` -> `dx [n, ci, h, w]`.
@@ -1295,6 +1470,78 @@ mod tests {
                 a.iter().zip(&b).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{s:?}"
             );
+        }
+    }
+
+    /// Row blocks change where each output column is multiplied, not how it is summed.
+    /// Every shape of the test set and of the quick model, forced into blocks of 1, 2 and
+    /// 3 output rows, and the layers that the default cuts (the quick stem; ResNet-18's
+    /// stem, its 56 px 3x3 with `K = 576 > 512`, and a stride-2 3x3, all at 224 px, one
+    /// and two images): the forward pass with and without kept matrices, on one and three
+    /// threads, is the same bits as the whole-matrix product, and the kept matrices are
+    /// im2col's.
+    #[test]
+    fn row_blocks_give_the_same_bits_as_the_whole_product() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let large = |n| {
+            [
+                ConvShape::square(n, 3, 224, 64, 7, 2),
+                ConvShape::square(n, 64, 56, 64, 3, 1),
+                ConvShape::square(n, 128, 56, 128, 3, 2),
+            ]
+        };
+        let quick = quick_shapes();
+        assert_eq!(forward_block_rows(&quick[0]), Some(7), "the quick stem");
+        assert_eq!(forward_block_rows(&quick[1]), None, "quick layer1: 590 KB");
+        let mut cases: Vec<(ConvShape, usize)> = Vec::new();
+        for s in shapes()
+            .into_iter()
+            .chain(quick)
+            .filter(|s| !s.is_pointwise())
+        {
+            for rows in [1, 2, 3].into_iter().filter(|r| *r < s.oh()) {
+                cases.push((s, rows));
+            }
+        }
+        for s in large(1).into_iter().chain(large(2)) {
+            let rows = forward_block_rows(&s).expect("a matrix over 1 MiB is cut");
+            assert!(rows * s.ow() >= ROW_BLOCK_MIN_COLUMNS, "{s:?}");
+            cases.push((s, rows));
+        }
+        let same = |a: &[f32], b: &[f32]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        for (s, rows) in cases {
+            let x = random(s.n * s.x_len(), &mut rng);
+            let w = random(s.co * s.k(), &mut rng);
+            let whole = forward_into(&s, &x, &w, None, None, None);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let (plain, (kept_y, kept)) = pool.install(|| {
+                    let plain = forward_into(&s, &x, &w, None, None, Some(rows));
+                    let mut cols = Uninit::new(s.n * s.col_len());
+                    let y = forward_into(&s, &x, &w, None, Some(cols.as_mut_slice()), Some(rows));
+                    // SAFETY: im2col wrote every element of each image's matrix.
+                    (plain, (y, unsafe { cols.assume_init() }))
+                });
+                let case = format!("{s:?}, {rows} rows, {threads} threads");
+                assert!(same(&plain, &whole), "{case}");
+                assert!(same(&kept_y, &whole), "kept, {case}");
+                let mut col = vec![f32::NAN; s.col_len()];
+                for img in 0..s.n {
+                    im2col(
+                        &s,
+                        &x[img * s.x_len()..(img + 1) * s.x_len()],
+                        &mut col,
+                        false,
+                    );
+                    let slot = &kept[img * s.col_len()..(img + 1) * s.col_len()];
+                    assert!(same(slot, &col), "kept matrix of image {img}, {case}");
+                }
+            }
         }
     }
 
