@@ -348,6 +348,15 @@ fn run(cli: Cli) -> Result<()> {
             .build_global()
             .context("cannot set the thread count")?;
     }
+    // The command runs on one of the pool's workers, not on the main thread: a parallel
+    // kernel called from outside the pool is handed to a worker while the caller sleeps
+    // until it is done (two thread switches per call, hundreds of calls per training
+    // step); from a worker, the other workers steal parts of it and the caller computes
+    // too. The work is cut by shape either way, so the results are the same bits.
+    rayon::scope(|_| run_command(cli))
+}
+
+fn run_command(cli: Cli) -> Result<()> {
     let device = backend::select(&cli.backend)?;
     match cli.command {
         Command::Train {

@@ -12,8 +12,9 @@
 //!   1.12-1.50x on the quick model's; 0.99-1.26x on ResNet-50's);
 //! - a stride-1 3x3 convolution's matrix is 9 inputs and the stem's (7x7, stride 2) 12:
 //!   building them again is cheaper (0.72-0.74x for the quick model's when kept, 0.66x for
-//!   its stem; 0.75-0.98x on ResNet-50's), and keeping them filled 76 of the quick
-//!   model's 100 MB of kept matrices per step.
+//!   its stem; 0.75-0.98x on ResNet-50's), and they were 105 of the quick model's 109 MB
+//!   of kept matrices per step (measured on an Intel Xeon with AVX-512; on an AMD EPYC
+//!   keeping all of them had gained 2-3 % of the step).
 //!
 //! So a convolution keeps its matrices when they are at most [`MAX_EXPANSION`] times its
 //! input and the batch's fit the limit. The results are the same bits either way: the
