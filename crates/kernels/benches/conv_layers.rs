@@ -112,6 +112,18 @@ fn quick(n: usize) -> Vec<(&'static str, ConvShape, usize)> {
     layers
 }
 
+/// Adds two timings of a layer that occurs `count` times to `totals` and prints them,
+/// named, with the second's ratio to the first.
+fn compare(totals: &mut [f64; 2], (first, second): (&str, &str), (a, b): (f64, f64), count: usize) {
+    totals[0] += a * count as f64;
+    totals[1] += b * count as f64;
+    println!(
+        "{:14} {first} {a:6.1} ms, {second} {b:6.1} ms ({:.2}x)",
+        "",
+        b / a
+    );
+}
+
 /// Deterministic values in [-0.5, 0.5).
 fn values(len: usize) -> Vec<f32> {
     (0..len)
@@ -198,25 +210,19 @@ fn main() {
             ms[3] / ms[2]
         );
         if !s.is_pointwise() {
-            pair_ms[0] += ms[4] * count as f64;
-            pair_ms[1] += ms[5] * count as f64;
-            println!(
-                "{:14} fwd + dw keeping the im2col matrices {:6.1} ms, building them again {:6.1} ms ({:.2}x)",
-                "",
-                ms[4],
-                ms[5],
-                ms[5] / ms[4]
+            let what = (
+                "fwd + dw keeping the im2col matrices",
+                "building them again",
             );
+            compare(&mut pair_ms, what, (ms[4], ms[5]), count);
         }
         if let Some(rows) = rows {
-            blocked_ms[0] += ms[0] * count as f64;
-            blocked_ms[1] += ms[6] * count as f64;
-            println!(
-                "{:14} fwd in blocks of {rows} output rows {:6.1} ms, the matrix whole {:6.1} ms ({:.2}x)",
-                "",
-                ms[0],
-                ms[6],
-                ms[6] / ms[0]
+            let blocked = format!("fwd in blocks of {rows} output rows");
+            compare(
+                &mut blocked_ms,
+                (&blocked, "the matrix whole"),
+                (ms[0], ms[6]),
+                count,
             );
         }
     }
