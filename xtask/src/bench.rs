@@ -1,6 +1,9 @@
 //! `cargo xtask bench`: `garm bench` next to the PyTorch reference of GarmNet-B on the same
 //! machine in the same command, one model after the other, as a Markdown table of figures
-//! and ratios (the table of BENCHMARKS.md).
+//! and ratios (the table of BENCHMARKS.md). Each ratio is given twice: of the two sides'
+//! medians, and in parentheses the median of the rounds' own ratios (each round runs both
+//! sides one right after the other, so that one holds when the machine drifts within the
+//! command).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,7 +26,8 @@ pub struct BenchArgs {
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
     /// Measure each model this many times, alternating this project and PyTorch, and
-    /// report the medians (a shared machine drifts by 20 % between runs).
+    /// report the medians and the median of the rounds' ratios (a shared machine drifts
+    /// by 20 % between runs).
     #[arg(long, default_value_t = 1)]
     pub rounds: usize,
 }
@@ -150,6 +154,8 @@ pub struct Row {
     pub params: String,
     /// (ours, PyTorch) for training img/s, batch-1 FPS, batch-N img/s.
     pub figures: [(f64, Option<f64>); 3],
+    /// The median of the rounds' ratios (ours / PyTorch) of each figure.
+    pub paired: [Option<f64>; 3],
 }
 
 fn number(kv: &BTreeMap<String, String>, key: &str) -> Result<f64> {
@@ -171,18 +177,33 @@ pub fn median(values: &[f64]) -> f64 {
     }
 }
 
+/// The median of the per-round ratios `ours[r] / theirs[r]`, or `None` without a peer.
+pub fn paired_ratio(ours: &[f64], theirs: &[f64]) -> Option<f64> {
+    if theirs.is_empty() || theirs.len() != ours.len() {
+        return None;
+    }
+    let ratios: Vec<f64> = ours.iter().zip(theirs).map(|(a, b)| a / b).collect();
+    Some(median(&ratios))
+}
+
 /// The Markdown table of `rows`.
 pub fn table(rows: &[Row]) -> String {
     let mut t = String::from(
-        "| model | params | train img/s | torch | ratio | infer b1 FPS | torch | ratio | infer bN img/s | torch | ratio |\n\
+        "| model | params | train img/s | torch | ratio (paired) | infer b1 FPS | torch | ratio (paired) | infer bN img/s | torch | ratio (paired) |\n\
          |-------|-------:|------:|------:|------:|------:|------:|------:|------:|------:|------:|\n",
     );
     for r in rows {
         t.push_str(&format!("| {} | {} ", r.model.label(), r.params));
-        for (ours, theirs) in r.figures {
-            match theirs {
-                Some(th) => t.push_str(&format!("| {ours:.2} | {th:.2} | {:.2}x ", ours / th)),
-                None => t.push_str(&format!("| {ours:.2} | - | - ")),
+        for ((ours, theirs), paired) in r.figures.into_iter().zip(r.paired) {
+            match (theirs, paired) {
+                (Some(th), Some(p)) => t.push_str(&format!(
+                    "| {ours:.2} | {th:.2} | {:.2}x ({p:.2}x) ",
+                    ours / th
+                )),
+                (Some(th), None) => {
+                    t.push_str(&format!("| {ours:.2} | {th:.2} | {:.2}x ", ours / th))
+                }
+                (None, _) => t.push_str(&format!("| {ours:.2} | - | - ")),
             }
         }
         t.push_str("|\n");
@@ -262,6 +283,7 @@ pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
                     (!theirs[k].is_empty()).then(|| median(&theirs[k])),
                 )
             }),
+            paired: [0, 1, 2].map(|k| paired_ratio(&ours[k], &theirs[k])),
         });
     }
     println!("{}", table(&rows));
@@ -288,9 +310,22 @@ mod tests {
             model: BenchModel::R50,
             params: "28996459".into(),
             figures: [(4.5, Some(3.0)), (15.0, None), (20.0, Some(16.0))],
+            paired: [Some(1.41), None, Some(1.2)],
         }];
         let t = table(&rows);
         // 4.5 / 3.0 = 1.50x; 20 / 16 = 1.25x; no peer for batch 1 here.
-        assert!(t.contains("| ResNet-50 @224, batch 30 | 28996459 | 4.50 | 3.00 | 1.50x | 15.00 | - | - | 20.00 | 16.00 | 1.25x |"), "{t}");
+        assert!(t.contains("| ResNet-50 @224, batch 30 | 28996459 | 4.50 | 3.00 | 1.50x (1.41x) | 15.00 | - | - | 20.00 | 16.00 | 1.25x (1.20x) |"), "{t}");
+    }
+
+    /// Rounds in which both sides drift: ours 10, 20, 30 and PyTorch's 20, 10, 60 img/s.
+    /// The medians are 20 and 20 (ratio 1.0x), but round by round ours was 0.5x, 2.0x and
+    /// 0.5x PyTorch's, median 0.5x: the paired figure follows the rounds.
+    #[test]
+    fn paired_ratios_follow_the_rounds() {
+        let (ours, theirs) = ([10.0, 20.0, 30.0], [20.0, 10.0, 60.0]);
+        assert_eq!(median(&ours) / median(&theirs), 1.0);
+        assert_eq!(paired_ratio(&ours, &theirs), Some(0.5));
+        assert_eq!(paired_ratio(&ours, &[]), None);
+        assert_eq!(paired_ratio(&ours, &[1.0]), None);
     }
 }
