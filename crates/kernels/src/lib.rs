@@ -14,6 +14,8 @@
 //! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
 //!   writes every element).
 //! - [`alloc`]: a global allocator that caches large blocks between training steps.
+//! - [`spin`]: keeps the pool's idle workers spinning for work while a command runs, so
+//!   that each parallel kernel call does not wait for a sleeping worker to wake.
 //!
 //! The invariants (see the README): the kernels are chosen by shape, never by thread
 //! count; every reduction has a fixed summation order, so results are bit-identical on 1
@@ -26,3 +28,4 @@ pub mod conv;
 pub mod norm;
 pub mod optim;
 pub mod pool;
+pub mod spin;

@@ -121,6 +121,11 @@ fn random_samples(n: usize, grid: &AnchorGrid, rng: &mut ChaCha8Rng) -> Vec<Inpu
         .collect()
 }
 
+/// The phases of a training step that [`bench_train`] times (`step_<phase>_ms`): the
+/// batch built on the host, the forward pass, the loss terms, the backward pass and the
+/// optimizer step.
+const PHASES: [&str; 5] = ["batch", "forward", "loss", "backward", "optim"];
+
 /// Runs the training benchmark; returns `key=value` lines.
 pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, String)> {
     let ad = device.clone().autodiff();
@@ -140,25 +145,38 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let mut optim = options.optimizer.init();
     let learning_rate = options.optimizer.learning_rate();
     let weights = LossWeights::new();
-    let mut step = |model: GarmNet, i: u64| {
+    // Wall time of each phase of the step, summed over the timed steps. The CPU backend
+    // runs every operation when it is called, so each phase's time is its own.
+    let mut phase_secs = [0f64; PHASES.len()];
+    let mut step = |model: GarmNet, i: u64, phase_secs: &mut [f64; PHASES.len()]| {
+        let mut lap = Instant::now();
+        let mut mark = |phase: usize| {
+            phase_secs[phase] += lap.elapsed().as_secs_f64();
+            lap = Instant::now();
+        };
         let mut rngs: Vec<_> = (0..refs.len())
             .map(|k| sample_rng(0, i, k as u64))
             .collect();
         let b = build_batch(&refs, &layout, &mut rngs, &ad);
+        mark(0);
         let out = model.forward(b.images.clone());
+        mark(1);
         let terms = loss::compute(&out, &b, &weights);
+        mark(2);
         let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+        mark(3);
         let model = optim.step(learning_rate, model, grads);
         // Read a weight back so that the step has really been computed.
         let _ = model.localizer.reg.weight.val().sum().into_scalar::<f32>();
+        mark(4);
         model
     };
-    model = step(model, 0);
+    model = step(model, 0, &mut [0.0; PHASES.len()]);
     conv::timing::reset();
     let kept_before = conv::keep::kept_calls();
     let t = Instant::now();
     for i in 0..options.steps {
-        model = step(model, i as u64 + 1);
+        model = step(model, i as u64 + 1, &mut phase_secs);
     }
     let secs = t.elapsed().as_secs_f64();
     let kept = (conv::keep::kept_calls() - kept_before) / options.steps.max(1) as u64;
@@ -173,6 +191,12 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
             format!("{:.1}", secs * 1000.0 / options.steps as f64),
         ),
     ];
+    for (name, secs) in PHASES.iter().zip(phase_secs) {
+        lines.push((
+            format!("step_{name}_ms"),
+            format!("{:.1}", secs * 1000.0 / options.steps.max(1) as f64),
+        ));
+    }
     lines.extend(conv_lines(options.steps));
     lines.push(("conv_cols_kept_per_step".into(), kept.to_string()));
     lines.push((

@@ -30,10 +30,13 @@ static ALLOC: garm_kernels::alloc::BlockCache =
     version,
     about,
     long_about = None,
-    after_help = "Environment (sizes in MiB; a value that is not one is an error):\n  \
-        GARM_ALLOC_CACHE_MB  freed large blocks kept for the next training step (default 3072)\n  \
+    after_help = "Environment (a value that is not a number is an error):\n  \
+        GARM_ALLOC_CACHE_MB  freed large blocks kept for the next training step, MiB \
+        (default 3072)\n  \
         GARM_CONV_KEEP_MB    largest im2col matrix a training convolution keeps for its \
-        weight gradient (default 64; 0 rebuilds every one)"
+        weight gradient, MiB (default 64; 0 rebuilds every one)\n  \
+        GARM_SPIN_MS         how long an idle CPU thread spins for work before it sleeps \
+        for the rest of the command, ms (default 1000; 0 never spins)"
 )]
 struct Cli {
     /// Compute backend: cpu (burn flex), cuda or wgpu (when built with that feature).
@@ -342,6 +345,7 @@ fn memory_limits_from_env() -> Result<()> {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    let spin = spin_limit_from_env()?;
     if let Some(n) = cli.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(n as usize)
@@ -352,8 +356,24 @@ fn run(cli: Cli) -> Result<()> {
     // kernel called from outside the pool is handed to a worker while the caller sleeps
     // until it is done (two thread switches per call, hundreds of calls per training
     // step); from a worker, the other workers steal parts of it and the caller computes
-    // too. The work is cut by shape either way, so the results are the same bits.
-    rayon::scope(|_| run_command(cli))
+    // too. Meanwhile the other workers spin for work instead of sleeping between calls
+    // (`garm_kernels::spin`). The work is cut by shape either way, so the results are the
+    // same bits.
+    garm_kernels::spin::with_spinning_workers(spin, || run_command(cli))
+}
+
+/// `GARM_SPIN_MS`: how long an idle worker spins for work before it sleeps for the rest
+/// of the command (default 1000; 0 never spins).
+fn spin_limit_from_env() -> Result<std::time::Duration> {
+    match std::env::var("GARM_SPIN_MS") {
+        Err(std::env::VarError::NotPresent) => Ok(garm_kernels::spin::DEFAULT_IDLE_LIMIT),
+        Err(std::env::VarError::NotUnicode(_)) => bail!("GARM_SPIN_MS is not valid UTF-8"),
+        Ok(v) => v
+            .trim()
+            .parse::<u64>()
+            .map(std::time::Duration::from_millis)
+            .with_context(|| format!("GARM_SPIN_MS={v:?} is not a number of milliseconds")),
+    }
 }
 
 fn run_command(cli: Cli) -> Result<()> {

@@ -69,13 +69,13 @@ pub fn adadelta_step(
         "adadelta: lengths"
     );
     let s = *step;
-    let [param, square_avg, acc_delta] = map3(len, |i| {
-        let (g, v, u) = (grad[i], square_avg[i], acc_delta[i]);
-        let v = v * s.rho + (g * g) * s.one_minus_rho;
-        let delta = ((u + s.epsilon).sqrt() / (v + s.epsilon).sqrt()) * g;
-        let u = u * s.rho + (delta * delta) * s.one_minus_rho;
-        (param[i] - delta * s.learning_rate, v, u)
-    });
+    let [param, square_avg, acc_delta] =
+        map3([param, grad, square_avg, acc_delta], |[p, g, v, u]| {
+            let v = v * s.rho + (g * g) * s.one_minus_rho;
+            let delta = ((u + s.epsilon).sqrt() / (v + s.epsilon).sqrt()) * g;
+            let u = u * s.rho + (delta * delta) * s.one_minus_rho;
+            (p - delta * s.learning_rate, v, u)
+        });
     AdadeltaUpdate {
         param,
         square_avg,

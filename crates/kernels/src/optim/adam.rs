@@ -73,17 +73,18 @@ pub fn adam_step(
     if let Some((m, v)) = moments {
         assert_eq!((m.len(), v.len()), (len, len), "adam: moment lengths");
     }
-    let (f1, f2) = (1.0 - step.beta_1, 1.0 - step.beta_2);
-    let [param, moment_1, moment_2] = map3(len, |i| {
-        let g = grad[i];
-        let g_sq = g * g;
-        let (m, v) = match moments {
-            Some((m, v)) => (m[i] * step.beta_1 + g * f1, v[i] * step.beta_2 + g_sq * f2),
-            None => (g * f1, g_sq * f2),
-        };
-        let update = (m * step.combined_factor) / (v.sqrt() + step.epsilon_scaled);
-        (param[i] - update * step.learning_rate, m, v)
-    });
+    let s = *step;
+    let (f1, f2) = (1.0 - s.beta_1, 1.0 - s.beta_2);
+    let update = move |p: f32, m: f32, v: f32| {
+        let update = (m * s.combined_factor) / (v.sqrt() + s.epsilon_scaled);
+        (p - update * s.learning_rate, m, v)
+    };
+    let [param, moment_1, moment_2] = match moments {
+        Some((m, v)) => map3([param, grad, m, v], |[p, g, m, v]| {
+            update(p, m * s.beta_1 + g * f1, v * s.beta_2 + (g * g) * f2)
+        }),
+        None => map3([param, grad], |[p, g]| update(p, g * f1, (g * g) * f2)),
+    };
     AdamUpdate {
         param,
         moment_1,

@@ -27,10 +27,26 @@ use crate::conv::on_flex;
 /// threads; each element is independent anyway).
 pub(crate) const SPAN: usize = 1 << 14;
 
-/// Three `[len]` outputs written in parallel chunks of [`SPAN`], never zeroed first:
-/// `element(i)` gives element `i` of each (an optimizer step's parameter and its two
-/// running averages).
-pub(crate) fn map3(len: usize, element: impl Fn(usize) -> (f32, f32, f32) + Sync) -> [Vec<f32>; 3] {
+/// Three outputs as long as the `N` equally long `inputs`, written in parallel chunks of
+/// [`SPAN`], never zeroed first: `element` maps element `i` of each input to element `i`
+/// of each output (an optimizer step's parameter and its two running averages).
+///
+/// Each chunk works on its own subslices, so the loop has no bounds checks and the
+/// compiler vectorizes it; `element` is pure per element, so the bits are those of a
+/// scalar loop (IEEE division and square root are exact in every lane).
+///
+/// # Panics
+///
+/// When the inputs differ in length.
+pub(crate) fn map3<const N: usize>(
+    inputs: [&[f32]; N],
+    element: impl Fn([f32; N]) -> (f32, f32, f32) + Sync,
+) -> [Vec<f32>; 3] {
+    let len = inputs.first().map_or(0, |x| x.len());
+    assert!(
+        inputs.iter().all(|x| x.len() == len),
+        "optimizer step: input lengths differ"
+    );
     let mut out = [Uninit::new(len), Uninit::new(len), Uninit::new(len)];
     let [a, b, c] = &mut out;
     a.as_mut_slice()
@@ -39,11 +55,14 @@ pub(crate) fn map3(len: usize, element: impl Fn(usize) -> (f32, f32, f32) + Sync
         .zip(c.as_mut_slice().par_chunks_mut(SPAN))
         .enumerate()
         .for_each(|(chunk, ((a, b), c))| {
-            for (j, ((a, b), c)) in a.iter_mut().zip(b).zip(c).enumerate() {
-                let (x, y, z) = element(chunk * SPAN + j);
-                a.write(x);
-                b.write(y);
-                c.write(z);
+            let (start, n) = (chunk * SPAN, a.len());
+            let ins = inputs.map(|x| &x[start..start + n]);
+            let (b, c) = (&mut b[..n], &mut c[..n]);
+            for j in 0..n {
+                let (x, y, z) = element(ins.map(|x| x[j]));
+                a[j].write(x);
+                b[j].write(y);
+                c[j].write(z);
             }
         });
     // SAFETY: the chunks cover the three buffers, and every element of each was written.
