@@ -14,6 +14,8 @@
 //! - [`buffer`]: uninitialised output buffers (no zeroing pass before a kernel that
 //!   writes every element).
 //! - [`alloc`]: a global allocator that caches large blocks between training steps.
+//! - [`par`]: the kernels' parallel loops, whose caller spins instead of sleeping while
+//!   the last items finish on other threads.
 //! - [`spin`]: keeps the pool's idle workers spinning for work while a command runs, so
 //!   that each parallel kernel call does not wait for a sleeping worker to wake.
 //!
@@ -27,5 +29,6 @@ pub mod buffer;
 pub mod conv;
 pub mod norm;
 pub mod optim;
+pub mod par;
 pub mod pool;
 pub mod spin;

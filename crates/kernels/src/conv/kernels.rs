@@ -33,11 +33,10 @@ use std::cell::RefCell;
 use std::mem::MaybeUninit;
 use std::ops::Range;
 
-use rayon::prelude::*;
-
 use super::flush::flushing_subnormals;
 use super::timing::{self, Pass};
 use crate::buffer::{self, Uninit};
+use crate::par;
 
 /// Geometry of one 2-D convolution (groups 1, dilation 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -305,9 +304,9 @@ fn im2col(s: &ConvShape, x: &[f32], col: &mut [f32], parallel: bool) {
     let (plane, rows) = (s.h * s.w, s.kh * s.kw * s.p());
     let one = |(plane, rows): (&[f32], &mut [f32])| im2col_channel(s, plane, rows);
     if parallel {
-        x.par_chunks(plane)
-            .zip(col.par_chunks_mut(rows))
-            .for_each(one);
+        par::for_each_part([col], [rows], |c, [rows]| {
+            one((&x[c * plane..(c + 1) * plane], rows))
+        });
     } else {
         x.chunks(plane).zip(col.chunks_mut(rows)).for_each(one);
     }
@@ -562,7 +561,7 @@ impl Epilogue<'_> {
             }
         };
         if parallel {
-            y.par_chunks_mut(p).enumerate().for_each(row);
+            par::for_each_part([y], [p], |o, [r]| row((o, r)));
         } else {
             y.chunks_mut(p).enumerate().for_each(row);
         }
@@ -623,7 +622,7 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
     assert_eq!(dst.len(), co * p, "gemm blocks: dst length");
     let out = SharedOut(dst.as_mut_ptr().cast::<f32>());
     match Blocks::of(co, p) {
-        Blocks::Columns(count) => (0..count).into_par_iter().for_each(|b| {
+        Blocks::Columns(count) => par::for_each_index(count, |b| {
             let (q0, q1) = (b * p / count, (b + 1) * p / count);
             // SAFETY: columns q0..q1 of every row: `(co - 1)·P + (q1 - q0)` elements from
             // offset q0 stay inside `dst`; tasks own disjoint column ranges, and gemm does
@@ -642,7 +641,7 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
                 )
             }
         }),
-        Blocks::Channels(count) => (0..count).into_par_iter().for_each(|b| {
+        Blocks::Channels(count) => par::for_each_index(count, |b| {
             let (o0, o1) = (b * co / count, (b + 1) * co / count);
             // SAFETY: rows o0..o1 are the contiguous elements o0·P..o1·P of `dst`, owned by
             // this task alone.
@@ -769,27 +768,28 @@ fn forward_into(
         }
     };
     let col_len = s.col_len();
-    let images = x
-        .par_chunks(s.x_len())
-        .zip(y.as_mut_slice().par_chunks_mut(s.y_len()))
-        .enumerate();
+    let x_img = |img: usize| &x[img * s.x_len()..(img + 1) * s.x_len()];
     match kept {
-        None => images.for_each(|item| one(item, None)),
+        None => par::for_each_part([y.as_mut_slice()], [s.y_len()], |img, [y_img]| {
+            one((img, (x_img(img), y_img)), None)
+        }),
         Some(kept) => {
             assert_eq!(
                 kept.len(),
                 s.n * col_len,
                 "conv forward: kept im2col length"
             );
-            images
-                .zip(kept.par_chunks_mut(col_len))
-                .for_each(|(item, col)| {
+            par::for_each_part(
+                [y.as_mut_slice(), kept],
+                [s.y_len(), col_len],
+                |img, [y_img, col]| {
                     // SAFETY: im2col writes every element of `col` before the product reads
                     // it (`im2col_equals_its_definition_bit_for_bit`), and f32 has no
                     // invalid bit patterns.
                     let col = unsafe { &mut *(col as *mut [MaybeUninit<f32>] as *mut [f32]) };
-                    one(item, Some(col))
-                });
+                    one((img, (x_img(img), y_img)), Some(col))
+                },
+            );
         }
     }
     // SAFETY: each image's block of `co x P` outputs was written by its matrix product.
@@ -896,7 +896,7 @@ fn forward_in_row_blocks(
                     with_scratch(k * widest, |col| block(oys, &mut col[..k * width], width));
                 };
                 if parallel {
-                    (0..count).into_par_iter().for_each(scratch);
+                    par::for_each_index(count, scratch);
                 } else {
                     (0..count).for_each(scratch);
                 }
@@ -943,9 +943,10 @@ fn backward_input_untimed(s: &ConvShape, weight: &[f32], dy: &[f32]) -> Vec<f32>
         }
     };
     let col_len = s.col_len();
-    dy.par_chunks(s.y_len())
-        .zip(dx.as_mut_slice().par_chunks_mut(s.x_len()))
-        .for_each(|pair| with_scratch(col_len, |dcol| one(pair, dcol)));
+    par::for_each_part([dx.as_mut_slice()], [s.x_len()], |img, [dx_img]| {
+        let dy_img = &dy[img * s.y_len()..(img + 1) * s.y_len()];
+        with_scratch(col_len, |dcol| one((dy_img, dx_img), dcol))
+    });
     // SAFETY: each image's block was written by its product (1x1) or zeroed before col2im.
     unsafe { dx.assume_init() }
 }
@@ -1087,7 +1088,10 @@ fn backward_weight_untimed(
         });
         dw
     };
-    let partials: Vec<Vec<f32>> = (0..chunks).into_par_iter().map(partial).collect();
+    let mut partials: Vec<Vec<f32>> = vec![Vec::new(); chunks];
+    par::for_each_part([&mut partials[..]], [1], |chunk, [out]| {
+        out[0] = partial(chunk)
+    });
     // Element `o·K + r` of the result, in the partials' own layout.
     let source = |at: usize| match layout {
         WeightGradLayout::CoByK => at,
@@ -1096,20 +1100,17 @@ fn backward_weight_untimed(
     // The partials are added in chunk order for every element, whichever thread does it.
     const SPAN: usize = 1 << 14;
     let mut dw = Uninit::new(s.co * k);
-    dw.as_mut_slice()
-        .par_chunks_mut(SPAN)
-        .enumerate()
-        .for_each(|(i, out)| {
-            let at = i * SPAN;
-            for (j, o) in out.iter_mut().enumerate() {
-                let from = source(at + j);
-                let mut acc = partials[0][from];
-                for part in &partials[1..] {
-                    acc += part[from];
-                }
-                o.write(acc);
+    par::for_each_part([dw.as_mut_slice()], [SPAN], |i, [out]| {
+        let at = i * SPAN;
+        for (j, o) in out.iter_mut().enumerate() {
+            let from = source(at + j);
+            let mut acc = partials[0][from];
+            for part in &partials[1..] {
+                acc += part[from];
             }
-        });
+            o.write(acc);
+        }
+    });
     // SAFETY: the chunks cover the buffer and each element was written.
     unsafe { dw.assume_init() }
 }

@@ -18,9 +18,8 @@
 
 use std::mem::MaybeUninit;
 
-use rayon::prelude::*;
-
 use crate::buffer::Uninit;
+use crate::par;
 
 /// `[n, c, plane]` extents of an NCHW tensor (`plane = h·w`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,13 +109,32 @@ fn lane_sum2(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f64) -> f64 {
 /// `f(channel, i, plane_out)`, in parallel over planes.
 fn per_plane(s: &NormShape, f: impl Fn(usize, usize, &mut [MaybeUninit<f32>]) + Sync) -> Vec<f32> {
     let mut out = Uninit::new(s.len());
-    out.as_mut_slice()
-        .par_chunks_mut(s.plane.max(1))
-        .enumerate()
-        .for_each(|(i, plane)| f(i % s.c, i, plane));
+    let plane = s.plane.max(1);
+    // Planes are handed out a few at a time: a deep layer's are 16 floats.
+    let planes_per_part = (PART_ELEMENTS / plane).max(1);
+    par::for_each_part(
+        [out.as_mut_slice()],
+        [planes_per_part * plane],
+        |part, [chunk]| {
+            for (j, out) in chunk.chunks_mut(plane).enumerate() {
+                let i = part * planes_per_part + j;
+                f(i % s.c, i, out);
+            }
+        },
+    );
     // SAFETY: `f` writes every element of its plane (each caller's loop zips the whole
     // plane with an input plane of the same length), and the planes cover the buffer.
     unsafe { out.assume_init() }
+}
+
+/// Elements of the output a task of [`per_plane`] writes at least (whole planes).
+const PART_ELEMENTS: usize = 1 << 13;
+
+/// `[f(0), …, f(c - 1)]`, the channels spread over the pool.
+fn per_channel(c: usize, f: impl Fn(usize) -> (f64, f64) + Sync) -> Vec<(f64, f64)> {
+    let mut out = vec![(0.0, 0.0); c];
+    par::for_each_part([&mut out[..]], [1], |ch, [slot]| slot[0] = f(ch));
+    out
 }
 
 /// What the forward pass applies after the normalisation, in the same write.
@@ -154,18 +172,15 @@ pub fn forward_train_then(
     assert_eq!(x.len(), s.len(), "batch norm: input length");
     assert_eq!(gamma.len(), s.c, "batch norm: gamma length");
     assert_eq!(beta.len(), s.c, "batch norm: beta length");
-    let stats: Vec<(f64, f64)> = (0..s.c)
-        .into_par_iter()
-        .map(|ch| {
-            let sum: f64 = s.planes(x, ch).map(|p| lane_sum(p, |v| v as f64)).sum();
-            let mean = sum / s.count();
-            let sq: f64 = s
-                .planes(x, ch)
-                .map(|p| lane_sum(p, |v| (v as f64 - mean).powi(2)))
-                .sum();
-            (mean, sq / s.count())
-        })
-        .collect();
+    let stats = per_channel(s.c, |ch| {
+        let sum: f64 = s.planes(x, ch).map(|p| lane_sum(p, |v| v as f64)).sum();
+        let mean = sum / s.count();
+        let sq: f64 = s
+            .planes(x, ch)
+            .map(|p| lane_sum(p, |v| (v as f64 - mean).powi(2)))
+            .sum();
+        (mean, sq / s.count())
+    });
     let coeffs: Vec<(f32, f32)> = stats
         .iter()
         .zip(gamma.iter().zip(beta))
@@ -210,16 +225,13 @@ pub fn relu_backward(dy: &[f32], output: &[f32]) -> Vec<f32> {
     assert_eq!(dy.len(), output.len(), "relu grad: lengths");
     const SPAN: usize = 1 << 14;
     let mut out = Uninit::new(dy.len());
-    out.as_mut_slice()
-        .par_chunks_mut(SPAN)
-        .enumerate()
-        .for_each(|(i, chunk)| {
-            let at = i * SPAN;
-            let (g, y) = (&dy[at..at + chunk.len()], &output[at..at + chunk.len()]);
-            for ((o, g), y) in chunk.iter_mut().zip(g).zip(y) {
-                o.write(if *y > 0.0 { *g } else { 0.0 });
-            }
-        });
+    par::for_each_part([out.as_mut_slice()], [SPAN], |i, [chunk]| {
+        let at = i * SPAN;
+        let (g, y) = (&dy[at..at + chunk.len()], &output[at..at + chunk.len()]);
+        for ((o, g), y) in chunk.iter_mut().zip(g).zip(y) {
+            o.write(if *y > 0.0 { *g } else { 0.0 });
+        }
+    });
     // SAFETY: the chunks cover the buffer and each element was written.
     unsafe { out.assume_init() }
 }
@@ -294,29 +306,26 @@ fn backward_masked<const RELU: bool>(
         .iter()
         .map(|v| 1.0 / (*v as f64 + epsilon).sqrt())
         .collect();
-    let sums: Vec<(f64, f64)> = (0..s.c)
-        .into_par_iter()
-        .map(|ch| {
-            let m = mean[ch] as f64;
-            let mut sum_dy = 0f64;
-            let mut sum_dy_xhat = 0f64;
-            let planes = s
-                .planes(x, ch)
-                .zip(s.planes(dy, ch))
-                .zip(s.planes(output, ch));
-            for ((xp, gp), yp) in planes {
-                if RELU {
-                    sum_dy += lane_sum2(gp, yp, |g, y| masked(g, y) as f64);
-                    sum_dy_xhat +=
-                        lane_sum3(xp, gp, yp, |xv, g, y| masked(g, y) as f64 * (xv as f64 - m));
-                } else {
-                    sum_dy += lane_sum(gp, |g| g as f64);
-                    sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
-                }
+    let sums = per_channel(s.c, |ch| {
+        let m = mean[ch] as f64;
+        let mut sum_dy = 0f64;
+        let mut sum_dy_xhat = 0f64;
+        let planes = s
+            .planes(x, ch)
+            .zip(s.planes(dy, ch))
+            .zip(s.planes(output, ch));
+        for ((xp, gp), yp) in planes {
+            if RELU {
+                sum_dy += lane_sum2(gp, yp, |g, y| masked(g, y) as f64);
+                sum_dy_xhat +=
+                    lane_sum3(xp, gp, yp, |xv, g, y| masked(g, y) as f64 * (xv as f64 - m));
+            } else {
+                sum_dy += lane_sum(gp, |g| g as f64);
+                sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
             }
-            (sum_dy, sum_dy_xhat * inv_std[ch])
-        })
-        .collect();
+        }
+        (sum_dy, sum_dy_xhat * inv_std[ch])
+    });
     // dx = a·dy + b·x + c per channel, with a = γ/σ, b = -a·dγ/(M σ), c = -a·dβ/M - b·mean.
     let coeffs: Vec<(f32, f32, f32)> = (0..s.c)
         .map(|ch| {

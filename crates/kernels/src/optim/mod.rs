@@ -18,10 +18,10 @@ pub use ext::GarmOptimOps;
 
 use burn::backend::Dispatch;
 use burn::prelude::*;
-use rayon::prelude::*;
 
 use crate::buffer::Uninit;
 use crate::conv::on_flex;
+use crate::par;
 
 /// Elements per parallel chunk (a constant, so the work is cut the same way whatever the
 /// threads; each element is independent anyway).
@@ -49,22 +49,18 @@ pub(crate) fn map3<const N: usize>(
     );
     let mut out = [Uninit::new(len), Uninit::new(len), Uninit::new(len)];
     let [a, b, c] = &mut out;
-    a.as_mut_slice()
-        .par_chunks_mut(SPAN)
-        .zip(b.as_mut_slice().par_chunks_mut(SPAN))
-        .zip(c.as_mut_slice().par_chunks_mut(SPAN))
-        .enumerate()
-        .for_each(|(chunk, ((a, b), c))| {
-            let (start, n) = (chunk * SPAN, a.len());
-            let ins = inputs.map(|x| &x[start..start + n]);
-            let (b, c) = (&mut b[..n], &mut c[..n]);
-            for j in 0..n {
-                let (x, y, z) = element(ins.map(|x| x[j]));
-                a[j].write(x);
-                b[j].write(y);
-                c[j].write(z);
-            }
-        });
+    let outs = [a.as_mut_slice(), b.as_mut_slice(), c.as_mut_slice()];
+    par::for_each_part(outs, [SPAN; 3], |chunk, [a, b, c]| {
+        let (start, n) = (chunk * SPAN, a.len());
+        let ins = inputs.map(|x| &x[start..start + n]);
+        let (b, c) = (&mut b[..n], &mut c[..n]);
+        for j in 0..n {
+            let (x, y, z) = element(ins.map(|x| x[j]));
+            a[j].write(x);
+            b[j].write(y);
+            c[j].write(z);
+        }
+    });
     // SAFETY: the chunks cover the three buffers, and every element of each was written.
     out.map(|buf| unsafe { buf.assume_init() })
 }
