@@ -61,7 +61,9 @@ pub fn for_each_index(n: usize, body: impl Fn(usize) + Sync) {
         // panic, for none: the scope waits for its helpers anyway).
         while done.load(Ordering::Acquire) < n && !panicked.load(Ordering::Relaxed) {
             if rayon::yield_now() != Some(rayon::Yield::Executed) {
-                std::hint::spin_loop();
+                for _ in 0..crate::spin::BACKOFF_SPINS {
+                    std::hint::spin_loop();
+                }
             }
         }
     });

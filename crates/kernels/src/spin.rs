@@ -17,6 +17,10 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// Pause hints between two looks for work of an idle spinning worker (each look reads
+/// the other workers' queues, whose cache lines their owners are writing).
+pub(crate) const BACKOFF_SPINS: u32 = 32;
+
 /// How long an idle worker spins when no work arrives before it stops spinning for good
 /// and sleeps as rayon's workers normally do (what `GARM_SPIN_MS` sets in `garm`).
 pub const DEFAULT_IDLE_LIMIT: Duration = Duration::from_millis(1000);
@@ -78,7 +82,9 @@ fn spin_for_work(stop: &AtomicBool, idle_limit: Duration) -> SpinEnd {
                         return SpinEnd::Idle;
                     }
                 }
-                std::hint::spin_loop();
+                for _ in 0..BACKOFF_SPINS {
+                    std::hint::spin_loop();
+                }
             }
             // Not on a pool thread (cannot happen for a broadcast job).
             None => return SpinEnd::NotInPool,
