@@ -97,7 +97,6 @@ fn spin_for_work(stop: &AtomicBool, idle_limit: Duration) -> SpinEnd {
 mod tests {
     use super::*;
     use rayon::prelude::*;
-    use std::sync::atomic::AtomicUsize;
 
     fn pool(threads: usize) -> rayon::ThreadPool {
         rayon::ThreadPoolBuilder::new()
@@ -111,42 +110,43 @@ mod tests {
         (0..2000u64).fold(i, |a, b| a.wrapping_mul(31).wrapping_add(b)) % 7 + i
     }
 
-    /// `f` runs on a worker, its parallel work is shared with the spinning workers, and
-    /// the call returns `f`'s value once `f` is done (a spinner that did not stop would
-    /// hang the scope, and so this test).
+    /// `f` runs on a worker, its parallel work is complete, another worker takes part in
+    /// it, and the call returns `f`'s value once `f` is done (a spinner that did not stop
+    /// would hang the scope, and so this test).
     #[test]
-    fn work_is_done_by_the_spinning_workers_and_the_call_returns() {
+    fn work_inside_is_shared_and_complete_and_the_call_returns() {
         for threads in [1, 3] {
             let pool = pool(threads);
-            let (sum, workers) = pool.install(|| {
+            let (sum, shared) = pool.install(|| {
                 with_spinning_workers(DEFAULT_IDLE_LIMIT, || {
                     assert!(rayon::current_thread_index().is_some());
-                    let seen: Vec<AtomicUsize> =
-                        (0..threads).map(|_| AtomicUsize::new(0)).collect();
-                    let sum: u64 = (0..2000usize)
-                        .into_par_iter()
-                        .with_max_len(1)
-                        .map(|i| {
-                            seen[rayon::current_thread_index().unwrap()]
-                                .fetch_add(1, Ordering::Relaxed);
-                            // Enough work per item that the other workers get a share.
-                            hash(i as u64)
-                        })
-                        .sum();
-                    let workers = seen
-                        .iter()
-                        .filter(|n| n.load(Ordering::Relaxed) > 0)
-                        .count();
-                    (sum, workers)
+                    let sum: u64 = (0..2000usize).into_par_iter().map(|i| hash(i as u64)).sum();
+                    // The left half waits (up to 10 s) for the right half to run: only
+                    // another worker can run it meanwhile.
+                    let shared = threads == 1 || {
+                        let other_ran = AtomicBool::new(false);
+                        let (seen, ()) = rayon::join(
+                            || {
+                                let t = Instant::now();
+                                while !other_ran.load(Ordering::Acquire)
+                                    && t.elapsed() < Duration::from_secs(10)
+                                {
+                                    std::hint::spin_loop();
+                                }
+                                other_ran.load(Ordering::Acquire)
+                            },
+                            || other_ran.store(true, Ordering::Release),
+                        );
+                        seen
+                    };
+                    (sum, shared)
                 })
             });
             // Σ i for i < 2000 is 1 999 000; each item adds its hash mod 7 (0..=6) on top.
             let expected: u64 = (0..2000u64).map(hash).sum();
             assert_eq!(sum, expected);
             assert!(sum >= 1_999_000);
-            if threads > 1 {
-                assert!(workers > 1, "only one of {threads} workers took part");
-            }
+            assert!(shared, "no other of {threads} workers took part");
         }
     }
 
