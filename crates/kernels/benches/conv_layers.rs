@@ -17,7 +17,8 @@
 //! matrix gets a second line: training's forward and weight gradient keeping the matrices
 //! (`conv/keep.rs`) and building them again. A layer whose forward pass is cut into row
 //! blocks (`kernels::forward_block_rows`) gets a third: that forward against the matrix
-//! whole. Each line ends with the ratio.
+//! whole. A layer whose forward runs the direct kernel (`conv/direct.rs`) gets one more:
+//! direct against im2col + gemm. Each line ends with the ratio.
 
 use std::time::Instant;
 
@@ -145,6 +146,8 @@ fn main() {
     let mut pair_ms = [0f64; 2];
     // Forward of the layers cut into row blocks: blocked, whole.
     let mut blocked_ms = [0f64; 2];
+    // Forward of the layers the direct kernel takes: direct, im2col + gemm.
+    let mut direct_ms = [0f64; 2];
     for (name, s, count) in layers {
         let x = values(s.n * s.ci * s.h * s.w);
         let w = values(s.co * s.ci * s.kh * s.kw);
@@ -160,14 +163,18 @@ fn main() {
         // gradient keeping the matrix and building it again; for a layer cut into row
         // blocks, the forward with the matrix whole. Rounds alternate between the passes
         // so that the pairs compared see the same machine.
-        let passes: &[usize] = match (s.is_pointwise(), rows.is_some()) {
-            (true, _) => &[0, 1, 2, 3],
-            (false, false) => &[0, 1, 2, 3, 4, 5],
-            (false, true) => &[0, 1, 2, 3, 4, 5, 6],
+        let mut passes: Vec<usize> = match (s.is_pointwise(), rows.is_some()) {
+            (true, _) => vec![0, 1, 2, 3],
+            (false, false) => vec![0, 1, 2, 3, 4, 5],
+            (false, true) => vec![0, 1, 2, 3, 4, 5, 6],
         };
-        let mut ms = [f64::INFINITY; 7];
+        let direct = kernels::goes_direct(&s);
+        if direct {
+            passes.push(7);
+        }
+        let mut ms = [f64::INFINITY; 8];
         for _ in 0..3 {
-            for &pass in passes {
+            for &pass in &passes {
                 let t = Instant::now();
                 let out = match pass {
                     0 => kernels::forward(&s, &x, &w),
@@ -183,7 +190,9 @@ fn main() {
                         std::hint::black_box(kernels::forward(&s, &x, &w));
                         kernels::backward_weight(&s, &x, &dy)
                     }
-                    _ => kernels::forward_in(&s, &x, &w, None),
+                    6 => kernels::forward_in(&s, &x, &w, None),
+                    // im2col + gemm, as the forward runs without the direct kernel.
+                    _ => kernels::forward_in(&s, &x, &w, rows),
                 };
                 ms[pass] = ms[pass].min(t.elapsed().as_secs_f64() * 1000.0);
                 std::hint::black_box(out);
@@ -216,6 +225,10 @@ fn main() {
             );
             compare(&mut pair_ms, what, (ms[4], ms[5]), count);
         }
+        if direct {
+            let what = ("fwd direct", "im2col + gemm");
+            compare(&mut direct_ms, what, (ms[0], ms[7]), count);
+        }
         if let Some(rows) = rows {
             let blocked = format!("fwd in blocks of {rows} output rows");
             compare(
@@ -240,6 +253,12 @@ fn main() {
         pair_ms[0],
         pair_ms[1],
         pair_ms[1] / pair_ms[0]
+    );
+    println!(
+        "{model}_direct_fwd_ms={:.1} {model}_im2col_gemm_fwd_ms={:.1} direct_speedup={:.2}",
+        direct_ms[0],
+        direct_ms[1],
+        direct_ms[1] / direct_ms[0].max(f64::MIN_POSITIVE)
     );
     println!(
         "{model}_row_blocked_fwd_ms={:.1} {model}_whole_fwd_ms={:.1} row_block_speedup={:.2}",

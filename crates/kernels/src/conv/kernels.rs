@@ -33,6 +33,7 @@ use std::cell::RefCell;
 use std::mem::MaybeUninit;
 use std::ops::Range;
 
+use super::direct;
 use super::flush::flushing_subnormals;
 use super::timing::{self, Pass};
 use crate::buffer::{self, Uninit};
@@ -663,12 +664,51 @@ fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32],
 }
 
 /// Forward pass: `x [n, ci, h, w]`, `weight [co, ci, kh, kw]` -> `[n, co, oh, ow]`.
+///
+/// Direct ([`super::direct`]) where it applies, else im2col + gemm: the same bits.
 pub fn forward(s: &ConvShape, x: &[f32], weight: &[f32]) -> Vec<f32> {
+    if goes_direct(s) {
+        return timing::timed(Pass::Forward, s.flops(), || {
+            forward_direct(s, x, weight, None)
+        });
+    }
     forward_in(s, x, weight, forward_block_rows(s))
 }
 
-/// [`forward`] in blocks of `block_rows` output rows, or each image's matrix whole for
-/// `None` (for the benchmarks and tests; the same bits either way).
+/// Whether the forward of `s` runs [`super::direct`]'s kernel: for batches (one image
+/// keeps im2col + gemm, whose blocks spread it over the pool).
+pub fn goes_direct(s: &ConvShape) -> bool {
+    s.n >= 2 && direct::applies(s)
+}
+
+/// The direct forward, images spread over the pool, each followed by `epilogue`.
+fn forward_direct(
+    s: &ConvShape,
+    x: &[f32],
+    weight: &[f32],
+    epilogue: Option<&Epilogue<'_>>,
+) -> Vec<f32> {
+    assert_eq!(x.len(), s.n * s.x_len(), "conv forward: input length");
+    assert_eq!(weight.len(), s.co * s.k(), "conv forward: weight length");
+    let weight_t = direct::transpose_weight(s, weight);
+    let mut y = Uninit::new(s.n * s.y_len());
+    par::for_each_part([y.as_mut_slice()], [s.y_len()], |img, [y_img]| {
+        // SAFETY: f32 has no invalid bit patterns, and the kernel writes every element
+        // of the image's block (every row, column and channel) before anything reads it.
+        let y_img = unsafe { &mut *(y_img as *mut [MaybeUninit<f32>] as *mut [f32]) };
+        let x_img = &x[img * s.x_len()..(img + 1) * s.x_len()];
+        direct::forward_image(s, x_img, &weight_t, y_img, 0..s.oh());
+        if let Some(e) = epilogue {
+            e.apply(s, img, y_img, false);
+        }
+    });
+    // SAFETY: every image's block was written by the kernel.
+    unsafe { y.assume_init() }
+}
+
+/// [`forward`] by im2col + gemm, in blocks of `block_rows` output rows, or each image's
+/// matrix whole for `None` (for the benchmarks and tests; the same bits either way, and
+/// as the direct kernel's).
 pub fn forward_in(s: &ConvShape, x: &[f32], weight: &[f32], block_rows: Option<usize>) -> Vec<f32> {
     timing::timed(Pass::Forward, s.flops(), || {
         forward_into(s, x, weight, None, None, block_rows)
@@ -682,7 +722,11 @@ pub fn forward_with(s: &ConvShape, x: &[f32], weight: &[f32], epilogue: &Epilogu
         assert_eq!(r.len(), s.n * s.y_len(), "conv epilogue: residual length");
     }
     timing::timed(Pass::Forward, s.flops(), || {
-        forward_into(s, x, weight, Some(epilogue), None, forward_block_rows(s))
+        if goes_direct(s) {
+            forward_direct(s, x, weight, Some(epilogue))
+        } else {
+            forward_into(s, x, weight, Some(epilogue), None, forward_block_rows(s))
+        }
     })
 }
 

@@ -14,6 +14,7 @@
 //! - `weight`: `[co, ci, kh, kw]`
 //! - output: `[batch, co, oh, ow]`, `oh = (h + top + bottom - kh) / stride + 1`
 
+pub mod direct;
 pub mod ext;
 pub mod flush;
 pub mod keep;
