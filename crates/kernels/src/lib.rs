@@ -16,6 +16,8 @@
 //! - [`alloc`]: a global allocator that caches large blocks between training steps.
 //! - [`par`]: the kernels' parallel loops, whose caller spins instead of sleeping while
 //!   the last items finish on other threads.
+//! - [`simd`]: runs a loop compiled for AVX-512F or AVX2 when the CPU has them (the
+//!   same operations in the same order, so the same bits).
 //! - [`spin`]: keeps the pool's idle workers spinning for work while a command runs, so
 //!   that each parallel kernel call does not wait for a sleeping worker to wake.
 //!
@@ -31,4 +33,5 @@ pub mod norm;
 pub mod optim;
 pub mod par;
 pub mod pool;
+pub mod simd;
 pub mod spin;

@@ -19,7 +19,7 @@
 use std::mem::MaybeUninit;
 
 use crate::buffer::Uninit;
-use crate::par;
+use crate::{par, simd};
 
 /// `[n, c, plane]` extents of an NCHW tensor (`plane = h·w`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,6 +75,7 @@ const LANES: usize = 16;
 
 /// `Σ f(v)` over `values` in f64: element `i` goes to lane `i % LANES`, the lanes are
 /// added in order at the end (a fixed order, whatever the thread count).
+#[inline(always)]
 fn lane_sum(values: &[f32], f: impl Fn(f32) -> f64) -> f64 {
     let mut acc = [0f64; LANES];
     let mut chunks = values.chunks_exact(LANES);
@@ -90,6 +91,7 @@ fn lane_sum(values: &[f32], f: impl Fn(f32) -> f64) -> f64 {
 }
 
 /// `Σ f(a_i, b_i)` over two slices of the same length, lanes as in [`lane_sum`].
+#[inline(always)]
 fn lane_sum2(a: &[f32], b: &[f32], f: impl Fn(f32, f32) -> f64) -> f64 {
     debug_assert_eq!(a.len(), b.len());
     let mut acc = [0f64; LANES];
@@ -116,10 +118,15 @@ fn per_plane(s: &NormShape, f: impl Fn(usize, usize, &mut [MaybeUninit<f32>]) + 
         [out.as_mut_slice()],
         [planes_per_part * plane],
         |part, [chunk]| {
-            for (j, out) in chunk.chunks_mut(plane).enumerate() {
-                let i = part * planes_per_part + j;
-                f(i % s.c, i, out);
-            }
+            simd::widest(
+                #[inline(always)]
+                || {
+                    for (j, out) in chunk.chunks_mut(plane).enumerate() {
+                        let i = part * planes_per_part + j;
+                        f(i % s.c, i, out);
+                    }
+                },
+            )
         },
     );
     // SAFETY: `f` writes every element of its plane (each caller's loop zips the whole
@@ -133,7 +140,12 @@ const PART_ELEMENTS: usize = 1 << 13;
 /// `[f(0), …, f(c - 1)]`, the channels spread over the pool.
 fn per_channel(c: usize, f: impl Fn(usize) -> (f64, f64) + Sync) -> Vec<(f64, f64)> {
     let mut out = vec![(0.0, 0.0); c];
-    par::for_each_part([&mut out[..]], [1], |ch, [slot]| slot[0] = f(ch));
+    par::for_each_part([&mut out[..]], [1], |ch, [slot]| {
+        slot[0] = simd::widest(
+            #[inline(always)]
+            || f(ch),
+        )
+    });
     out
 }
 
@@ -172,15 +184,19 @@ pub fn forward_train_then(
     assert_eq!(x.len(), s.len(), "batch norm: input length");
     assert_eq!(gamma.len(), s.c, "batch norm: gamma length");
     assert_eq!(beta.len(), s.c, "batch norm: beta length");
-    let stats = per_channel(s.c, |ch| {
-        let sum: f64 = s.planes(x, ch).map(|p| lane_sum(p, |v| v as f64)).sum();
-        let mean = sum / s.count();
-        let sq: f64 = s
-            .planes(x, ch)
-            .map(|p| lane_sum(p, |v| (v as f64 - mean).powi(2)))
-            .sum();
-        (mean, sq / s.count())
-    });
+    let stats = per_channel(
+        s.c,
+        #[inline(always)]
+        |ch| {
+            let sum: f64 = s.planes(x, ch).map(|p| lane_sum(p, |v| v as f64)).sum();
+            let mean = sum / s.count();
+            let sq: f64 = s
+                .planes(x, ch)
+                .map(|p| lane_sum(p, |v| (v as f64 - mean).powi(2)))
+                .sum();
+            (mean, sq / s.count())
+        },
+    );
     let coeffs: Vec<(f32, f32)> = stats
         .iter()
         .zip(gamma.iter().zip(beta))
@@ -189,29 +205,33 @@ pub fn forward_train_then(
             (scale as f32, (*b as f64 - mean * scale) as f32)
         })
         .collect();
-    let output = per_plane(s, |ch, i, out| {
-        let (scale, shift) = coeffs[ch];
-        let xs = &x[i * s.plane..][..s.plane];
-        match (then.residual, then.relu) {
-            (None, false) => {
-                for (o, v) in out.iter_mut().zip(xs) {
-                    o.write(v * scale + shift);
+    let output = per_plane(
+        s,
+        #[inline(always)]
+        |ch, i, out| {
+            let (scale, shift) = coeffs[ch];
+            let xs = &x[i * s.plane..][..s.plane];
+            match (then.residual, then.relu) {
+                (None, false) => {
+                    for (o, v) in out.iter_mut().zip(xs) {
+                        o.write(v * scale + shift);
+                    }
+                }
+                (None, true) => {
+                    for (o, v) in out.iter_mut().zip(xs) {
+                        o.write((v * scale + shift).max(0.0));
+                    }
+                }
+                (Some(r), relu) => {
+                    let rs = &r[i * s.plane..][..s.plane];
+                    for ((o, v), r) in out.iter_mut().zip(xs).zip(rs) {
+                        let y = v * scale + shift + r;
+                        o.write(if relu { y.max(0.0) } else { y });
+                    }
                 }
             }
-            (None, true) => {
-                for (o, v) in out.iter_mut().zip(xs) {
-                    o.write((v * scale + shift).max(0.0));
-                }
-            }
-            (Some(r), relu) => {
-                let rs = &r[i * s.plane..][..s.plane];
-                for ((o, v), r) in out.iter_mut().zip(xs).zip(rs) {
-                    let y = v * scale + shift + r;
-                    o.write(if relu { y.max(0.0) } else { y });
-                }
-            }
-        }
-    });
+        },
+    );
     TrainForward {
         output,
         mean: stats.iter().map(|(m, _)| *m as f32).collect(),
@@ -237,6 +257,7 @@ pub fn relu_backward(dy: &[f32], output: &[f32]) -> Vec<f32> {
 }
 
 /// `Σ f(a_i, b_i, c_i)` over three slices of the same length, lanes as in [`lane_sum`].
+#[inline(always)]
 fn lane_sum3(a: &[f32], b: &[f32], c: &[f32], f: impl Fn(f32, f32, f32) -> f64) -> f64 {
     debug_assert!(a.len() == b.len() && b.len() == c.len());
     let mut acc = [0f64; LANES];
@@ -306,26 +327,30 @@ fn backward_masked<const RELU: bool>(
         .iter()
         .map(|v| 1.0 / (*v as f64 + epsilon).sqrt())
         .collect();
-    let sums = per_channel(s.c, |ch| {
-        let m = mean[ch] as f64;
-        let mut sum_dy = 0f64;
-        let mut sum_dy_xhat = 0f64;
-        let planes = s
-            .planes(x, ch)
-            .zip(s.planes(dy, ch))
-            .zip(s.planes(output, ch));
-        for ((xp, gp), yp) in planes {
-            if RELU {
-                sum_dy += lane_sum2(gp, yp, |g, y| masked(g, y) as f64);
-                sum_dy_xhat +=
-                    lane_sum3(xp, gp, yp, |xv, g, y| masked(g, y) as f64 * (xv as f64 - m));
-            } else {
-                sum_dy += lane_sum(gp, |g| g as f64);
-                sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
+    let sums = per_channel(
+        s.c,
+        #[inline(always)]
+        |ch| {
+            let m = mean[ch] as f64;
+            let mut sum_dy = 0f64;
+            let mut sum_dy_xhat = 0f64;
+            let planes = s
+                .planes(x, ch)
+                .zip(s.planes(dy, ch))
+                .zip(s.planes(output, ch));
+            for ((xp, gp), yp) in planes {
+                if RELU {
+                    sum_dy += lane_sum2(gp, yp, |g, y| masked(g, y) as f64);
+                    sum_dy_xhat +=
+                        lane_sum3(xp, gp, yp, |xv, g, y| masked(g, y) as f64 * (xv as f64 - m));
+                } else {
+                    sum_dy += lane_sum(gp, |g| g as f64);
+                    sum_dy_xhat += lane_sum2(xp, gp, |xv, g| g as f64 * (xv as f64 - m));
+                }
             }
-        }
-        (sum_dy, sum_dy_xhat * inv_std[ch])
-    });
+            (sum_dy, sum_dy_xhat * inv_std[ch])
+        },
+    );
     // dx = a·dy + b·x + c per channel, with a = γ/σ, b = -a·dγ/(M σ), c = -a·dβ/M - b·mean.
     let coeffs: Vec<(f32, f32, f32)> = (0..s.c)
         .map(|ch| {
@@ -336,21 +361,25 @@ fn backward_masked<const RELU: bool>(
             (a as f32, b as f32, c as f32)
         })
         .collect();
-    let x_grad = per_plane(s, |ch, i, out| {
-        let (a, b, c) = coeffs[ch];
-        let xs = &x[i * s.plane..][..s.plane];
-        let gs = &dy[i * s.plane..][..s.plane];
-        if RELU {
-            let ys = &output[i * s.plane..][..s.plane];
-            for (((o, xv), gv), yv) in out.iter_mut().zip(xs).zip(gs).zip(ys) {
-                o.write(a * masked(*gv, *yv) + b * xv + c);
+    let x_grad = per_plane(
+        s,
+        #[inline(always)]
+        |ch, i, out| {
+            let (a, b, c) = coeffs[ch];
+            let xs = &x[i * s.plane..][..s.plane];
+            let gs = &dy[i * s.plane..][..s.plane];
+            if RELU {
+                let ys = &output[i * s.plane..][..s.plane];
+                for (((o, xv), gv), yv) in out.iter_mut().zip(xs).zip(gs).zip(ys) {
+                    o.write(a * masked(*gv, *yv) + b * xv + c);
+                }
+            } else {
+                for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
+                    o.write(a * gv + b * xv + c);
+                }
             }
-        } else {
-            for ((o, xv), gv) in out.iter_mut().zip(xs).zip(gs) {
-                o.write(a * gv + b * xv + c);
-            }
-        }
-    });
+        },
+    );
     TrainBackward {
         x_grad,
         gamma_grad: sums.iter().map(|(_, g)| *g as f32).collect(),
