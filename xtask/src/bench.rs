@@ -156,6 +156,9 @@ pub struct Row {
     pub figures: [(f64, Option<f64>); 3],
     /// The median of the rounds' ratios (ours / PyTorch) of each figure.
     pub paired: [Option<f64>; 3],
+    /// The ratio of the two sides' best rounds (interference on a shared machine only
+    /// ever slows a round down, so the best round is the nearest to the machine's speed).
+    pub best: [Option<f64>; 3],
 }
 
 fn number(kv: &BTreeMap<String, String>, key: &str) -> Result<f64> {
@@ -186,24 +189,30 @@ pub fn paired_ratio(ours: &[f64], theirs: &[f64]) -> Option<f64> {
     Some(median(&ratios))
 }
 
+/// `max(ours) / max(theirs)`, or `None` without a peer.
+pub fn best_ratio(ours: &[f64], theirs: &[f64]) -> Option<f64> {
+    let best = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (!theirs.is_empty() && !ours.is_empty()).then(|| best(ours) / best(theirs))
+}
+
 /// The Markdown table of `rows`.
 pub fn table(rows: &[Row]) -> String {
     let mut t = String::from(
-        "| model | params | train img/s | torch | ratio (paired) | infer b1 FPS | torch | ratio (paired) | infer bN img/s | torch | ratio (paired) |\n\
+        "| model | params | train img/s | torch | ratio (paired, best) | infer b1 FPS | torch | ratio (paired, best) | infer bN img/s | torch | ratio (paired, best) |\n\
          |-------|-------:|------:|------:|------:|------:|------:|------:|------:|------:|------:|\n",
     );
     for r in rows {
         t.push_str(&format!("| {} | {} ", r.model.label(), r.params));
-        for ((ours, theirs), paired) in r.figures.into_iter().zip(r.paired) {
-            match (theirs, paired) {
-                (Some(th), Some(p)) => t.push_str(&format!(
-                    "| {ours:.2} | {th:.2} | {:.2}x ({p:.2}x) ",
+        for (((ours, theirs), paired), best) in r.figures.into_iter().zip(r.paired).zip(r.best) {
+            match (theirs, paired, best) {
+                (Some(th), Some(p), Some(b)) => t.push_str(&format!(
+                    "| {ours:.2} | {th:.2} | {:.2}x ({p:.2}x, {b:.2}x) ",
                     ours / th
                 )),
-                (Some(th), None) => {
+                (Some(th), _, _) => {
                     t.push_str(&format!("| {ours:.2} | {th:.2} | {:.2}x ", ours / th))
                 }
-                (None, _) => t.push_str(&format!("| {ours:.2} | - | - ")),
+                (None, _, _) => t.push_str(&format!("| {ours:.2} | - | - ")),
             }
         }
         t.push_str("|\n");
@@ -284,6 +293,7 @@ pub fn bench(args: &BenchArgs, root: &Path, bin: &Path) -> Result<()> {
                 )
             }),
             paired: [0, 1, 2].map(|k| paired_ratio(&ours[k], &theirs[k])),
+            best: [0, 1, 2].map(|k| best_ratio(&ours[k], &theirs[k])),
         });
     }
     println!("{}", table(&rows));
@@ -311,10 +321,11 @@ mod tests {
             params: "28996459".into(),
             figures: [(4.5, Some(3.0)), (15.0, None), (20.0, Some(16.0))],
             paired: [Some(1.41), None, Some(1.2)],
+            best: [Some(1.6), None, Some(1.1)],
         }];
         let t = table(&rows);
         // 4.5 / 3.0 = 1.50x; 20 / 16 = 1.25x; no peer for batch 1 here.
-        assert!(t.contains("| ResNet-50 @224, batch 30 | 28996459 | 4.50 | 3.00 | 1.50x (1.41x) | 15.00 | - | - | 20.00 | 16.00 | 1.25x (1.20x) |"), "{t}");
+        assert!(t.contains("| ResNet-50 @224, batch 30 | 28996459 | 4.50 | 3.00 | 1.50x (1.41x, 1.60x) | 15.00 | - | - | 20.00 | 16.00 | 1.25x (1.20x, 1.10x) |"), "{t}");
     }
 
     /// Rounds in which both sides drift: ours 10, 20, 30 and PyTorch's 20, 10, 60 img/s.
@@ -327,5 +338,8 @@ mod tests {
         assert_eq!(paired_ratio(&ours, &theirs), Some(0.5));
         assert_eq!(paired_ratio(&ours, &[]), None);
         assert_eq!(paired_ratio(&ours, &[1.0]), None);
+        // The best rounds: 30 against 60 img/s.
+        assert_eq!(best_ratio(&ours, &theirs), Some(0.5));
+        assert_eq!(best_ratio(&ours, &[]), None);
     }
 }
