@@ -29,11 +29,16 @@ pub fn resize_to(image: &RgbImage, size: u32) -> std::borrow::Cow<'_, RgbImage> 
 
 /// Appends one image's normalised planes (CHW order) to `out`.
 pub fn push_chw(image: &RgbImage, size: u32, out: &mut Vec<f32>) {
+    let start = out.len();
+    out.resize(start + 3 * (size * size) as usize, 0.0);
+    write_chw(image, size, &mut out[start..]);
+}
+
+/// Writes one image's normalised planes (CHW order) into `dst`, `3·size·size` floats.
+pub fn write_chw(image: &RgbImage, size: u32, dst: &mut [f32]) {
     let image = resize_to(image, size);
     let plane = (size * size) as usize;
-    let start = out.len();
-    out.resize(start + 3 * plane, 0.0);
-    let dst = &mut out[start..];
+    assert_eq!(dst.len(), 3 * plane, "image planes: destination length");
     for (i, px) in image.pixels().enumerate() {
         for c in 0..3 {
             dst[c * plane + i] = (px.0[c] as f32 / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
@@ -44,17 +49,11 @@ pub fn push_chw(image: &RgbImage, size: u32, out: &mut Vec<f32>) {
 /// Stacks images into a `[batch, 3, size, size]` tensor. Images are resized and
 /// normalised in parallel (each on its own: the result does not depend on the threads).
 pub fn images_to_tensor(images: &[&RgbImage], size: u32, device: &Device) -> Tensor<4> {
-    use rayon::prelude::*;
-    let planes: Vec<Vec<f32>> = images
-        .par_iter()
-        .map(|image| {
-            let mut one = Vec::with_capacity(3 * (size * size) as usize);
-            push_chw(image, size, &mut one);
-            one
-        })
-        .collect();
-    let data: Vec<f32> = planes.concat();
     let s = size as usize;
+    let mut data = vec![0f32; images.len() * 3 * s * s];
+    garm_kernels::par::for_each_part([&mut data[..]], [3 * s * s], |i, [dst]| {
+        write_chw(images[i], size, dst)
+    });
     Tensor::from_data(TensorData::new(data, [images.len(), 3, s, s]), device)
 }
 
