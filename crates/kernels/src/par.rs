@@ -21,15 +21,27 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 /// Items go one at a time from a shared counter to whichever thread is free: the
 /// calling thread and up to `threads - 1` helpers it offers the pool. When the counter
 /// runs out, the caller spins (running rayon work meanwhile) until the items still
-/// running elsewhere are done. Off the pool, on one thread or for one item, it is a
-/// plain loop on the calling thread. A panic in `body` is raised again on the caller
+/// running elsewhere are done. Called off the pool, it runs on one of the pool's
+/// workers while the caller waits; on one thread or for one item, it is a plain loop on
+/// the calling thread. A panic in `body` is raised again on the caller
 /// once every started item has finished.
 pub fn for_each_index(n: usize, body: impl Fn(usize) + Sync) {
     let threads = rayon::current_num_threads().min(n);
-    if threads <= 1 || rayon::current_thread_index().is_none() {
+    if threads <= 1 {
         (0..n).for_each(body);
         return;
     }
+    if rayon::current_thread_index().is_none() {
+        // Off the pool (a library caller's own thread): run on one of its workers, the
+        // caller blocking meanwhile, as a rayon parallel iterator would.
+        rayon::scope(|_| on_pool(n, threads, &body));
+    } else {
+        on_pool(n, threads, &body);
+    }
+}
+
+/// [`for_each_index`] from a pool thread, with `threads` of them taking part.
+fn on_pool(n: usize, threads: usize, body: &(impl Fn(usize) + Sync)) {
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let panicked = AtomicBool::new(false);
