@@ -164,6 +164,34 @@ mod tests {
         assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 1));
     }
 
+    /// Items run on two threads at once, called on or off the pool: item 0 waits (up to
+    /// 10 s) until item 1 has run, which only another thread can do meanwhile.
+    #[test]
+    fn items_run_on_more_than_one_thread_on_and_off_the_pool() {
+        let both = || {
+            let other_ran = AtomicBool::new(false);
+            let waited = AtomicBool::new(false);
+            for_each_index(2, |i| {
+                if i == 1 {
+                    other_ran.store(true, Ordering::Release);
+                    return;
+                }
+                let t = std::time::Instant::now();
+                while !other_ran.load(Ordering::Acquire)
+                    && t.elapsed() < std::time::Duration::from_secs(10)
+                {
+                    std::hint::spin_loop();
+                }
+                waited.store(other_ran.load(Ordering::Acquire), Ordering::Relaxed);
+            });
+            waited.load(Ordering::Relaxed)
+        };
+        assert!(pool(2).install(both), "on a pool of 2");
+        if rayon::current_num_threads() > 1 {
+            assert!(both(), "off the pool");
+        }
+    }
+
     /// Parts of 3 and 2 elements of outputs of 10 and 7: 4 parts each, the last ones
     /// short (1 element), written with the part's index: `0 0 0 1 1 1 2 2 2 3` and
     /// `0 0 1 1 2 2 3`.
