@@ -4,7 +4,8 @@
 //!
 //! - [`conv`]: 2-D convolution as one wide im2col + gemm product per image, forward and
 //!   backward (input, weight and bias gradients), with fused activation and residual sum
-//!   at inference; [`conv::set_impl`] switches back to burn's `conv2d`.
+//!   at inference, and a direct forward for stride-1 layers with small kernels that
+//!   gives gemm's bits; [`conv::set_impl`] switches back to burn's `conv2d`.
 //! - [`norm`]: batch norm (training statistics, inference, fused ReLU and residual sum)
 //!   with a hand-written backward pass.
 //! - [`pool`]: the stem's max pool at inference without burn-flex's per-element integer
