@@ -632,11 +632,12 @@ fn a_cut_or_flipped_model_file_is_a_clean_error() {
     }
 }
 
-/// The memory limits read from the environment are checked before anything runs: a
-/// value that is not a whole number of MiB (or overflows when shifted to bytes) is an
-/// error that names the variable, and a valid one lets the same command succeed.
+/// The limits read from the environment are checked before anything runs: a memory
+/// limit that is not a whole number of MiB (or overflows when shifted to bytes), or a
+/// spin time that is not a whole number of milliseconds, is an error that names the
+/// variable, and a valid one lets the same command succeed.
 #[test]
-fn memory_limits_in_the_environment_are_checked() {
+fn limits_in_the_environment_are_checked() {
     let tmp = tempfile::tempdir().unwrap();
     let list = |name: &str, value: &str| {
         Command::new(env!("CARGO_BIN_EXE_garm"))
@@ -661,7 +662,21 @@ fn memory_limits_in_the_environment_are_checked() {
             "{name}={value}: {stderr}"
         );
     }
-    for (name, value) in [("GARM_CONV_KEEP_MB", "0"), ("GARM_ALLOC_CACHE_MB", " 256 ")] {
+    for value in ["soon", "-5", "2.5"] {
+        let out = list("GARM_SPIN_MS", value);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "GARM_SPIN_MS={value}: {stderr}");
+        assert!(
+            stderr.contains("GARM_SPIN_MS") && stderr.contains("is not a number of milliseconds"),
+            "GARM_SPIN_MS={value}: {stderr}"
+        );
+    }
+    for (name, value) in [
+        ("GARM_CONV_KEEP_MB", "0"),
+        ("GARM_ALLOC_CACHE_MB", " 256 "),
+        ("GARM_SPIN_MS", "0"),
+        ("GARM_SPIN_MS", "250"),
+    ] {
         let out = list(name, value);
         assert!(out.status.success(), "{name}={value}: {out:?}");
     }
