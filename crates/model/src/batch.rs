@@ -14,7 +14,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::anchors::AnchorGrid;
-use crate::input::write_chw;
+use crate::input::chw_planes;
 use crate::targets::{AnchorLabel, InputLandmark, assign};
 
 /// Background anchors kept in the classification mask per image in the paper (the
@@ -95,12 +95,7 @@ pub fn build_batch(
     let size = layout.grid.image_size_px as u32;
     let s = size as usize;
 
-    // The images' planes, converted in parallel (each on its own, so the same values
-    // whatever the threads).
-    let mut images = vec![0f32; b * 3 * s * s];
-    garm_kernels::par::for_each_part([&mut images[..]], [3 * s * s], |i, [dst]| {
-        write_chw(&samples[i].image, size, dst)
-    });
+    let images = chw_planes(b, size, |i| &samples[i].image);
     let mut onehot = vec![0f32; b * c * cells];
     let mut cls_mask = vec![0f32; b * cells];
     let mut offsets = vec![0f32; b * 2 * cells];

@@ -27,15 +27,24 @@ pub fn resize_to(image: &RgbImage, size: u32) -> std::borrow::Cow<'_, RgbImage> 
     }
 }
 
-/// Appends one image's normalised planes (CHW order) to `out`.
-pub fn push_chw(image: &RgbImage, size: u32, out: &mut Vec<f32>) {
-    let start = out.len();
-    out.resize(start + 3 * (size * size) as usize, 0.0);
-    write_chw(image, size, &mut out[start..]);
+/// The normalised planes (CHW order) of `n` images, `image(i)` for `i < n`, one after
+/// another, `[n, 3, size, size]`. Images are resized and normalised in parallel, each on
+/// its own, so the values do not depend on the threads.
+pub fn chw_planes<'a>(
+    n: usize,
+    size: u32,
+    image: impl Fn(usize) -> &'a RgbImage + Sync,
+) -> Vec<f32> {
+    let plane = (size * size) as usize;
+    let mut data = vec![0f32; n * 3 * plane];
+    garm_kernels::par::for_each_part([&mut data[..]], [3 * plane], |i, [dst]| {
+        write_chw(image(i), size, dst)
+    });
+    data
 }
 
 /// Writes one image's normalised planes (CHW order) into `dst`, `3·size·size` floats.
-pub fn write_chw(image: &RgbImage, size: u32, dst: &mut [f32]) {
+fn write_chw(image: &RgbImage, size: u32, dst: &mut [f32]) {
     let image = resize_to(image, size);
     let plane = (size * size) as usize;
     assert_eq!(dst.len(), 3 * plane, "image planes: destination length");
@@ -46,14 +55,10 @@ pub fn write_chw(image: &RgbImage, size: u32, dst: &mut [f32]) {
     }
 }
 
-/// Stacks images into a `[batch, 3, size, size]` tensor. Images are resized and
-/// normalised in parallel (each on its own: the result does not depend on the threads).
+/// Stacks images into a `[batch, 3, size, size]` tensor ([`chw_planes`]).
 pub fn images_to_tensor(images: &[&RgbImage], size: u32, device: &Device) -> Tensor<4> {
     let s = size as usize;
-    let mut data = vec![0f32; images.len() * 3 * s * s];
-    garm_kernels::par::for_each_part([&mut data[..]], [3 * s * s], |i, [dst]| {
-        write_chw(images[i], size, dst)
-    });
+    let data = chw_planes(images.len(), size, |i| images[i]);
     Tensor::from_data(TensorData::new(data, [images.len(), 3, s, s]), device)
 }
 
@@ -65,8 +70,7 @@ mod tests {
     fn normalises_in_chw_order() {
         // A 1x1 image resized to 2x2 stays uniform; red channel 255 -> (1 - 0.485) / 0.229.
         let img = RgbImage::from_pixel(2, 2, image::Rgb([255, 0, 0]));
-        let mut v = Vec::new();
-        push_chw(&img, 2, &mut v);
+        let v = chw_planes(1, 2, |_| &img);
         assert_eq!(v.len(), 12);
         assert!((v[0] - (1.0 - 0.485) / 0.229).abs() < 1e-5);
         assert!((v[4] - (0.0 - 0.456) / 0.224).abs() < 1e-5);
