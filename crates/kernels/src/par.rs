@@ -118,6 +118,16 @@ pub fn for_each_part<T: Send, const N: usize>(
     });
 }
 
+/// `[f(0), …, f(n - 1)]`, the items spread over the pool as [`for_each_index`].
+pub fn map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    for_each_part([&mut out[..]], [1], |i, [slot]| slot[0] = Some(f(i)));
+    // Every index ran once (a panicking item would have panicked the call).
+    out.into_iter()
+        .map(|v| v.expect("par: every item ran"))
+        .collect()
+}
+
 /// An output's start and length, shared by the threads that write its disjoint parts.
 struct Base<T>(*mut T, usize);
 
@@ -132,16 +142,19 @@ impl<T> Copy for Base<T> {}
 unsafe impl<T: Send> Send for Base<T> {}
 unsafe impl<T: Send> Sync for Base<T> {}
 
+/// A private pool of `threads` threads, for the tests of this crate.
+#[cfg(test)]
+pub(crate) fn test_pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+}
+
 #[cfg(test)]
 mod tests {
+    use super::test_pool as pool;
     use super::*;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-    }
 
     /// Every index runs exactly once, on and off the pool, for every thread count.
     #[test]
@@ -190,6 +203,15 @@ mod tests {
         if rayon::current_num_threads() > 1 {
             assert!(both(), "off the pool");
         }
+    }
+
+    /// `map` gives `f(i)` at index `i`, on and off a pool: squares of 0..50.
+    #[test]
+    fn map_keeps_the_order() {
+        let want: Vec<usize> = (0..50).map(|i| i * i).collect();
+        assert_eq!(pool(3).install(|| map(50, |i| i * i)), want);
+        assert_eq!(map(50, |i| i * i), want);
+        assert!(map(0, |i| i).is_empty());
     }
 
     /// Parts of 3 and 2 elements of outputs of 10 and 7: 4 parts each, the last ones

@@ -96,14 +96,8 @@ fn spin_for_work(stop: &AtomicBool, idle_limit: Duration) -> SpinEnd {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::par::test_pool as pool;
     use rayon::prelude::*;
-
-    fn pool(threads: usize) -> rayon::ThreadPool {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-    }
 
     /// `i` plus a hash of it in `0..=6`, a few microseconds of work.
     fn hash(i: u64) -> u64 {

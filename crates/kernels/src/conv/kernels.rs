@@ -1132,10 +1132,7 @@ fn backward_weight_untimed(
         });
         dw
     };
-    let mut partials: Vec<Vec<f32>> = vec![Vec::new(); chunks];
-    par::for_each_part([&mut partials[..]], [1], |chunk, [out]| {
-        out[0] = partial(chunk)
-    });
+    let partials: Vec<Vec<f32>> = par::map(chunks, partial);
     // Element `o·K + r` of the result, in the partials' own layout.
     let source = |at: usize| match layout {
         WeightGradLayout::CoByK => at,

@@ -139,14 +139,12 @@ const PART_ELEMENTS: usize = 1 << 13;
 
 /// `[f(0), …, f(c - 1)]`, the channels spread over the pool.
 fn per_channel(c: usize, f: impl Fn(usize) -> (f64, f64) + Sync) -> Vec<(f64, f64)> {
-    let mut out = vec![(0.0, 0.0); c];
-    par::for_each_part([&mut out[..]], [1], |ch, [slot]| {
-        slot[0] = simd::widest(
+    par::map(c, |ch| {
+        simd::widest(
             #[inline(always)]
             || f(ch),
         )
-    });
-    out
+    })
 }
 
 /// What the forward pass applies after the normalisation, in the same write.
