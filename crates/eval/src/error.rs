@@ -117,6 +117,16 @@ pub enum EvalError {
         /// The file.
         file: String,
     },
+    /// A per-anchor prediction file ([`crate::original::AnchorSet`]) that cannot be scored.
+    #[error("{reason} in image \"{id}\" in {file}")]
+    BadAnchors {
+        /// The image id (empty for the grid).
+        id: String,
+        /// What is wrong.
+        reason: String,
+        /// The file.
+        file: String,
+    },
     /// An [`crate::EvalConfig`] value that makes no sense.
     #[error("invalid evaluation config: {reason}")]
     InvalidConfig {

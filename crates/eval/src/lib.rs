@@ -90,6 +90,15 @@
 //!
 //! with the maps sorted by key; [`table::render`] prints the same as tables, the landmark
 //! rows in the order of the paper's appendix.
+//!
+//! # The original protocol
+//!
+//! [`original`] scores the same predictions as the GarmNet authors' code did, defects
+//! included (boxes as `[x, y, w, h]` read as corners; an mAP over anchors ranked by
+//! confidence that compares offsets and swaps precision and recall), so that our figures
+//! can be put beside the paper's like for like. Its mAP needs the per-anchor predictions
+//! ([`original::AnchorSet`]); `garm-eval --protocol original` prints
+//! [`original::OriginalMetrics`].
 
 #![deny(missing_docs)]
 
@@ -101,6 +110,7 @@ mod format;
 pub mod iou;
 pub mod matching;
 mod metrics;
+pub mod original;
 pub mod pck;
 pub mod table;
 

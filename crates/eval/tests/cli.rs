@@ -230,3 +230,95 @@ fn out_of_range_landmark_boxes_and_damaged_files_fail_cleanly() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
+
+/// The fixture of `tests/data/original_crosscheck.py`: 8 random images on the paper's
+/// 12 x 12 grid, scored by the authors' own `mean_average_precision` and `iou_accuracy`
+/// (loaded from their repository by that script, run under Python 3 with NaN for
+/// Python 2's None). `--protocol original` must give the same figures.
+#[test]
+fn original_protocol_matches_the_authors_code() {
+    let fixture: Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/original_crosscheck.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let garment = |v: &Value| garm_taxonomy::GARMENT_NAMES[v.as_u64().unwrap() as usize];
+    let landmark = |v: &Value| garm_taxonomy::landmark_name(v.as_u64().unwrap() as usize).unwrap();
+    let gt: Vec<Value> = fixture["gt"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|im| {
+            serde_json::json!({
+                "id": im["id"],
+                "garment": {"class": garment(&im["garment"]["class"]), "box": im["garment"]["box"]},
+                "landmarks": im["landmarks"].as_array().unwrap().iter().map(|l| serde_json::json!({
+                    "class": landmark(&l["class"]), "x": l["x"], "y": l["y"]})).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let pred: Vec<Value> = fixture["pred"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|im| {
+            serde_json::json!({"id": im["id"], "garment": {
+                "class": garment(&im["garment"]["class"]), "box": im["garment"]["box"],
+                "score": im["garment"]["score"]}})
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let gt = write(
+        dir.path(),
+        "gt.json",
+        &serde_json::json!({"images": gt}).to_string(),
+    );
+    let pred = write(
+        dir.path(),
+        "pred.json",
+        &serde_json::json!({"images": pred}).to_string(),
+    );
+    let anchors = write(dir.path(), "anchors.json", &fixture["anchors"].to_string());
+    let out = garm_eval(
+        &gt,
+        &pred,
+        &[
+            "--protocol",
+            "original",
+            "--json",
+            "--anchors",
+            anchors.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let want = &fixture["expected"];
+    let close = |a: &Value, b: &Value| (a.as_f64().unwrap() - b.as_f64().unwrap()).abs() < 1e-12;
+    assert!(
+        close(&got["cls_loc_error"], &want["cls_loc_error"]),
+        "{got}"
+    );
+    assert!(
+        close(&got["map"], &want["map"]),
+        "{} against {}",
+        got["map"],
+        want["map"]
+    );
+    for (i, ap) in want["ap"].as_array().unwrap().iter().enumerate() {
+        let name = garm_taxonomy::landmark_name(i + 1).unwrap();
+        assert!(
+            close(&got["ap"][name], ap),
+            "{name}: {} against {ap}",
+            got["ap"][name]
+        );
+    }
+    // The fixture is not degenerate: some classes found, some not.
+    assert!(want["map"].as_f64().unwrap() > 0.1 && want["map"].as_f64().unwrap() < 0.9);
+}
