@@ -9,6 +9,7 @@ pub mod augment;
 pub mod augment_bundle;
 pub mod bundle;
 pub mod ctu;
+pub mod dev;
 pub mod draw;
 pub mod error;
 pub mod import;

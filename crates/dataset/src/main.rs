@@ -113,6 +113,29 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Write a development bundle DEV: the training samples of BUNDLE (images
+    /// hard-linked, or copied), split at random into train and --count dev samples
+    /// that take the validation role, and DEV/dev.json saying where they came from.
+    /// BUNDLE's validation samples are not in DEV, so settings chosen by training
+    /// and scoring on DEV (model size, epochs, augmentation) never see the images
+    /// that the report's tables score. Augment DEV itself for augmented runs.
+    Dev {
+        /// The bundle to carve from (imported, with a split; only read).
+        bundle: PathBuf,
+        /// The development bundle to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Number of development samples: at least 1 and fewer than BUNDLE's
+        /// training samples.
+        #[arg(long, default_value_t = 300)]
+        count: usize,
+        /// Seed of the shuffle.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Replace an existing output bundle (only a bundle; never the input).
+        #[arg(long)]
+        force: bool,
+    },
     /// Print sample counts per class and shape (and per split) of a bundle.
     Stats {
         /// The bundle.
@@ -251,6 +274,19 @@ fn run(cli: Cli) -> Result<()> {
             };
             run_split(&bundle, val, seed, kind, force)
         }
+        Command::Dev {
+            bundle,
+            out,
+            count,
+            seed,
+            force,
+        } => run_dev(&garm_data::dev::DevConfig {
+            bundle_dir: bundle,
+            out_dir: out,
+            count,
+            seed,
+            force,
+        }),
         Command::Stats { bundle } => run_stats(&bundle),
         Command::Augment {
             bundle,
@@ -397,6 +433,24 @@ fn print_counts(label: &str, counts: &[usize; garm_taxonomy::N_GARMENTS]) {
         cells.join(" "),
         counts.iter().sum::<usize>()
     );
+}
+
+fn run_dev(config: &garm_data::dev::DevConfig) -> Result<()> {
+    let record = garm_data::dev::carve_dev(config).with_context(|| {
+        format!(
+            "cannot carve a development bundle from {}",
+            config.bundle_dir.display()
+        )
+    })?;
+    println!(
+        "wrote {} ({} train, {} dev; the {} validation samples of {} are not in it)",
+        config.out_dir.display(),
+        record.train,
+        record.dev,
+        record.held_out_val,
+        config.bundle_dir.display()
+    );
+    Ok(())
 }
 
 fn run_augment(config: &AugmentBundleConfig) -> Result<()> {

@@ -87,6 +87,7 @@ pub fn target_predictions(grid: &AnchorGrid, samples: &[InputSample]) -> Vec<Pre
                 garment_score: 1.0,
                 box_px: s.box_px,
                 landmarks,
+                anchors: Vec::new(),
             }
         })
         .collect()

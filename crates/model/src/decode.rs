@@ -15,6 +15,8 @@
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
+pub use garm_eval::original::AnchorPrediction;
+
 use crate::anchors::AnchorGrid;
 use crate::model::GarmNetOutput;
 
@@ -42,6 +44,11 @@ pub struct Prediction {
     pub box_px: [f32; 4],
     /// Detected landmarks, in cell order.
     pub landmarks: Vec<LandmarkPrediction>,
+    /// Every cell's argmax class (0 = background), its probability and its offset in
+    /// input pixels (decoded point minus the anchor's centre), row-major, whatever the
+    /// threshold: what the original code's mAP ranks (`garm_eval::original`). Empty for
+    /// predictions that were not decoded from a network output.
+    pub anchors: Vec<AnchorPrediction>,
 }
 
 /// How to turn probabilities into detections.
@@ -101,6 +108,7 @@ pub fn decode(
     (0..b)
         .map(|i| {
             let mut landmarks = Vec::new();
+            let mut anchors = Vec::with_capacity(cells);
             for cell in 0..cells {
                 let (mut best, mut best_p) = (0usize, f32::NEG_INFINITY);
                 for ch in 0..c {
@@ -110,13 +118,18 @@ pub fn decode(
                         best_p = p;
                     }
                 }
-                if best == 0 || best_p < options.score_threshold {
-                    continue;
-                }
                 let off = [
                     offsets[(i * 2) * cells + cell],
                     offsets[(i * 2 + 1) * cells + cell],
                 ];
+                anchors.push(AnchorPrediction {
+                    class: best,
+                    score: best_p as f64,
+                    offset_px: off.map(|o| (o * grid.box_px) as f64),
+                });
+                if best == 0 || best_p < options.score_threshold {
+                    continue;
+                }
                 let (x_px, y_px) = grid.decode(cell / g, cell % g, off);
                 landmarks.push(LandmarkPrediction {
                     class_id: best,
@@ -148,6 +161,7 @@ pub fn decode(
                 garment_score,
                 box_px,
                 landmarks,
+                anchors,
             }
         })
         .collect()
@@ -210,6 +224,16 @@ mod tests {
         assert!((p.garment_score - 0.5).abs() < 1e-6);
         // Box [0.25, 0.5, 0.5, 0.25] * 64 = x1 16, y1 32, x2 48, y2 48.
         assert_eq!(p.box_px, [16.0, 32.0, 48.0, 48.0]);
+        // Every cell is an anchor, kept or not: cell 1's class 1 at 0.43 and cell 2's
+        // background (logit 5 against 0, 0: p = e^5 / (e^5 + 2)) too; offsets in px
+        // (box 26): cell 0 (0.5, 0) -> (13, 0), cell 3 (0, -0.5) -> (0, -13).
+        let classes: Vec<usize> = p.anchors.iter().map(|a| a.class).collect();
+        assert_eq!(classes, vec![2, 1, 0, 1]);
+        assert!((p.anchors[1].score - 1.5 / 3.5).abs() < 1e-6);
+        let e5 = 5f64.exp();
+        assert!((p.anchors[2].score - e5 / (e5 + 2.0)).abs() < 1e-6);
+        assert_eq!(p.anchors[0].offset_px, [13.0, 0.0]);
+        assert_eq!(p.anchors[3].offset_px, [0.0, -13.0]);
     }
 
     #[test]

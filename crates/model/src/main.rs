@@ -152,7 +152,13 @@ enum Command {
         /// Predictions output file (must differ from --gt).
         #[arg(long)]
         pred: PathBuf,
-        /// Overwrite existing output files (both are checked before either is written).
+        /// Also write the per-anchor predictions (every cell's argmax class, its
+        /// probability and its offset, paper frame) that the original code's landmark
+        /// mAP ranks: `garm-eval --protocol original --anchors FILE` scores the paper's
+        /// way (format in crates/eval/README.md).
+        #[arg(long)]
+        anchors: Option<PathBuf>,
+        /// Overwrite existing output files (all are checked before any is written).
         #[arg(long)]
         force: bool,
     },
@@ -547,12 +553,16 @@ fn run_command(cli: Cli) -> Result<()> {
             split,
             gt,
             pred,
+            anchors,
             force,
         } => {
-            garm_io::check_distinct(&[&gt, &pred])?;
+            let mut outputs = vec![gt.as_path(), pred.as_path()];
+            outputs.extend(anchors.as_deref());
+            garm_io::check_distinct(&outputs)?;
             let inputs = [run.as_path(), data.as_path()];
-            garm_io::check_output(&gt, force, &inputs)?;
-            garm_io::check_output(&pred, force, &inputs)?;
+            for output in &outputs {
+                garm_io::check_output(output, force, &inputs)?;
+            }
             let predictor = Predictor::load(&run, &device)
                 .with_context(|| format!("cannot load run {}", run.display()))?;
             let bundle = garm_data::bundle::Bundle::open(&data)?;
@@ -586,13 +596,32 @@ fn run_command(cli: Cli) -> Result<()> {
                 force,
                 &inputs,
             )?;
+            let anchors_file = match &anchors {
+                Some(path) => Some(stage_text(
+                    path,
+                    &serde_json::to_string(&garm_model::train::validate::anchor_set(
+                        &samples,
+                        &predictions,
+                        &predictor.grid,
+                    ))?,
+                    force,
+                    &inputs,
+                )?),
+                None => None,
+            };
             gt_file.commit()?;
             pred_file.commit()?;
+            if let Some(file) = anchors_file {
+                file.commit()?;
+            }
             println!(
-                "{} images -> {} and {}",
+                "{} images -> {} and {}{}",
                 samples.len(),
                 gt.display(),
-                pred.display()
+                pred.display(),
+                anchors
+                    .map(|a| format!(" (anchors: {})", a.display()))
+                    .unwrap_or_default()
             );
             Ok(())
         }

@@ -1,6 +1,6 @@
 //! The paper's appendix table: landmark AP per landmark class for the four ablations, mean
-//! AP first, rows in the paper's order, ours (mean ± sample std over seeds) beside the
-//! paper's.
+//! AP first, rows in the paper's order, ours (mean ± sample std over seeds; in the 11-point
+//! table also scored as the original code) beside the paper's.
 
 use polars::prelude::*;
 
@@ -48,6 +48,12 @@ impl Interpolation {
         }
     }
 
+    /// Whether the table has the columns scored as the original code: the 11-point one only
+    /// (the original code has a single, 11-threshold interpolation).
+    pub fn has_original(self) -> bool {
+        self == Self::ElevenPoint
+    }
+
     /// The CSV file name of the appendix table.
     pub fn csv_name(self) -> &'static str {
         match self {
@@ -68,6 +74,10 @@ pub struct AppendixRow {
     /// the class; `None` when no run has it (no ground truth of the class in our validation
     /// set, or no run of the ablation).
     pub ours: [Option<Spread>; 4],
+    /// Our AP scored as the original code per ablation, fraction, over the runs whose last
+    /// epoch has it (`ValMetrics::original`: `map` for the mean row, `ap` for a landmark);
+    /// `None` without such runs, and always in the all-point table.
+    pub original: [Option<Spread>; 4],
     /// The paper's AP, percent, per ablation.
     pub paper_pct: [f64; 4],
 }
@@ -90,6 +100,23 @@ pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
             .filter_map(RunSummary::final_metrics)
             .collect()
     });
+    // The original protocol's value of one row (`None`: its mean AP) of each ablation.
+    let original = |landmark: Option<&str>| -> [Option<Spread>; 4] {
+        std::array::from_fn(|i| {
+            if !interpolation.has_original() {
+                return None;
+            }
+            let v: Vec<f64> = finals[i]
+                .iter()
+                .filter_map(|m| m.original.as_ref())
+                .filter_map(|o| match landmark {
+                    None => Some(o.map),
+                    Some(name) => o.ap.get(name).copied(),
+                })
+                .collect();
+            Spread::of(&v)
+        })
+    };
     let mut rows = Vec::with_capacity(1 + PAPER_LANDMARK_ROWS.len());
     rows.push(AppendixRow {
         landmark: None,
@@ -98,6 +125,7 @@ pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
             let v: Vec<f64> = finals[i].iter().map(|m| interpolation.map(m)).collect();
             Spread::of(&v)
         }),
+        original: original(None),
         paper_pct: PAPER_MEAN_AP_PCT,
     });
     for ((name, label), paper) in PAPER_LANDMARK_ROWS.iter().zip(&PAPER_APPENDIX) {
@@ -112,6 +140,7 @@ pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
                     .collect();
                 Spread::of(&v)
             }),
+            original: original(Some(name)),
             paper_pct: paper.ap_pct,
         });
     }
@@ -128,14 +157,21 @@ impl Appendix {
         self.rows.iter().find(|r| r.landmark == landmark)
     }
 
-    /// The table as formatted cells (percent, one decimal, `-` for no value).
+    /// The table as formatted cells (percent, one decimal, `-` for no value): per ablation
+    /// ours, (11-point table only) ours scored as the original code, the paper's.
     pub fn text_table(&self) -> TextTable {
+        let with_original = self.interpolation.has_original();
         let mut header = vec!["landmark".to_owned()];
         let mut align = vec![Align::Left];
         for a in Ablation::ALL {
             header.push(format!("{}, ours", a.paper_name()));
+            align.push(Align::Right);
+            if with_original {
+                header.push(format!("{}, scored as the original code", a.paper_name()));
+                align.push(Align::Right);
+            }
             header.push(format!("{}, paper", a.paper_name()));
-            align.extend([Align::Right, Align::Right]);
+            align.push(Align::Right);
         }
         let rows = self
             .rows
@@ -144,6 +180,9 @@ impl Appendix {
                 let mut cells = vec![r.label.to_owned()];
                 for a in Ablation::ALL {
                     cells.push(spread_cell(r.ours[a.index()]));
+                    if with_original {
+                        cells.push(spread_cell(r.original[a.index()]));
+                    }
                     cells.push(fixed1(r.paper_pct[a.index()]));
                 }
                 cells
@@ -157,8 +196,9 @@ impl Appendix {
     }
 
     /// The table as a data frame: `landmark` (`mean` for the mean row), `label`, then per
-    /// ablation id `ID_ap_pct`, `ID_ap_std_pct`, `ID_runs`, `ID_paper_ap_pct`; percent
-    /// rounded to 3 decimals, empty cells for no value.
+    /// ablation id `ID_ap_pct`, `ID_ap_std_pct`, `ID_runs`, (11-point table only)
+    /// `ID_original_ap_pct`, `ID_original_ap_std_pct`, `ID_original_runs`, then
+    /// `ID_paper_ap_pct`; percent rounded to 3 decimals, empty cells for no value.
     pub fn data_frame(&self) -> Result<DataFrame, ReportError> {
         let table = self.interpolation.csv_name();
         let mut columns = vec![
@@ -177,28 +217,34 @@ impl Appendix {
         for a in Ablation::ALL {
             let i = a.index();
             let id = a.id();
-            let ours = |r: &AppendixRow| r.ours[i];
-            columns.push(Column::new(
-                format!("{id}_ap_pct").into(),
-                self.rows
-                    .iter()
-                    .map(|r| ours(r).map(|s| round_to(100.0 * s.mean, 3)))
-                    .collect::<Vec<_>>(),
-            ));
-            columns.push(Column::new(
-                format!("{id}_ap_std_pct").into(),
-                self.rows
-                    .iter()
-                    .map(|r| ours(r).and_then(|s| s.std).map(|v| round_to(100.0 * v, 3)))
-                    .collect::<Vec<_>>(),
-            ));
-            columns.push(Column::new(
-                format!("{id}_runs").into(),
-                self.rows
-                    .iter()
-                    .map(|r| ours(r).map_or(0, |s| s.n as u32))
-                    .collect::<Vec<_>>(),
-            ));
+            let mut spread_columns =
+                |prefix: &str, pick: &dyn Fn(&AppendixRow) -> Option<Spread>| {
+                    columns.push(Column::new(
+                        format!("{id}_{prefix}ap_pct").into(),
+                        self.rows
+                            .iter()
+                            .map(|r| pick(r).map(|s| round_to(100.0 * s.mean, 3)))
+                            .collect::<Vec<_>>(),
+                    ));
+                    columns.push(Column::new(
+                        format!("{id}_{prefix}ap_std_pct").into(),
+                        self.rows
+                            .iter()
+                            .map(|r| pick(r).and_then(|s| s.std).map(|v| round_to(100.0 * v, 3)))
+                            .collect::<Vec<_>>(),
+                    ));
+                    columns.push(Column::new(
+                        format!("{id}_{prefix}runs").into(),
+                        self.rows
+                            .iter()
+                            .map(|r| pick(r).map_or(0, |s| s.n as u32))
+                            .collect::<Vec<_>>(),
+                    ));
+                };
+            spread_columns("", &|r| r.ours[i]);
+            if self.interpolation.has_original() {
+                spread_columns("original_", &|r| r.original[i]);
+            }
             columns.push(Column::new(
                 format!("{id}_paper_ap_pct").into(),
                 self.rows.iter().map(|r| r.paper_pct[i]).collect::<Vec<_>>(),
@@ -222,16 +268,33 @@ impl Appendix {
              truth), averaged over runs. The paper does not say which interpolation it used; \
              the 11-point one was the Pascal VOC devkit's at the time. Row labels follow \
              the paper's order with its typos corrected (its 5th row, printed \"Left leg \
-             inner\", is right-leg-outer by position).",
+             inner\", is right-leg-outer by position). {}",
             self.interpolation.describe(),
             Ablation::ALL
                 .iter()
                 .map(|a| format!("{} {}", a.paper_name(), self.runs[a.index()]))
                 .collect::<Vec<_>>()
-                .join(", ")
+                .join(", "),
+            if self.interpolation.has_original() {
+                ORIGINAL_NOTE
+            } else {
+                "The original code's scoring has a single interpolation (11 thresholds), so it \
+                 is shown in the 11-point table only, not here."
+            }
         )
     }
 }
+
+/// What the columns scored as the original code are, printed under the 11-point table.
+pub const ORIGINAL_NOTE: &str = "Scored as the original code: the same predictions scored as \
+the GarmNet authors' evaluation code scored them (`garm-eval`'s original protocol), which the \
+paper's numbers come from, so these are the columns to compare with the paper's. It ranks each \
+image's anchors by confidence with no score threshold, counts an anchor as a hit when its \
+predicted offset (not its position) overlaps that of a ground-truth anchor of its class, \
+takes at 11 precision thresholds the largest recall (precision and recall swapped) and \
+averages over all 27 landmark classes, a class without ground truth counting as 0; its mean \
+AP row is that average, averaged over runs, its landmark rows the AP of each class. `-` in \
+these columns: the logs predate the original protocol's metrics.";
 
 /// `appendix.md`: both interpolations, 11-point first.
 pub fn appendix_markdown(eleven: &Appendix, all_point: &Appendix) -> String {
@@ -312,11 +375,20 @@ mod tests {
         assert!((mean.ours[Ablation::Sc.index()].unwrap().mean - 0.4).abs() < 1e-12);
         assert_eq!(mean.ours[Ablation::Base.index()].unwrap().mean, 0.25);
         let text = t.text_table();
-        assert_eq!(text.header.len(), 9);
-        assert_eq!(text.rows[0][1..5], ["25.0", "37.8", "40.0 ± 14.1", "35.7"]);
+        // landmark + 4 x (ours, scored as the original code, paper).
+        assert_eq!(text.header.len(), 13);
+        assert_eq!(text.header[2], "GarmNet, scored as the original code");
+        // These logs predate the original protocol: "-" in its columns.
+        assert_eq!(
+            text.rows[0][1..7],
+            ["25.0", "-", "37.8", "40.0 ± 14.1", "-", "35.7"]
+        );
         let crotch_cells = &text.rows[3];
         assert_eq!(crotch_cells[0], "Crotch");
-        assert_eq!(crotch_cells[1..5], ["-", "46.4", "50.0 ± 14.1", "42.5"]);
+        assert_eq!(
+            crotch_cells[1..7],
+            ["-", "-", "46.4", "50.0 ± 14.1", "-", "42.5"]
+        );
     }
 
     #[test]
@@ -325,6 +397,67 @@ mod tests {
         let base = t.row(Some("top-left")).unwrap().ours[Ablation::Base.index()].unwrap();
         assert_eq!(base.mean, 0.13);
         assert_eq!(t.row(None).unwrap().ours[0].unwrap().mean, 0.26);
+        // No columns scored as the original code: landmark + 4 x (ours, paper).
+        assert_eq!(t.text_table().header.len(), 9);
+        assert!(t.note().contains("shown in the 11-point table only"));
+    }
+
+    fn runs_with_original() -> Vec<RunSummary> {
+        use crate::test_data::with_original;
+        let sc = |seed, map, crotch| {
+            run_with_epochs(
+                &format!("sc-{seed}"),
+                Ablation::Sc,
+                seed,
+                &[with_original(
+                    metrics_with_ap(2, 0.3, 0.31, &[("crotch", 0.4, 0.45)]),
+                    0.1,
+                    map,
+                    &[("crotch", crotch), ("hood-top", 0.0)],
+                )],
+            )
+        };
+        vec![
+            sc(1, 0.2, 0.1),
+            sc(2, 0.3, 0.0),
+            // A log that predates the original protocol.
+            run_with_epochs(
+                "base",
+                Ablation::Base,
+                1,
+                &[metrics_with_ap(3, 0.25, 0.26, &[("top-left", 0.125, 0.13)])],
+            ),
+        ]
+    }
+
+    #[test]
+    fn the_mean_row_and_landmarks_scored_as_the_original_code() {
+        // sc original mAP 0.2 and 0.3: mean 0.25; deviations ∓0.05; variance 0.005 / 1;
+        // std 0.070711 -> "25.0 ± 7.1". Crotch 0.1 and 0.0: "5.0 ± 7.1". Hood top (no
+        // ground truth, 0 in the original's AP) 0.0 and 0.0: "0.0 ± 0.0", where ours is "-".
+        let t = appendix(&runs_with_original(), Interpolation::ElevenPoint);
+        let mean = t.row(None).unwrap().original[Ablation::Sc.index()].unwrap();
+        assert!((mean.mean - 0.25).abs() < 1e-12);
+        assert!((mean.std.unwrap() - 0.005_f64.sqrt()).abs() < 1e-12);
+        assert_eq!(t.row(None).unwrap().original[Ablation::Base.index()], None);
+        let text = t.text_table();
+        // Columns 4..7: GarmNet (S.C.) ours, scored as the original code, paper.
+        assert_eq!(text.rows[0][4..7], ["30.0 ± 0.0", "25.0 ± 7.1", "35.7"]);
+        assert_eq!(text.rows[0][1..4], ["25.0", "-", "37.8"]);
+        assert_eq!(text.rows[3][4..7], ["40.0 ± 0.0", "5.0 ± 7.1", "42.5"]);
+        let hood_top = text.rows.iter().find(|r| r[0] == "Hood top").unwrap();
+        assert_eq!(hood_top[4..7], ["-", "0.0 ± 0.0", "0.0"]);
+        let csv = String::from_utf8(t.csv().unwrap()).unwrap();
+        let mean_line = csv.lines().nth(1).unwrap();
+        assert_eq!(
+            mean_line,
+            "mean,mean AP,25.000,,1,,,0,37.800,30.000,0.000,2,25.000,7.071,2,35.700,,,0,,,0,\
+             34.500,,,0,,,0,36.100"
+        );
+        assert!(t.note().contains(ORIGINAL_NOTE));
+        // The all-point table ignores the original protocol.
+        let all = appendix(&runs_with_original(), Interpolation::AllPoint);
+        assert!(all.rows.iter().all(|r| r.original == [None; 4]));
     }
 
     #[test]
@@ -333,14 +466,25 @@ mod tests {
             .unwrap();
         let header = csv.lines().next().unwrap();
         assert!(header.starts_with(
-            "landmark,label,base_ap_pct,base_ap_std_pct,base_runs,base_paper_ap_pct,sc_ap_pct"
+            "landmark,label,base_ap_pct,base_ap_std_pct,base_runs,base_original_ap_pct,\
+             base_original_ap_std_pct,base_original_runs,base_paper_ap_pct,sc_ap_pct"
         ));
-        assert!(header.ends_with("ad_ap_pct,ad_ap_std_pct,ad_runs,ad_paper_ap_pct"));
+        assert!(header.ends_with(
+            "ad_ap_pct,ad_ap_std_pct,ad_runs,ad_original_ap_pct,ad_original_ap_std_pct,\
+             ad_original_runs,ad_paper_ap_pct"
+        ));
         assert_eq!(csv.lines().count(), 29);
         let crotch = csv.lines().find(|l| l.starts_with("crotch,")).unwrap();
         assert_eq!(
             crotch,
-            "crotch,Crotch,,,0,46.400,50.000,14.142,2,42.500,,,0,43.700,,,0,34.300"
+            "crotch,Crotch,,,0,,,0,46.400,50.000,14.142,2,,,0,42.500,,,0,,,0,43.700,,,0,,,0,\
+             34.300"
         );
+        // The all-point file keeps its four columns per ablation.
+        let all =
+            String::from_utf8(appendix(&runs(), Interpolation::AllPoint).csv().unwrap()).unwrap();
+        assert!(all.lines().next().unwrap().starts_with(
+            "landmark,label,base_ap_pct,base_ap_std_pct,base_runs,base_paper_ap_pct,sc_ap_pct"
+        ));
     }
 }

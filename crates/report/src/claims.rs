@@ -1,6 +1,9 @@
 //! The paper's conclusions judged against our runs (`claims.md`, `claims.csv`, the "Claims"
 //! section of the index): each claim with the paper's numbers, ours as mean ± sd over seeds,
-//! and a verdict by the rule of [`CLAIMS_RULE`], computed by the pure functions below.
+//! and a verdict by the rule of [`CLAIMS_RULE`], computed by the pure functions below; claims
+//! on the classif.+local. error or the mAP are judged under both scorings (Pascal VOC and the
+//! original code's, [`Protocol`]), and [`ProtocolGap`] says how much of each gap to the
+//! paper's numbers the scoring explains.
 
 use polars::prelude::*;
 
@@ -139,6 +142,44 @@ pub fn sigma_seed_difference(a: &Estimate, b: &Estimate) -> Option<f64> {
     (a.sd.is_some() && b.sd.is_some()).then(|| (a.seed_variance() + b.seed_variance()).sqrt())
 }
 
+/// The scoring a test's measure is computed with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Protocol {
+    /// Pascal VOC, as the rest of `garm-eval` scores (ours).
+    Voc,
+    /// The GarmNet authors' evaluation code, which scored the paper's numbers
+    /// (`ValMetrics::original`).
+    Original,
+    /// The same under both (classification error, duplicates per image).
+    Either,
+}
+
+impl Protocol {
+    /// The id in `claims.csv`.
+    pub fn id(self) -> &'static str {
+        match self {
+            Self::Voc => "voc",
+            Self::Original => "original",
+            Self::Either => "either",
+        }
+    }
+
+    /// The label of the claims table's "scoring" column.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Voc => "Pascal VOC",
+            Self::Original => "as the original code",
+            Self::Either => "either (both score it alike)",
+        }
+    }
+
+    /// Whether a test under `self` counts for the verdict under `verdict_protocol`
+    /// ([`Protocol::Voc`] or [`Protocol::Original`]).
+    pub fn counts_for(self, verdict_protocol: Protocol) -> bool {
+        self == Self::Either || self == verdict_protocol
+    }
+}
+
 /// A number a claim is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Measure {
@@ -146,8 +187,12 @@ pub enum Measure {
     ClassificationError,
     /// Classification + localization error (a rate).
     ClsLocError,
+    /// Classification + localization error scored as the original code (a rate).
+    ClsLocErrorOriginal,
     /// Landmark mAP, 11-point (no binomial term).
     Map11pt,
+    /// Landmark mAP scored as the original code, over all 27 classes (no binomial term).
+    MapOriginal,
     /// Duplicate landmarks per image (no binomial term).
     DuplicatesPerImage,
 }
@@ -158,22 +203,39 @@ impl Measure {
         match self {
             Self::ClassificationError => Some(m.classification_error),
             Self::ClsLocError => Some(m.cls_loc_error),
+            Self::ClsLocErrorOriginal => m.original.as_ref().map(|o| o.cls_loc_error),
             Self::Map11pt => Some(m.map_11pt),
+            Self::MapOriginal => m.original.as_ref().map(|o| o.map),
             Self::DuplicatesPerImage => m.duplicates_per_image,
         }
     }
 
     /// Whether the binomial standard error of a fixed validation set applies.
     pub fn is_rate(self) -> bool {
-        matches!(self, Self::ClassificationError | Self::ClsLocError)
+        matches!(
+            self,
+            Self::ClassificationError | Self::ClsLocError | Self::ClsLocErrorOriginal
+        )
     }
 
-    /// The column name in `claims.csv` (the `ValMetrics` field).
+    /// The scoring the measure is computed with.
+    pub fn protocol(self) -> Protocol {
+        match self {
+            Self::ClsLocError | Self::Map11pt => Protocol::Voc,
+            Self::ClsLocErrorOriginal | Self::MapOriginal => Protocol::Original,
+            Self::ClassificationError | Self::DuplicatesPerImage => Protocol::Either,
+        }
+    }
+
+    /// The column name in `claims.csv` (the `ValMetrics` field; `original.` ones with an
+    /// `_original` suffix).
     pub fn id(self) -> &'static str {
         match self {
             Self::ClassificationError => "classification_error",
             Self::ClsLocError => "cls_loc_error",
+            Self::ClsLocErrorOriginal => "cls_loc_error_original",
             Self::Map11pt => "map_11pt",
+            Self::MapOriginal => "map_original",
             Self::DuplicatesPerImage => "duplicates_per_image",
         }
     }
@@ -264,7 +326,8 @@ pub struct Test {
 }
 
 /// Why `ablation` has no estimate of a measure: no run with a finished epoch, or runs that do
-/// not log the measure (`duplicates_per_image` is absent from logs that predate it).
+/// not log the measure (`duplicates_per_image` and `original` are absent from logs that
+/// predate them).
 pub fn missing_reason(runs: &[RunSummary], ablation: Ablation) -> &'static str {
     if runs_of(runs, ablation).any(|r| r.final_metrics().is_some()) {
         "not in its logs (they predate the measure)"
@@ -427,26 +490,216 @@ pub struct Claim {
     pub paper: String,
     /// The tests.
     pub tests: Vec<Test>,
-    /// [`combine`] of the tests' verdicts.
+    /// [`combine`] of the verdicts of the tests under Pascal VOC scoring (and those alike
+    /// under both scorings).
     pub verdict: Verdict,
+    /// [`combine`] of the verdicts of the tests scored as the original code (and those
+    /// alike under both scorings); equal to `verdict` when no test depends on the scoring.
+    pub verdict_original: Verdict,
 }
 
-/// Every claim, in order a to d.
+impl Claim {
+    /// Whether some test depends on the scoring (cls+loc error, mAP).
+    pub fn depends_on_protocol(&self) -> bool {
+        self.tests
+            .iter()
+            .any(|t| t.measure.protocol() != Protocol::Either)
+    }
+
+    /// The verdict under `protocol` ([`Protocol::Voc`] or [`Protocol::Original`]).
+    pub fn verdict_under(&self, protocol: Protocol) -> Verdict {
+        match protocol {
+            Protocol::Original => self.verdict_original,
+            _ => self.verdict,
+        }
+    }
+
+    /// The tests that count under `protocol`.
+    pub fn tests_under(&self, protocol: Protocol) -> impl Iterator<Item = &Test> {
+        self.tests
+            .iter()
+            .filter(move |t| t.measure.protocol().counts_for(protocol))
+    }
+}
+
+/// Every claim, in order a to d, and the gaps to the paper's numbers under both scorings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Claims {
     /// The claims.
     pub claims: Vec<Claim>,
+    /// The paper's classif.+local. errors (GarmNet, GarmNet-B, GarmNet-B (A.D.)) and mean
+    /// APs (all four), each beside ours under both scorings, for the ablations that ran.
+    pub gaps: Vec<ProtocolGap>,
 }
 
 fn claim(id: &'static str, statement: &'static str, paper: String, tests: Vec<Test>) -> Claim {
-    let verdict = combine(&tests.iter().map(|t| t.verdict).collect::<Vec<_>>());
+    let under = |p: Protocol| {
+        combine(
+            &tests
+                .iter()
+                .filter(|t| t.measure.protocol().counts_for(p))
+                .map(|t| t.verdict)
+                .collect::<Vec<_>>(),
+        )
+    };
     Claim {
         id,
         statement,
         paper,
+        verdict: under(Protocol::Voc),
+        verdict_original: under(Protocol::Original),
         tests,
-        verdict,
     }
+}
+
+/// One of the paper's numbers beside ours scored by Pascal VOC and as the original code:
+/// how much of the gap between ours and the paper's the scoring explains.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProtocolGap {
+    /// The ablation.
+    pub ablation: Ablation,
+    /// The Pascal VOC measure ([`Measure::ClsLocError`] or [`Measure::Map11pt`]).
+    pub measure: Measure,
+    /// The paper's value, percent.
+    pub paper_pct: f64,
+    /// Ours scored by Pascal VOC.
+    pub voc: Option<Estimate>,
+    /// Ours scored as the original code.
+    pub original: Option<Estimate>,
+}
+
+/// A mean as printed: percent rounded to one decimal.
+fn printed_pct(e: &Estimate) -> f64 {
+    (1000.0 * e.mean).round() / 10.0
+}
+
+impl ProtocolGap {
+    /// The measure's name in prose.
+    fn what(&self) -> &'static str {
+        match self.measure {
+            Measure::Map11pt => "landmark mAP",
+            _ => "classif.+local. error",
+        }
+    }
+
+    /// Pascal VOC's name in prose, with the interpolation for the mAP.
+    fn voc_name(&self) -> &'static str {
+        match self.measure {
+            Measure::Map11pt => "Pascal VOC (11-point)",
+            _ => "Pascal VOC",
+        }
+    }
+
+    /// The gaps to the paper in points, (Pascal VOC, original), from the printed values
+    /// (so that the sentence's arithmetic is that of its numbers); `None` where ours is
+    /// missing.
+    pub fn gaps_points(&self) -> (Option<f64>, Option<f64>) {
+        let gap = |e: &Option<Estimate>| e.as_ref().map(|e| printed_pct(e) - self.paper_pct);
+        (gap(&self.voc), gap(&self.original))
+    }
+
+    /// The sentence of the Claims section, e.g. "Scored as the original code, GarmNet's
+    /// classif.+local. error is 60.0 % against the paper's 56.7 %; scored by Pascal VOC it is
+    /// 70.0 %. ..."; `None` when the ablation did not run.
+    pub fn sentence(&self) -> Option<String> {
+        let voc = self.voc.as_ref()?;
+        let name = self.ablation.paper_name();
+        let (what, paper) = (self.what(), fixed1(self.paper_pct));
+        let points = |v: f64| fixed1(v.abs());
+        let side = |gap: f64| if gap < 0.0 { "below" } else { "above" };
+        let Some(original) = &self.original else {
+            return Some(format!(
+                "Scored by {}, {name}'s {what} is {} % against the paper's {paper} %; its \
+                 logs predate the original protocol's metrics, so how much of that gap is the \
+                 scoring is not known.",
+                self.voc_name(),
+                fixed1(printed_pct(voc)),
+            ));
+        };
+        let (Some(gv), Some(go)) = self.gaps_points() else {
+            return None;
+        };
+        let mut text = format!(
+            "Scored as the original code, {name}'s {what} is {} % against the paper's {paper} %; \
+             scored by {} it is {} %.",
+            fixed1(printed_pct(original)),
+            self.voc_name(),
+            fixed1(printed_pct(voc)),
+        );
+        // Rounded to the printed tenth, so that 0.1-point noise of the rounding is not read
+        // as an explained part.
+        let (gv_abs, go_abs) = ((gv.abs() * 10.0).round(), (go.abs() * 10.0).round());
+        let flipped = gv_abs > 0.0 && go_abs > 0.0 && (gv < 0.0) != (go < 0.0);
+        if go_abs == 0.0 && gv_abs == 0.0 {
+            text.push_str(" Both scorings give the paper's number.");
+        } else if flipped {
+            text.push_str(&format!(
+                " The scoring moves ours from {} points {} the paper's to {} points {}; those \
+                 {} points are the model's or the data's.",
+                points(gv),
+                side(gv),
+                points(go),
+                side(go),
+                points(go)
+            ));
+        } else if go_abs == 0.0 {
+            text.push_str(&format!(
+                " The scoring explains the whole gap of {} points between ours scored by \
+                 Pascal VOC and the paper's.",
+                points(gv)
+            ));
+        } else if go_abs < gv_abs {
+            text.push_str(&format!(
+                " Of the {} points between ours scored by Pascal VOC and the paper's, the \
+                 scoring explains {}; the remaining {} points (ours {} the paper's) are the \
+                 model's or the data's.",
+                points(gv),
+                fixed1((gv_abs - go_abs) / 10.0),
+                points(go),
+                side(go)
+            ));
+        } else {
+            text.push_str(&format!(
+                " The scoring does not explain the gap: scored as the original code ours is \
+                 {} points {} the paper's, no closer than the {} points of Pascal VOC, so the \
+                 gap is the model's or the data's.",
+                points(go),
+                side(go),
+                points(gv)
+            ));
+        }
+        Some(text)
+    }
+}
+
+/// The gaps of `runs` to the paper's Table 1 and mean AP row, for the ablations that ran.
+pub fn protocol_gaps(runs: &[RunSummary]) -> Vec<ProtocolGap> {
+    let gap = |ablation, measure, original, paper_pct| ProtocolGap {
+        ablation,
+        measure,
+        paper_pct,
+        voc: estimate(runs, ablation, measure),
+        original: estimate(runs, ablation, original),
+    };
+    let cls_loc = Ablation::ALL.into_iter().filter_map(|a| {
+        paper_table1(a).map(|p| {
+            gap(
+                a,
+                Measure::ClsLocError,
+                Measure::ClsLocErrorOriginal,
+                p.cls_loc_error_pct,
+            )
+        })
+    });
+    let map = Ablation::ALL.into_iter().map(|a| {
+        gap(
+            a,
+            Measure::Map11pt,
+            Measure::MapOriginal,
+            PAPER_MEAN_AP_PCT[a.index()],
+        )
+    });
+    cls_loc.chain(map).filter(|g| g.voc.is_some()).collect()
 }
 
 fn paper_cls_loc(a: Ablation) -> f64 {
@@ -477,7 +730,10 @@ pub fn claims(runs: &[RunSummary]) -> Claims {
                     fixed1(paper_cls_loc(Base)),
                     fixed1(paper_cls_loc(Bridge))
                 ),
-                vec![test(Lower(Bridge, Base), ClsLocError)],
+                vec![
+                    test(Lower(Bridge, Base), ClsLocError),
+                    test(Lower(Bridge, Base), ClsLocErrorOriginal),
+                ],
             ),
             claim(
                 "b",
@@ -494,6 +750,7 @@ pub fn claims(runs: &[RunSummary]) -> Claims {
                 vec![
                     test(About(Sc, Base, sc_change), Map11pt),
                     test(Lower(Sc, Base), DuplicatesPerImage),
+                    test(About(Sc, Base, sc_change), MapOriginal),
                 ],
             ),
             claim(
@@ -510,6 +767,9 @@ pub fn claims(runs: &[RunSummary]) -> Claims {
                     test(Lower(Ad, Base), ClsLocError),
                     test(Lower(Ad, Sc), ClsLocError),
                     test(Lower(Ad, Bridge), ClsLocError),
+                    test(Lower(Ad, Base), ClsLocErrorOriginal),
+                    test(Lower(Ad, Sc), ClsLocErrorOriginal),
+                    test(Lower(Ad, Bridge), ClsLocErrorOriginal),
                 ],
             ),
             claim(
@@ -525,6 +785,7 @@ pub fn claims(runs: &[RunSummary]) -> Claims {
                     .collect(),
             ),
         ],
+        gaps: protocol_gaps(runs),
     }
 }
 
@@ -544,61 +805,129 @@ does not hold if |d + 2.1 points| > 2σ_d, within noise if both fit. \"At most 2
 2σ <= 2 %, does not hold if mean - 2σ > 2 %, within noise otherwise. A claim with several \
 tests does not hold if any test does not hold, else is not testable if any test is, else is \
 within noise if any test is, and holds when all hold. Mean AP is the 11-point mean AP of the \
-paper's era.";
+paper's era. Claims on the classif.+local. error or the mAP are judged twice, each with its \
+own verdict: scored by Pascal VOC (ours) and scored as the original code (the GarmNet authors' \
+evaluation, which scored the paper's numbers: [x, y, w, h] garment boxes read as corners by \
+its IoU, and an mAP over confidence-ranked anchors comparing offsets, with precision and recall \
+swapped, over all 27 landmark classes; its mAP has no binomial term either, and its rate is \
+judged like ours). The classification error and the duplicates per image are the same under \
+both scorings, so their tests count for both verdicts. A test is not testable where the logs \
+predate the original protocol's metrics.";
 
 impl Claims {
-    /// The claim table: claim, the paper, ours, verdict.
+    /// The claim table: claim, scoring, the paper, ours, verdict; one row per scoring for
+    /// claims that depend on it (Pascal VOC first, then as the original code), one row for
+    /// the others.
     pub fn text_table(&self) -> TextTable {
+        let mut rows = Vec::new();
+        for c in &self.claims {
+            let protocols: &[Protocol] = if c.depends_on_protocol() {
+                &[Protocol::Voc, Protocol::Original]
+            } else {
+                &[Protocol::Either]
+            };
+            for (k, &p) in protocols.iter().enumerate() {
+                let tests: Vec<&Test> = c.tests_under(p).collect();
+                let ours = if tests.is_empty() {
+                    "no runs".to_owned()
+                } else if tests.len() == 1 {
+                    tests[0].describe()
+                } else {
+                    tests
+                        .iter()
+                        .map(|t| format!("{}: {}", t.describe(), t.verdict.as_str()))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                };
+                let (claim, paper) = if k == 0 {
+                    (format!("({}) {}", c.id, c.statement), c.paper.clone())
+                } else {
+                    (format!("({})", c.id), "as above".to_owned())
+                };
+                rows.push(vec![
+                    claim,
+                    p.label().to_owned(),
+                    paper,
+                    ours,
+                    format!("**{}**", c.verdict_under(p).as_str()),
+                ]);
+            }
+        }
         TextTable {
             header: [
                 "claim",
+                "scoring",
                 "the paper (paraphrased, its numbers)",
                 "ours (mean ± sd over seeds) and the test",
                 "verdict",
             ]
             .map(String::from)
             .to_vec(),
-            align: vec![Align::Left; 4],
-            rows: self
-                .claims
-                .iter()
-                .map(|c| {
-                    let ours = if c.tests.is_empty() {
-                        "no runs".to_owned()
-                    } else if c.tests.len() == 1 {
-                        c.tests[0].describe()
-                    } else {
-                        c.tests
-                            .iter()
-                            .map(|t| format!("{}: {}", t.describe(), t.verdict.as_str()))
-                            .collect::<Vec<_>>()
-                            .join("; ")
-                    };
-                    vec![
-                        format!("({}) {}", c.id, c.statement),
-                        c.paper.clone(),
-                        ours,
-                        format!("**{}**", c.verdict.as_str()),
-                    ]
-                })
-                .collect(),
+            align: vec![Align::Left; 5],
+            rows,
         }
     }
 
-    /// `claims.md`: a title, the table and the rule.
+    /// Whether some run logs the original protocol's metrics (some gap has them).
+    pub fn has_original(&self) -> bool {
+        self.gaps.iter().any(|g| g.original.is_some())
+    }
+
+    /// The paragraph that leads the gaps to the paper (or says they cannot be split).
+    pub fn gaps_lead(&self) -> String {
+        if self.gaps.is_empty() {
+            "No run has a finished epoch, so there is no gap to the paper to explain.".to_owned()
+        } else if self.has_original() {
+            "Which gaps to the paper the scoring explains. The paper's numbers were scored by \
+             its authors' code, so ours scored as the original code are the ones to compare \
+             with them; the part of the gap that remains is the model's or the data's \
+             (whatever differs between our runs and the paper's training). Means over seeds \
+             of the last finished epoch:"
+                .to_owned()
+        } else {
+            "No run log has the original protocol's metrics (the logs predate them), so this \
+             report cannot say which part of the gaps to the paper is the scoring (the paper's \
+             numbers were scored by its authors' code) and which the model's or the data's."
+                .to_owned()
+        }
+    }
+
+    /// One sentence per gap to the paper ([`ProtocolGap::sentence`]); empty when no run logs
+    /// the original protocol's metrics.
+    pub fn gap_sentences(&self) -> Vec<String> {
+        if !self.has_original() {
+            return Vec::new();
+        }
+        self.gaps.iter().filter_map(ProtocolGap::sentence).collect()
+    }
+
+    /// `claims.md`: a title, the table, the rule and the gaps to the paper.
     pub fn markdown(&self) -> String {
+        let mut gaps = format!(
+            "## Gaps to the paper and the scoring\n\n{}\n",
+            self.gaps_lead()
+        );
+        let sentences = self.gap_sentences();
+        if !sentences.is_empty() {
+            gaps.push('\n');
+            for s in sentences {
+                gaps.push_str(&format!("- {s}\n"));
+            }
+        }
         format!(
-            "# Claims of the paper, tested against our runs\n\n{}\n{}\n",
+            "# Claims of the paper, tested against our runs\n\n{}\n{}\n\n{gaps}",
             self.text_table().to_markdown(),
             CLAIMS_RULE
         )
     }
 
-    /// One row per test: `claim`, `test`, `measure`, `unit`, then `a`, `a_mean`, `a_sd`,
-    /// `a_runs`, `b`, `b_mean`, `b_sd`, `b_runs` (ablation ids; `b_*` empty for a threshold),
+    /// One row per test: `claim`, `test`, `measure`, `protocol` (`voc`, `original`, or
+    /// `either` for measures alike under both), `unit`, then `a`, `a_mean`, `a_sd`, `a_runs`,
+    /// `b`, `b_mean`, `b_sd`, `b_runs` (ablation ids; `b_*` empty for a threshold),
     /// `difference` (`a - b`, or `a - threshold`), `reference` (what the difference is
-    /// compared with: 0, or the paper's change), `sigma`, `test_verdict`, `claim_verdict`;
-    /// values in `unit` (percent or per image), rounded to 3 decimals.
+    /// compared with: 0, or the paper's change), `sigma`, `test_verdict`, then the claim's
+    /// verdicts `claim_verdict_voc` and `claim_verdict_original`; values in `unit` (percent
+    /// or per image), rounded to 3 decimals.
     pub fn data_frame(&self) -> Result<DataFrame, ReportError> {
         let rows: Vec<(&Claim, &Test)> = self
             .claims
@@ -633,6 +962,9 @@ impl Claims {
                 str_col("claim", &|c, _| Some(c.id.to_owned())),
                 str_col("test", &|_, t| Some(t.label())),
                 str_col("measure", &|_, t| Some(t.measure.id().to_owned())),
+                str_col("protocol", &|_, t| {
+                    Some(t.measure.protocol().id().to_owned())
+                }),
                 str_col("unit", &|_, t| Some(t.measure.unit().to_owned())),
                 str_col("a", &|_, t| Some(t.ablations().0.id().to_owned())),
                 num_col("a_mean", &|t| t.a.map(|e| e.mean)),
@@ -649,7 +981,12 @@ impl Claims {
                 }),
                 num_col("sigma", &|t| t.sigma),
                 str_col("test_verdict", &|_, t| Some(t.verdict.as_str().to_owned())),
-                str_col("claim_verdict", &|c, _| Some(c.verdict.as_str().to_owned())),
+                str_col("claim_verdict_voc", &|c, _| {
+                    Some(c.verdict.as_str().to_owned())
+                }),
+                str_col("claim_verdict_original", &|c, _| {
+                    Some(c.verdict_original.as_str().to_owned())
+                }),
             ],
             "claims.csv",
         )
@@ -838,44 +1175,82 @@ mod tests {
         // (c) ad 0.20 (sd 0) below base 0.52, sc 0.52, bridge 0.31: against bridge
         //   d = -0.11, σ² = 0 + 0.0001 + 0.2*0.8/300 + 0.31*0.69/300 = 0.0001 + 0.000533 + 0.000713
         //   = 0.001346, 2σ = 0.0734 -> holds; so all three hold.
-        assert_eq!(c.claims[2].tests.len(), 3);
+        assert_eq!(c.claims[2].tests.len(), 6);
         assert!(
             c.claims[2]
-                .tests
-                .iter()
+                .tests_under(Protocol::Voc)
                 .all(|t| t.verdict == Verdict::Holds)
+        );
+        // These logs predate the original protocol: its tests are not testable, and so are
+        // the claims that depend on the scoring; (d) does not depend on it.
+        assert!(c.claims[2].tests[3..].iter().all(
+            |t| t.verdict == Verdict::NotTestable && t.measure.protocol() == Protocol::Original
+        ));
+        let originals: Vec<Verdict> = c.claims.iter().map(|c| c.verdict_original).collect();
+        assert_eq!(
+            originals,
+            [NotTestable, NotTestable, NotTestable, WithinNoise]
+        );
+        assert!(
+            c.claims[0].tests[1]
+                .describe()
+                .contains("not in its logs (they predate the measure)")
+        );
+        assert!(c.gap_sentences().is_empty());
+        assert!(
+            c.gaps_lead()
+                .starts_with("No run log has the original protocol's metrics")
+        );
+        assert!(
+            c.markdown()
+                .contains("## Gaps to the paper and the scoring")
         );
         // (d) ad 0.01 with sd 0 over 2 runs: σ = sqrt(0.0099/300) = 0.005745, mean + 2σ =
         //   0.0215 > 0.02 -> within noise; the others are 0 -> hold. Combined: within noise.
-        let d: Vec<Verdict> = c.claims[3].tests.iter().map(|t| t.verdict).collect();
         use Verdict::*;
+        let d: Vec<Verdict> = c.claims[3].tests.iter().map(|t| t.verdict).collect();
         assert_eq!(d, [Holds, Holds, Holds, WithinNoise]);
         assert_eq!(c.claims[3].verdict, WithinNoise);
 
         let text = c.text_table();
-        assert_eq!(text.rows[0][3], "**holds**");
+        // Two rows (Pascal VOC, original) for (a), (b), (c); one for (d).
+        assert_eq!(text.rows.len(), 7);
+        assert_eq!(text.rows[0][1], "Pascal VOC");
+        assert_eq!(text.rows[0][4], "**holds**");
         assert!(
-            text.rows[0][2].starts_with(
+            text.rows[0][3].starts_with(
                 "GarmNet-B 31.0 ± 1.4 % (2 runs) vs GarmNet 52.0 ± 2.8 % (2 runs): \
                  difference -21.0 points, 2σ 9.0"
             ),
             "{}",
-            text.rows[0][2]
+            text.rows[0][3]
         );
+        assert_eq!(
+            text.rows[1][..3],
+            ["(a)", "as the original code", "as above"]
+        );
+        assert_eq!(text.rows[1][4], "**not testable**");
+        assert_eq!(text.rows[6][1], "either (both score it alike)");
         let csv = String::from_utf8(c.csv().unwrap()).unwrap();
         let lines: Vec<&str> = csv.lines().collect();
-        // Header + 1 + 2 + 3 + 4 tests.
-        assert_eq!(lines.len(), 11);
+        // Header + 2 + 3 + 6 + 4 tests.
+        assert_eq!(lines.len(), 16);
         assert_eq!(
             lines[0],
-            "claim,test,measure,unit,a,a_mean,a_sd,a_runs,b,b_mean,b_sd,b_runs,difference,\
-             reference,sigma,test_verdict,claim_verdict"
+            "claim,test,measure,protocol,unit,a,a_mean,a_sd,a_runs,b,b_mean,b_sd,b_runs,\
+             difference,reference,sigma,test_verdict,claim_verdict_voc,claim_verdict_original"
         );
-        // Duplicates in per-image units; reference 0; sigma 0.1.
+        // Duplicates in per-image units; reference 0; sigma 0.1; alike under both scorings.
         assert!(
-            lines[3].starts_with("b,GarmNet (S.C.) < GarmNet,duplicates_per_image,per image,sc,0.100,0.000,2,base,1.100,0.141,2,-1.000,0.000,0.100,holds,holds"),
+            lines[4].starts_with("b,GarmNet (S.C.) < GarmNet,duplicates_per_image,either,per image,sc,0.100,0.000,2,base,1.100,0.141,2,-1.000,0.000,0.100,holds,holds,not testable"),
             "{}",
-            lines[3]
+            lines[4]
+        );
+        // The original test of (a): no values, not testable.
+        assert_eq!(
+            lines[2],
+            "a,GarmNet-B < GarmNet,cls_loc_error_original,original,%,bridge,,,,base,,,,,0.000,,\
+             not testable,holds,not testable"
         );
     }
 
@@ -939,6 +1314,194 @@ mod tests {
             "GarmNet (S.C.): not in its logs (they predate the measure) vs GarmNet: not in its \
              logs (they predate the measure)"
         );
+    }
+
+    /// Two seeds of every ablation with (cls_loc, original cls_loc, map, original map,
+    /// duplicates) per seed; `ad` logs no original protocol.
+    fn runs_with_original() -> Vec<RunSummary> {
+        use crate::test_data::with_original;
+        type Seed = (f64, f64, f64, f64, f64);
+        let table: [(Ablation, [Seed; 2]); 4] = [
+            (
+                Ablation::Base,
+                [
+                    (0.70, 0.58, 0.400, 0.380, 1.0),
+                    (0.74, 0.62, 0.404, 0.376, 1.0),
+                ],
+            ),
+            (
+                Ablation::Sc,
+                [
+                    (0.52, 0.65, 0.380, 0.357, 0.1),
+                    (0.52, 0.65, 0.382, 0.357, 0.1),
+                ],
+            ),
+            (
+                Ablation::Bridge,
+                [(0.30, 0.58, 0.35, 0.36, 1.0), (0.32, 0.60, 0.35, 0.36, 1.0)],
+            ),
+            (
+                Ablation::Ad,
+                [
+                    (0.20, f64::NAN, 0.36, f64::NAN, 1.0),
+                    (0.20, f64::NAN, 0.36, f64::NAN, 1.0),
+                ],
+            ),
+        ];
+        let mut runs = Vec::new();
+        for (a, seeds) in table {
+            for (seed, (cl, ocl, map, omap, dup)) in seeds.into_iter().enumerate() {
+                let mut m = metrics(5, 0.0, cl, map);
+                m.images = 300;
+                m.duplicates_per_image = Some(dup);
+                if !ocl.is_nan() {
+                    m = with_original(m, ocl, omap, &[]);
+                }
+                runs.push(run_with_epochs(
+                    &format!("{a}-{seed}"),
+                    a,
+                    seed as u64,
+                    &[m],
+                ));
+            }
+        }
+        runs
+    }
+
+    #[test]
+    fn claims_are_judged_under_both_scorings() {
+        use Verdict::*;
+        let c = claims(&runs_with_original());
+        // (a) original: bridge 0.59 (sd 0.01414) vs base 0.60 (sd 0.02828): d = -0.01;
+        //   σ² = 0.0002/2 + 0.0008/2 + 0.59*0.41/300 + 0.60*0.40/300
+        //      = 0.0001 + 0.0004 + 0.00080633 + 0.0008 = 0.00210633, σ = 0.045895,
+        //   2σ = 0.0918 > 0.01 -> within noise (σ 4.589 points). VOC: bridge 0.31 vs base 0.72, d = -0.41,
+        //   σ² = 0.0001 + 0.0004 + 0.31*0.69/300 + 0.72*0.28/300 = 0.001885, 2σ = 0.087
+        //   -> holds.
+        let a = &c.claims[0];
+        let orig = &a.tests[1];
+        assert_eq!(orig.measure, Measure::ClsLocErrorOriginal);
+        assert!((orig.difference.unwrap() + 0.01).abs() < 1e-12);
+        let var: f64 = 0.0001 + 0.0004 + 0.59 * 0.41 / 300.0 + 0.60 * 0.40 / 300.0;
+        assert!((orig.sigma.unwrap() - var.sqrt()).abs() < 1e-12);
+        assert_eq!((a.verdict, a.verdict_original), (Holds, WithinNoise));
+        // (b) original mAP: sc 0.357 (sd 0) - base 0.378 (sd 0.002828) = -0.021;
+        //   σ² = 0 + 0.000008/2 = 0.000004, 2σ = 0.004: |d + 0.021| = 0 and |d| > 0.004
+        //   -> holds; duplicates sc 0.1 vs base 1.0, both sd 0: σ 0, d -0.9 -> holds.
+        let b = &c.claims[1];
+        assert!((b.tests[2].difference.unwrap() + 0.021).abs() < 1e-12);
+        assert!((b.tests[2].sigma.unwrap() - 0.002).abs() < 1e-12);
+        assert_eq!((b.verdict, b.verdict_original), (Holds, Holds));
+        // (c) original: ad logs none -> not testable; VOC holds.
+        assert_eq!(
+            (c.claims[2].verdict, c.claims[2].verdict_original),
+            (Holds, NotTestable)
+        );
+        // (d) is the same under both.
+        assert!(!c.claims[3].depends_on_protocol());
+        assert_eq!(
+            (c.claims[3].verdict, c.claims[3].verdict_original),
+            (Holds, Holds)
+        );
+        let text = c.text_table();
+        assert_eq!(
+            text.rows[1],
+            [
+                "(a)",
+                "as the original code",
+                "as above",
+                "GarmNet-B 59.0 ± 1.4 % (2 runs) vs GarmNet 60.0 ± 2.8 % (2 runs): difference \
+                 -1.0 points, 2σ 9.2",
+                "**within noise**"
+            ]
+        );
+        // (b) under the original scoring: duplicates (alike) then the original mAP test.
+        assert!(
+            text.rows[3][3].starts_with("GarmNet (S.C.) 0.10 ± 0.00 per image"),
+            "{}",
+            text.rows[3][3]
+        );
+        assert!(
+            text.rows[3][3]
+                .contains("GarmNet (S.C.) 35.7 ± 0.0 % (2 runs) vs GarmNet 37.8 ± 0.3 %"),
+            "{}",
+            text.rows[3][3]
+        );
+        let csv = String::from_utf8(c.csv().unwrap()).unwrap();
+        let row_a = csv.lines().nth(2).unwrap();
+        assert!(
+            row_a.starts_with(
+                "a,GarmNet-B < GarmNet,cls_loc_error_original,original,%,bridge,59.000,1.414,2,\
+                 base,60.000,2.828,2,-1.000,0.000,4.589,within noise,holds,within noise"
+            ),
+            "{row_a}"
+        );
+    }
+
+    #[test]
+    fn the_gaps_to_the_paper_say_what_the_scoring_explains() {
+        let c = claims(&runs_with_original());
+        assert!(c.has_original());
+        assert!(
+            c.gaps_lead()
+                .starts_with("Which gaps to the paper the scoring explains.")
+        );
+        let s = c.gap_sentences();
+        // Table 1 rows (GarmNet, GarmNet-B, GarmNet-B (A.D.)), then the mean AP of all four.
+        assert_eq!(s.len(), 7);
+        // GarmNet: VOC 72.0, original 60.0, paper 56.7: gaps 15.3 and 3.3 points; the
+        // scoring explains 15.3 - 3.3 = 12.0.
+        assert_eq!(
+            s[0],
+            "Scored as the original code, GarmNet's classif.+local. error is 60.0 % against \
+             the paper's 56.7 %; scored by Pascal VOC it is 72.0 %. Of the 15.3 points between \
+             ours scored by Pascal VOC and the paper's, the scoring explains 12.0; the \
+             remaining 3.3 points (ours above the paper's) are the model's or the data's."
+        );
+        // GarmNet-B: VOC 31.0 (1.0 below 32.0), original 59.0 (27.0 above): the scoring
+        // moves ours across the paper's number.
+        assert_eq!(
+            s[1],
+            "Scored as the original code, GarmNet-B's classif.+local. error is 59.0 % against \
+             the paper's 32.0 %; scored by Pascal VOC it is 31.0 %. The scoring moves ours \
+             from 1.0 points below the paper's to 27.0 points above; those 27.0 points are the \
+             model's or the data's."
+        );
+        // GarmNet-B (A.D.) logs no original protocol.
+        assert_eq!(
+            s[2],
+            "Scored by Pascal VOC, GarmNet-B (A.D.)'s classif.+local. error is 20.0 % against \
+             the paper's 17.8 %; its logs predate the original protocol's metrics, so how much \
+             of that gap is the scoring is not known."
+        );
+        // GarmNet mAP: VOC 40.2, original 37.8 = the paper's 37.8.
+        assert_eq!(
+            s[3],
+            "Scored as the original code, GarmNet's landmark mAP is 37.8 % against the \
+             paper's 37.8 %; scored by Pascal VOC (11-point) it is 40.2 %. The scoring \
+             explains the whole gap of 2.4 points between ours scored by Pascal VOC and the \
+             paper's."
+        );
+        // GarmNet-B mAP: VOC 35.0 (0.5 above 34.5), original 36.0 (1.5 above): no closer.
+        assert_eq!(
+            s[5],
+            "Scored as the original code, GarmNet-B's landmark mAP is 36.0 % against the \
+             paper's 34.5 %; scored by Pascal VOC (11-point) it is 35.0 %. The scoring does not \
+             explain the gap: scored as the original code ours is 1.5 points above the \
+             paper's, no closer than the 0.5 points of Pascal VOC, so the gap is the model's or \
+             the data's."
+        );
+        assert!(s[6].starts_with(
+            "Scored by Pascal VOC (11-point), GarmNet-B (A.D.)'s landmark mAP is 36.0 %"
+        ));
+        let md = c.markdown();
+        assert!(md.contains(&format!("- {}\n", s[0])), "{md}");
+        // Only runs that ran get a sentence.
+        let base_only: Vec<RunSummary> = runs_with_original()
+            .into_iter()
+            .filter(|r| r.ablation == Ablation::Base)
+            .collect();
+        assert_eq!(claims(&base_only).gap_sentences().len(), 2);
     }
 
     #[test]

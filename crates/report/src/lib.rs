@@ -21,12 +21,13 @@
 //!
 //! | file | content |
 //! |---|---|
-//! | `claims.md`, `claims.csv` | the paper's claims (a)–(d) judged on our runs ([`claims()`]): the paper's numbers, ours as mean ± sd over seeds, a verdict by the rule of [`claims::CLAIMS_RULE`] |
-//! | `table1.md`, `table1.csv` | Table 1 ([`table1()`]): classification error and classif.+local. error of the last finished epoch, ours (mean ± sample std over seeds, `runs` = n) and the paper's; rows GarmNet, GarmNet (S.C.) (not in the paper's table: paper cells empty), GarmNet-B, GarmNet-B (A.D.) |
-//! | `appendix.md`, `appendix.csv`, `appendix_all_point.csv` | the appendix table ([`appendix()`]): mean AP then the 27 landmarks in `garm_taxonomy::PAPER_LANDMARK_ROWS` order, four ablations, ours and the paper's; `.md` holds both interpolations |
+//! | `claims.md`, `claims.csv` | the paper's claims (a)–(d) judged on our runs ([`claims()`]): the paper's numbers, ours as mean ± sd over seeds, a verdict by the rule of [`claims::CLAIMS_RULE`] under each scoring (Pascal VOC, and as the original code where the scoring matters), and which part of each gap to the paper the scoring explains ([`claims::ProtocolGap`]) |
+//! | `table1.md`, `table1.csv` | Table 1 ([`table1()`]): classification error and classif.+local. error of the last finished epoch, ours (mean ± sample std over seeds, `runs` = n; the latter also scored as the original code) and the paper's; rows GarmNet, GarmNet (S.C.) (not in the paper's table: paper cells empty), GarmNet-B, GarmNet-B (A.D.) |
+//! | `appendix.md`, `appendix.csv`, `appendix_all_point.csv` | the appendix table ([`appendix()`]): mean AP then the 27 landmarks in `garm_taxonomy::PAPER_LANDMARK_ROWS` order, four ablations, ours (the 11-point table also scored as the original code) and the paper's; `.md` holds both interpolations |
 //! | `loss.png/svg` | training loss (total) per global step, one line per run |
-//! | `val_map.png/svg`, `val_clsloc.png/svg` | validation mAP (11-point) and classif.+local. error per epoch, paper values dashed |
-//! | `table1.png/svg` | Table 1 as grouped bars, ours vs paper, ±1 std error bars when several seeds ran |
+//! | `val_map.png/svg`, `val_clsloc.png/svg` | validation mAP (11-point) and classif.+local. error per epoch (Pascal VOC), paper values dashed |
+//! | `val_map_original.png/svg`, `val_clsloc_original.png/svg` | the same scored as the original code (`ValMetrics::original`), for the runs that log it |
+//! | `table1.png/svg` | Table 1 as grouped bars, ours (Pascal VOC and, for the classif.+local. error, scored as the original code) vs paper, ±1 std error bars when several seeds ran |
 //! | `landmark_ap.png/svg` | per-landmark AP bars of the four ablations, ours and the paper's |
 //! | `class_balance.png/svg` | training images per class before/after balancing (`/data/class_counts` of the `ad` run) |
 //! | `val_grid.png` | validation images of the last logged epoch with predicted and ground-truth boxes and landmarks, GarmNet (S.C.) above GarmNet above the ground truth |
@@ -34,7 +35,9 @@
 //!
 //! CSV files hold percentages rounded to 3 decimals (`*_pct` columns), empty cells for
 //! missing values. Markdown tables print one decimal and `-` for missing values (AP of a
-//! landmark class without ground truth in our validation set, or no run of an ablation).
+//! landmark class without ground truth in our validation set, no run of an ablation, or
+//! logs that predate the original protocol's metrics). Plot axes are labelled at their
+//! ticks' exact values ([`plot::ticks`]).
 //!
 //! # Determinism
 //!

@@ -59,7 +59,7 @@ pub struct Report {
 }
 
 /// The names of every file a report consists of, sorted.
-pub const REPORT_FILES: [&str; 22] = [
+pub const REPORT_FILES: [&str; 26] = [
     "appendix.csv",
     "appendix.md",
     "appendix_all_point.csv",
@@ -79,9 +79,13 @@ pub const REPORT_FILES: [&str; 22] = [
     "table1.svg",
     "val_clsloc.png",
     "val_clsloc.svg",
+    "val_clsloc_original.png",
+    "val_clsloc_original.svg",
     "val_grid.png",
     "val_map.png",
     "val_map.svg",
+    "val_map_original.png",
+    "val_map_original.svg",
 ];
 
 fn add_plot<P: Plot>(
@@ -146,18 +150,10 @@ pub fn build_report(
         "loss.png",
         "loss.svg",
     )?;
-    add_plot(
-        &mut files,
-        &EpochPlot::from_runs(runs, EpochMetric::Map11pt),
-        "val_map.png",
-        "val_map.svg",
-    )?;
-    add_plot(
-        &mut files,
-        &EpochPlot::from_runs(runs, EpochMetric::ClsLocError),
-        "val_clsloc.png",
-        "val_clsloc.svg",
-    )?;
+    for metric in EpochMetric::ALL {
+        let (png, svg) = epoch_plot_files(metric);
+        add_plot(&mut files, &EpochPlot::from_runs(runs, metric), png, svg)?;
+    }
     add_plot(
         &mut files,
         &Table1Plot::from_table(&t1),
@@ -188,6 +184,7 @@ pub fn build_report(
         ap_all: &ap_all,
         ceiling,
         grid: &grid,
+        original_curves: any_original(runs),
         warnings: &warnings,
     });
     files.insert("index.md", to_markdown(&blocks).into_bytes());
@@ -209,6 +206,23 @@ pub fn build_report(
 }
 
 const TITLE: &str = "GarmNet reproduction report";
+
+/// The PNG and SVG files of the per-epoch plot of `metric`.
+fn epoch_plot_files(metric: EpochMetric) -> (&'static str, &'static str) {
+    match metric {
+        EpochMetric::Map11pt => ("val_map.png", "val_map.svg"),
+        EpochMetric::ClsLocError => ("val_clsloc.png", "val_clsloc.svg"),
+        EpochMetric::MapOriginal => ("val_map_original.png", "val_map_original.svg"),
+        EpochMetric::ClsLocErrorOriginal => ("val_clsloc_original.png", "val_clsloc_original.svg"),
+    }
+}
+
+/// Whether some run logs the original protocol's metrics in some epoch.
+fn any_original(runs: &[RunSummary]) -> bool {
+    runs.iter()
+        .flat_map(|r| &r.val_metrics)
+        .any(|m| m.original.is_some())
+}
 
 fn runs_table(runs: &[RunSummary]) -> TextTable {
     TextTable {
@@ -304,6 +318,8 @@ struct Index<'a> {
     ap_all: &'a Appendix,
     ceiling: Option<&'a Ceilings>,
     grid: &'a ValGrid<'a>,
+    /// Whether some ordinary run logs the original protocol's metrics (its curves have data).
+    original_curves: bool,
     warnings: &'a [String],
 }
 
@@ -318,6 +334,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ap_all,
         ceiling,
         grid,
+        original_curves,
         warnings,
     } = *ix;
     let img = |file: &'static str, caption: &str, svg: bool| Image {
@@ -380,6 +397,14 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         Heading(2, "Claims of the paper".to_owned()),
         Table(claims.text_table()),
         Para(CLAIMS_RULE.to_owned()),
+        Heading(3, "Gaps to the paper and the scoring".to_owned()),
+        Para(claims.gaps_lead()),
+    ]);
+    let gap_sentences = claims.gap_sentences();
+    if !gap_sentences.is_empty() {
+        blocks.push(List(gap_sentences));
+    }
+    blocks.extend([
         Heading(2, "Appendix: landmark AP per class".to_owned()),
         Heading(3, ap11.interpolation.describe().to_owned()),
         Table(ap11.text_table()),
@@ -416,14 +441,40 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ),
         img(
             "val_map.png",
-            "Validation landmark mAP (11-point) per epoch; dashed: the paper's final value",
+            "Validation landmark mAP (11-point, Pascal VOC) per epoch; dashed: the paper's final value",
             true,
         ),
         img(
             "val_clsloc.png",
-            "Validation classification+localization error per epoch; dashed: the paper's final value",
+            "Validation classification+localization error (Pascal VOC) per epoch; dashed: the paper's final value",
             true,
         ),
+    ]);
+    if original_curves {
+        blocks.extend([
+            img(
+                "val_map_original.png",
+                "Validation landmark mAP scored as the original code per epoch (runs whose logs \
+                 have it); dashed: the paper's final value, scored the same way",
+                true,
+            ),
+            img(
+                "val_clsloc_original.png",
+                "Validation classification+localization error scored as the original code per \
+                 epoch (runs whose logs have it); dashed: the paper's final value, scored the \
+                 same way",
+                true,
+            ),
+        ]);
+    } else {
+        blocks.push(Para(
+            "The same curves scored as the original code (`val_map_original.png`, \
+             `val_clsloc_original.png`) are empty: no run log has the original protocol's \
+             metrics (the logs predate them)."
+                .to_owned(),
+        ));
+    }
+    blocks.extend([
         Heading(2, "Class balance".to_owned()),
         img(
             "class_balance.png",
@@ -443,6 +494,16 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
                 .to_owned(),
             "Classification+localization error: share of validation images with the wrong \
              class or a predicted garment box whose IoU with the ground-truth box is below 0.5."
+                .to_owned(),
+            "Scored as the original code (`original` in `/val/metrics`, `garm-eval`'s original \
+             protocol): the same predictions scored as the GarmNet authors' evaluation code \
+             scored the paper's numbers. Its classif.+local. error reads the garment boxes, \
+             stored as [x, y, w, h], as corners in the IoU; its landmark mAP ranks each \
+             image's anchors by confidence, compares predicted offsets (not positions) with \
+             the ground truth's, swaps precision and recall in its 11-threshold interpolation \
+             and averages over all 27 landmark classes, absent ones counting as 0. Its \
+             classification error is plain accuracy, the same as ours. `-` where the logs \
+             predate these metrics."
                 .to_owned(),
             "Landmark AP (Pascal VOC style): every landmark is a fixed-size square (the anchor \
              size) centred on its point; predictions of a class, sorted by score, are true \
@@ -474,13 +535,17 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ]),
         Heading(2, "Files".to_owned()),
         List(vec![
-            "`table1.md`, `table1.csv`: Table 1 (percent; CSV with std and paper columns)."
+            "`table1.md`, `table1.csv`: Table 1 (percent; CSV with std, scored as the \
+             original code, and paper columns)."
                 .to_owned(),
-            "`claims.md`, `claims.csv`: the paper's claims with our numbers and verdicts \
-             (CSV: one row per test)."
+            "`claims.md`, `claims.csv`: the paper's claims with our numbers and verdicts under \
+             both scorings, and the gaps to the paper (CSV: one row per test)."
                 .to_owned(),
             "`appendix.md`, `appendix.csv`, `appendix_all_point.csv`: per-landmark AP, \
-             11-point and all-point."
+             11-point (with the columns scored as the original code) and all-point."
+                .to_owned(),
+            "`val_map_original.*`, `val_clsloc_original.*`: the validation curves scored as \
+             the original code."
                 .to_owned(),
             "`*.png`, `*.svg`: the plots (`val_grid` as PNG only); text drawn with the \
              embedded DejaVu Sans font."
@@ -532,6 +597,57 @@ mod tests {
         assert!(!index.contains("Detector ceiling"));
         assert!(!index.contains("departs from the paper"));
         assert!(index.contains("## Claims of the paper"));
+        // Logs without the original protocol: its curves are written but not shown, and the
+        // index says why.
+        assert!(!index.contains("](val_map_original.png)"));
+        assert!(index.contains(
+            "(`val_map_original.png`, `val_clsloc_original.png`) are empty: no run log has the \
+             original protocol's metrics"
+        ));
+        assert!(index.contains("No run log has the original protocol's metrics"));
+    }
+
+    #[test]
+    fn the_original_protocol_reaches_table1_the_curves_and_the_claims() {
+        use crate::test_data::with_original;
+        // Base: VOC 0.5, original 0.6 (one run); ad predates the original protocol.
+        let runs = vec![
+            run_with_epochs(
+                "base-1",
+                Ablation::Base,
+                1,
+                &[with_original(metrics(1, 0.1, 0.5, 0.2), 0.6, 0.3, &[])],
+            ),
+            run_with_epochs("ad-1", Ablation::Ad, 1, &[metrics(1, 0.0, 0.25, 0.3)]),
+        ];
+        let r = build_report(&runs, None, vec![], &ReportOptions::default()).unwrap();
+        let index = String::from_utf8(r.files["index.md"].clone()).unwrap();
+        // Table 1: GarmNet 50.0 (VOC), 60.0 (original), 56.7 (paper); ad "-".
+        assert!(
+            index.contains("| GarmNet | 1 | 10.0 | 0.0 | 50.0 | 60.0 | 56.7 |"),
+            "{index}"
+        );
+        assert!(index.contains("| GarmNet-B (A.D.) | 1 | 0.0 | 0.0 | 25.0 | - | 17.8 |"));
+        for png in ["val_map_original.png", "val_clsloc_original.png"] {
+            assert!(index.contains(&format!("]({png})")), "{png}");
+        }
+        // VOC 50.0 is 56.7 - 50.0 = 6.7 below the paper's, the original 60.0 is 3.3 above: the
+        // scoring moves ours across the paper's number.
+        assert!(
+            index.contains(
+                "Scored as the original code, GarmNet's classif.+local. error is 60.0 % against \
+                 the paper's 56.7 %; scored by Pascal VOC it is 50.0 %. The scoring moves ours \
+                 from 6.7 points below the paper's to 3.3 points above; those 3.3 points are \
+                 the model's or the data's."
+            ),
+            "{index}"
+        );
+        let claims = String::from_utf8(r.files["claims.md"].clone()).unwrap();
+        assert!(claims.contains("| (a) | as the original code | as above |"));
+        // The original curves have the base run's point (epoch 1, 60 %).
+        let curve = EpochPlot::from_runs(&runs, EpochMetric::ClsLocErrorOriginal);
+        assert_eq!(curve.series.len(), 1);
+        assert_eq!(curve.series[0].points, vec![(1, 60.0)]);
     }
 
     #[test]

@@ -214,6 +214,13 @@ pub fn check_values(log: &RunLog, path: &Path) -> Result<(), ReportError> {
         if let Some(d) = m.duplicates_per_image {
             non_negative(at("duplicates_per_image"), d)?;
         }
+        if let Some(o) = &m.original {
+            fraction(at("original.cls_loc_error"), o.cls_loc_error)?;
+            fraction(at("original.map"), o.map)?;
+            for (key, v) in &o.ap {
+                fraction(at(&format!("original.ap.{key}")), *v)?;
+            }
+        }
     }
     let mut by_step: Vec<&TrainLoss> = log.train_loss.iter().collect();
     by_step.sort_by_key(|l| l.step);

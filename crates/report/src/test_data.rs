@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use garm_runlog::ValMetrics;
+use garm_runlog::{OriginalMetrics, ValMetrics};
 
 use crate::ablation::Ablation;
 use crate::runs::RunSummary;
@@ -20,6 +20,7 @@ pub fn metrics(epoch: u32, classification_error: f64, cls_loc_error: f64, map: f
         pck: BTreeMap::new(),
         images: 10,
         duplicates_per_image: None,
+        original: None,
     }
 }
 
@@ -36,6 +37,24 @@ pub fn metrics_with_ap(
         ap_11pt: ap.iter().map(|(k, v, _)| ((*k).to_owned(), *v)).collect(),
         ap_all: ap.iter().map(|(k, _, v)| ((*k).to_owned(), *v)).collect(),
         ..metrics(epoch, 0.0, 0.5, map_11pt)
+    }
+}
+
+/// `m` with the original protocol's metrics: classif.+local. error `cls_loc_error`, mAP
+/// `map` and per-landmark AP `ap`.
+pub fn with_original(
+    m: ValMetrics,
+    cls_loc_error: f64,
+    map: f64,
+    ap: &[(&str, f64)],
+) -> ValMetrics {
+    ValMetrics {
+        original: Some(OriginalMetrics {
+            cls_loc_error,
+            map,
+            ap: ap.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect(),
+        }),
+        ..m
     }
 }
 

@@ -8,8 +8,8 @@ use std::process::{Command, Output};
 
 use garm_report::REPORT_FILES;
 use garm_runlog::{
-    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, Prediction,
-    RunLogWriter, RunMeta, TrainLoss, ValMetrics, ValSample,
+    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, OriginalMetrics, PredLandmark,
+    Prediction, RunLogWriter, RunMeta, TrainLoss, ValMetrics, ValSample,
 };
 
 mod fixtures {
@@ -37,6 +37,26 @@ mod fixtures {
             .unwrap_or(4) as f64
     }
 
+    /// The original protocol's metrics of a synthetic run after `epoch`; `sc` logs none (like
+    /// a log written before the field existed), every other ablation logs them.
+    pub fn original(ablation: &str, seed: u64, epoch: u32) -> Option<OriginalMetrics> {
+        let a = ablation_index(ablation);
+        let s = seed as f64;
+        let e = f64::from(epoch);
+        let ap = |k: f64| 0.1 + 0.02 * a + 0.01 * s + 0.05 * e + 0.01 * k;
+        (ablation != "sc").then(|| OriginalMetrics {
+            cls_loc_error: 0.7 - 0.1 * a - 0.05 * e + 0.02 * s,
+            map: ap(0.0),
+            ap: garm_taxonomy::LANDMARK_NAMES
+                .iter()
+                .map(|l| {
+                    let k = LANDMARKS.iter().position(|x| x == l);
+                    ((*l).to_owned(), k.map_or(0.0, |k| ap(k as f64)))
+                })
+                .collect(),
+        })
+    }
+
     /// The metrics every synthetic run logs after `epoch`: distinct per ablation, seed, epoch.
     pub fn metrics(ablation: &str, seed: u64, epoch: u32) -> ValMetrics {
         let a = ablation_index(ablation);
@@ -62,6 +82,7 @@ mod fixtures {
             pck: BTreeMap::from([("0.1".to_owned(), 0.5)]),
             images: 2,
             duplicates_per_image: Some(1.0 - 0.2 * a + 0.1 * s),
+            original: original(ablation, seed, epoch),
         }
     }
 
@@ -296,7 +317,9 @@ fn every_file_is_written_and_every_plot_decodes() {
         }
     }
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 7);
+    // Nine PNGs: every PNG file, the curves scored as the original code included (four of the
+    // five runs log it).
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 9);
     assert!(
         !html.contains("src=\"data:image/png;base64,\""),
         "an image was not embedded"
@@ -347,9 +370,34 @@ fn table1_holds_the_logged_final_epoch_values_and_the_paper_columns() {
     // i.e. 0.63 and 0.66: mean 64.5 %, sample std sqrt(2 * 0.015^2) = 2.12 %.
     assert_eq!(rows[0]["cls_loc_error_pct"], "64.500");
     assert_eq!(rows[0]["cls_loc_error_std_pct"], "2.121");
+    // Scored as the original code: cls_loc = 0.7 - 0.1 * a - 0.05 * 3 + 0.02 * seed. Base
+    // (a = 0): 0.57 and 0.59, mean 58.0 %, std sqrt(2 * 0.01^2) = 1.414 %; bridge (a = 2,
+    // seed 1) 0.37; ad (a = 3, seed 1) 0.27; sc logs none (empty cells).
+    let original: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["cls_loc_error_original_pct"].as_str(),
+                r["cls_loc_error_original_std_pct"].as_str(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        original,
+        [
+            ("58.000", "1.414"),
+            ("", ""),
+            ("37.000", ""),
+            ("27.000", "")
+        ]
+    );
     let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
     assert!(md.contains("| GarmNet | 2 |"), "{md}");
     assert!(md.contains("64.5 ± 2.1"), "{md}");
+    assert!(md.contains("| 64.5 ± 2.1 | 58.0 ± 1.4 | 56.7 |"), "{md}");
+    // The sc run's log has no `original`: "-" beside its VOC value (0.9 - 0.1 - 0.3 + 0.03).
+    assert!(md.contains("| 53.0 | - | - |"), "{md}");
+    assert!(md.contains("classif.+local. error, ours scored as the original code (%)"));
     assert!(md.contains("| GarmNet-B (A.D.) | 1 |"), "{md}");
     assert!(md.contains("classif.+local. error, paper (%)"));
 }
@@ -395,7 +443,37 @@ fn appendix_holds_the_logged_ap_in_paper_row_order() {
             .collect();
         assert_eq!(paper, ["46.400", "42.500", "43.700", "34.300"]);
     }
+    // The 11-point file has the columns scored as the original code: its mAP is
+    // 0.1 + 0.02 a + 0.01 seed + 0.05 * 3 (+ 0.01 k for the k-th landmark with ground truth,
+    // 0 for the others); sc logs none.
+    let rows = read_csv(&out.join("appendix.csv"));
+    for ablation in ["base", "sc", "bridge", "ad"] {
+        let col = format!("{ablation}_original_ap_pct");
+        if ablation == "sc" {
+            assert!(rows.iter().all(|r| r[&col].is_empty()), "{col}");
+            continue;
+        }
+        let (map, _) = mean_std(
+            &RUNS
+                .iter()
+                .filter(|r| r.1 == ablation)
+                .map(|r| original(ablation, r.2, EPOCHS).unwrap().map)
+                .collect::<Vec<_>>(),
+        );
+        assert_close(&rows[0][&col], 100.0 * map);
+        let fold = rows.iter().find(|r| r["landmark"] == "fold_2").unwrap();
+        assert_eq!(fold[&col], "0.000");
+        let crotch = rows.iter().find(|r| r["landmark"] == "crotch").unwrap();
+        assert_close(&crotch[&col], 100.0 * map);
+    }
+    // Base seeds 1 and 2: 0.26 and 0.27 -> 26.5 %, std 0.707 %.
+    assert_eq!(rows[0]["base_original_ap_pct"], "26.500");
+    assert_eq!(rows[0]["base_original_ap_std_pct"], "0.707");
+    assert_eq!(rows[0]["base_original_runs"], "2");
+    let all_point = read_csv(&out.join("appendix_all_point.csv"));
+    assert!(!all_point[0].contains_key("base_original_ap_pct"));
     let md = std::fs::read_to_string(out.join("appendix.md")).unwrap();
+    assert!(md.contains("GarmNet, scored as the original code"), "{md}");
     for model in [
         "GarmNet, ours",
         "GarmNet (S.C.), ours",
@@ -405,6 +483,14 @@ fn appendix_holds_the_logged_ap_in_paper_row_order() {
         assert!(md.contains(model), "{model}");
     }
     // Hood top has no ground truth in the synthetic set: dashes for ours, paper beside.
+    // In the 11-point table the original code's AP of hood top is 0 (every class is
+    // scored; sc logs none); the all-point table has no such columns.
+    assert!(
+        md.contains(
+            "| Hood top | - | 0.0 ± 0.0 | 0.0 | - | - | 0.0 | - | 0.0 | 42.5 | - | 0.0 | 40.9 |"
+        ),
+        "{md}"
+    );
     assert!(
         md.contains("| Hood top | - | 0.0 | - | 0.0 | - | 42.5 | - | 40.9 |"),
         "{md}"
@@ -488,9 +574,15 @@ fn errors_name_the_path_and_exit_non_zero() {
 fn claims_files_hold_the_tests_of_the_logged_numbers() {
     let (_runs, out) = report_of_fixture();
     let rows = read_csv(&out.join("claims.csv"));
-    // Tests: (a) 1, (b) 2, (c) 3, (d) one per ablation that ran: 4.
+    // Tests: (a) 2, (b) 3, (c) 6 (Pascal VOC and as the original code), (d) one per
+    // ablation that ran: 4.
     let claims: Vec<&str> = rows.iter().map(|r| r["claim"].as_str()).collect();
-    assert_eq!(claims, ["a", "b", "b", "c", "c", "c", "d", "d", "d", "d"]);
+    assert_eq!(
+        claims,
+        [
+            "a", "a", "b", "b", "b", "c", "c", "c", "c", "c", "c", "d", "d", "d", "d"
+        ]
+    );
     // (a) bridge (index 2, seed 1): cls_loc 0.9 - 0.2 - 0.3 + 0.03 = 0.43; base seeds 1, 2:
     // 0.63, 0.66 -> mean 0.645, sd 0.02121. d = -0.215. Two validation images:
     // σ² = 0.00045/2 + 0.43*0.57/2 + 0.645*0.355/2 = 0.2372625, σ = 0.48710 -> 2σ 97.4
@@ -504,16 +596,50 @@ fn claims_files_hold_the_tests_of_the_logged_numbers() {
     assert_close(&a["difference"], -21.5);
     assert_close(&a["sigma"], 48.710);
     assert_eq!(a["test_verdict"], "within noise");
+    assert_eq!(a["protocol"], "voc");
+    // (a) scored as the original code: bridge 0.7 - 0.2 - 0.15 + 0.02 = 0.37; base 0.57,
+    // 0.59 -> mean 0.58, sd 0.01414. d = -0.21; σ² = 0.0002/2 + 0.37*0.63/2 + 0.58*0.42/2
+    // = 0.0001 + 0.11655 + 0.1218 = 0.23845, σ = 0.48831 -> within noise.
+    let a = &rows[1];
+    assert_eq!(
+        (a["measure"].as_str(), a["protocol"].as_str()),
+        ("cls_loc_error_original", "original")
+    );
+    assert_close(&a["a_mean"], 37.0);
+    assert_close(&a["b_mean"], 58.0);
+    assert_close(&a["difference"], -21.0);
+    assert_close(&a["sigma"], 48.831);
+    assert_eq!(a["test_verdict"], "within noise");
+    assert_eq!(a["claim_verdict_original"], "within noise");
     // (b) duplicates: sc has one seed -> no seed spread -> not testable.
-    assert_eq!(rows[2]["measure"], "duplicates_per_image");
+    assert_eq!(rows[3]["measure"], "duplicates_per_image");
+    assert_eq!(rows[3]["protocol"], "either");
     // sc (index 1, seed 1): 1.0 - 0.2 + 0.1 = 0.9 duplicates per image.
-    assert_close(&rows[2]["a_mean"], 0.9);
-    assert_eq!(rows[2]["test_verdict"], "not testable");
+    assert_close(&rows[3]["a_mean"], 0.9);
+    assert_eq!(rows[3]["test_verdict"], "not testable");
+    // (b) mAP scored as the original code: the sc log predates it.
+    assert_eq!(rows[4]["measure"], "map_original");
+    assert_eq!(rows[4]["a_mean"], "");
+    assert_eq!(rows[4]["test_verdict"], "not testable");
     let md = std::fs::read_to_string(out.join("claims.md")).unwrap();
     assert!(md.contains("| (a) the bridge lowers"), "{md}");
     assert!(md.contains("How the verdicts are reached"));
+    assert!(
+        md.contains("| (a) | as the original code | as above |"),
+        "{md}"
+    );
+    // GarmNet's classif.+local. error: Pascal VOC 64.5 %, original 58.0 %, the paper 56.7 %:
+    // gaps 7.8 and 1.3 points, so the scoring explains 7.8 - 1.3 = 6.5 points.
+    let sentence = "Scored as the original code, GarmNet's classif.+local. error is 58.0 % \
+                    against the paper's 56.7 %; scored by Pascal VOC it is 64.5 %. Of the 7.8 \
+                    points between ours scored by Pascal VOC and the paper's, the scoring \
+                    explains 6.5; the remaining 1.3 points (ours above the paper's) are the \
+                    model's or the data's.";
+    assert!(md.contains(sentence), "{md}");
     let index = std::fs::read_to_string(out.join("index.md")).unwrap();
     assert!(index.contains("## Claims of the paper"));
+    assert!(index.contains(sentence), "{index}");
+    assert!(index.contains("### Gaps to the paper and the scoring"));
 }
 
 #[test]
@@ -637,7 +763,7 @@ fn write_edited_run(runs: &Path, folder: &str, edit: impl Fn(&mut TrainLoss, &mu
 #[test]
 fn implausible_logged_values_are_refused_naming_log_and_field() {
     type Edit = fn(&mut TrainLoss, &mut ValMetrics);
-    let cases: [(Edit, &str); 5] = [
+    let cases: [(Edit, &str); 6] = [
         (
             |_, m| m.map_11pt = 1.5,
             "/val/metrics epoch 1 map_11pt is 1.5, expected a fraction in [0, 1]",
@@ -647,6 +773,10 @@ fn implausible_logged_values_are_refused_naming_log_and_field() {
                 m.ap_all.insert("crotch".into(), -0.25);
             },
             "/val/metrics epoch 1 ap_all.crotch is -0.25, expected a fraction in [0, 1]",
+        ),
+        (
+            |_, m| m.original.as_mut().unwrap().map = 1.5,
+            "/val/metrics epoch 1 original.map is 1.5, expected a fraction in [0, 1]",
         ),
         (
             |l, _| l.total = -0.5,

@@ -27,7 +27,7 @@
 //! | topic | schema | fields (units) |
 //! |---|---|---|
 //! | `/train/loss` | `garm.TrainLoss` | `epoch`, `step` (global, from 0), `total`, `terms` {name: loss}, `learning_rate`, `images_per_sec` (images/s) |
-//! | `/val/metrics` | `garm.ValMetrics` | `epoch`, `classification_error`, `cls_loc_error`, `map_11pt`, `map_all`, `ap_11pt` {landmark: AP}, `ap_all` {landmark: AP}, `pck` {threshold: fraction}, `images` (count), `duplicates_per_image` (optional, absent in older logs); all rates fractions in [0, 1] |
+//! | `/val/metrics` | `garm.ValMetrics` | `epoch`, `classification_error`, `cls_loc_error`, `map_11pt`, `map_all`, `ap_11pt` {landmark: AP}, `ap_all` {landmark: AP}, `pck` {threshold: fraction}, `images` (count), `duplicates_per_image` (optional, absent in older logs), `original` {`cls_loc_error`, `map`, `ap`} (the original code's protocol; optional, absent in older logs); all rates fractions in [0, 1] |
 //! | `/val/sample` | `garm.ValSample` | `epoch`, `id`, `width_px`, `height_px`, `gt` {`class`, `box_px` {`x_min`, `y_min`, `x_max`, `y_max`}, `landmarks` [{`class`, `x_px`, `y_px`}]}, `pred` {`class`, `score`, `box_px`, `landmarks` [{`class`, `x_px`, `y_px`, `score`}]}; pixels of the logged image |
 //! | `/val/image` | `foxglove.CompressedImage` | `timestamp` {`sec`, `nsec`}, `frame_id` (= sample id), `data` (PNG, base64 in JSON), `format` (`png`) |
 //! | `/val/annotations` | `foxglove.ImageAnnotations` | `circles` (empty), `points` (GT box and predicted box as `LINE_LOOP`s, GT and predicted landmarks as `POINTS`), `texts` (classes and landmark names); pixels, origin at the top-left corner |
@@ -70,7 +70,7 @@ pub use foxglove::{
 };
 pub use messages::{
     BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, Prediction, RunMeta,
-    TrainLoss, ValMetrics, ValSample,
+    OriginalMetrics, TrainLoss, ValMetrics, ValSample,
 };
 pub use reader::{
     AttachmentRecord, ChannelInfo, MetadataRecord, RawMessage, RunLog, SchemaInfo, ValAnnotations,

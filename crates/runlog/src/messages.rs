@@ -59,6 +59,24 @@ pub struct ValMetrics {
     /// logs written before the field existed; left out of the JSON when `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub duplicates_per_image: Option<f64>,
+    /// The same predictions scored as the GarmNet authors' code scored the paper's tables
+    /// (`garm_eval::original`). `None` in logs written before the field existed; left out
+    /// of the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub original: Option<OriginalMetrics>,
+}
+
+/// The `original` part of [`ValMetrics`]: the original code's protocol (fractions in
+/// `[0, 1]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OriginalMetrics {
+    /// Classification + localization error with the original's `[x, y, w, h]` boxes read
+    /// as corners.
+    pub cls_loc_error: f64,
+    /// The original's anchor-ranked landmark mAP over all landmark classes.
+    pub map: f64,
+    /// Its AP per landmark name (every class, absent ones 0).
+    pub ap: BTreeMap<String, f64>,
 }
 
 /// An axis-aligned box in pixels of the logged image (origin at the top-left corner of the

@@ -208,6 +208,15 @@ fn val_metrics() -> Value {
                         landmark class, the predictions beyond max(1, ground-truth landmarks \
                         of the class), summed, divided by the images (optional)",
     });
+    doc["properties"]["original"] = object(
+        "The same predictions scored as the GarmNet authors' code scored the paper's \
+         tables (optional)",
+        json!({
+            "cls_loc_error": number("Classification+localization error, xywh boxes read as corners"),
+            "map": number("Anchor-ranked landmark mAP over all landmark classes"),
+            "ap": number_map("AP per landmark name"),
+        }),
+    );
     doc
 }
 
@@ -635,6 +644,11 @@ mod tests {
             pck: BTreeMap::from([("0.1".into(), 0.6)]),
             images: 300,
             duplicates_per_image: Some(0.25),
+            original: Some(crate::messages::OriginalMetrics {
+                cls_loc_error: 0.43,
+                map: 0.2,
+                ap: BTreeMap::from([("crotch".into(), 0.25)]),
+            }),
         });
         check(&sample());
         check(&ClassCounts {
@@ -675,6 +689,8 @@ mod tests {
         validate(&schema, &old, "old").unwrap();
         let m: ValMetrics = serde_json::from_value(old.clone()).unwrap();
         assert_eq!(m.duplicates_per_image, None);
+        assert_eq!(m.original, None);
+        assert!(!required.contains(&json!("original")));
         // None is left out when writing, so such a message serialises as it was read.
         assert_eq!(serde_json::to_value(&m).unwrap(), old);
         let mut new = old;

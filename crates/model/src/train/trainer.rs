@@ -36,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use super::checkpoint::{self, LoopState};
 use super::config::{Ablation, TrainConfig};
 use super::data::{DataLoadError, load_split};
-use super::validate::{predict_samples, score};
+use super::validate::{predict_samples, score, score_original};
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::decode::{DecodeOptions, Prediction};
 use crate::loss;
@@ -150,8 +150,13 @@ fn class_counts(samples: &[InputSample], stage: CountStage) -> ClassCounts {
     ClassCounts { stage, counts }
 }
 
-/// Converts eval metrics into the run-log message of an epoch.
-pub fn val_metrics_message(epoch: u32, m: &garm_eval::Metrics) -> ValMetrics {
+/// Converts eval metrics (VOC and, where computed, the original protocol's) into the
+/// run-log message of an epoch.
+pub fn val_metrics_message(
+    epoch: u32,
+    m: &garm_eval::Metrics,
+    original: Option<&garm_eval::original::OriginalMetrics>,
+) -> ValMetrics {
     ValMetrics {
         epoch,
         classification_error: m.classification_error,
@@ -167,6 +172,11 @@ pub fn val_metrics_message(epoch: u32, m: &garm_eval::Metrics) -> ValMetrics {
             .collect(),
         images: m.images as u32,
         duplicates_per_image: Some(m.duplicates_per_image),
+        original: original.map(|o| garm_runlog::OriginalMetrics {
+            cls_loc_error: o.cls_loc_error,
+            map: o.map.unwrap_or(0.0),
+            ap: o.ap.clone(),
+        }),
     }
 }
 
@@ -514,7 +524,8 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         let predictions =
             predict_samples(&valid, &val_samples, &grid, decode_options, batch, &device);
         let metrics = score(&val_samples, &predictions, size as f32)?;
-        let message = val_metrics_message(epoch as u32 + 1, &metrics);
+        let original = score_original(&val_samples, &predictions, &grid, &metrics)?;
+        let message = val_metrics_message(epoch as u32 + 1, &metrics, Some(&original));
         writer.log_val_metrics(&message)?;
         for (s, p) in val_samples
             .iter()
@@ -527,13 +538,15 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             )?;
         }
         let line = format!(
-            "{} epoch {}/{}: cls err {:.3}, cls+loc err {:.3}, mAP(11pt) {:.3}",
+            "{} epoch {}/{}: cls err {:.3}, cls+loc err {:.3}, mAP(11pt) {:.3} (original code: cls+loc err {:.3}, mAP {:.3})",
             options.ablation.id(),
             epoch + 1,
             config.epochs,
             message.classification_error,
             message.cls_loc_error,
-            message.map_11pt
+            message.map_11pt,
+            original.cls_loc_error,
+            original.map.unwrap_or(0.0)
         );
         // A hidden bar (not a terminal, or --quiet) prints nothing: keep the epoch line.
         if bar.is_hidden() {

@@ -5,6 +5,9 @@
 //! input size the model uses. `garm export` writes the same two sets to JSON.
 
 use burn::prelude::*;
+use garm_eval::original::{
+    AnchorGridSpec, AnchorImage, AnchorPrediction, AnchorSet, OriginalMetrics,
+};
 use garm_eval::{EvalConfig, EvalSet, GarmentRecord, ImageRecord, LandmarkRecord, Metrics};
 use garm_taxonomy::{GARMENT_NAMES, landmark_name};
 
@@ -104,6 +107,58 @@ pub fn prediction_record(id: &str, p: &Prediction, scale: f32) -> ImageRecord {
             })
             .collect(),
     }
+}
+
+/// The per-anchor predictions of `samples` in the paper frame, for the original
+/// protocol's mAP (`garm_eval::original::AnchorSet`; what `garm export --anchors` writes).
+/// Offsets and the grid scale by `224 / S`.
+pub fn anchor_set(samples: &[InputSample], predictions: &[Prediction], grid: &AnchorGrid) -> AnchorSet {
+    let scale = (PAPER_FRAME_PX / grid.image_size_px) as f64;
+    AnchorSet {
+        grid: AnchorGridSpec {
+            cells: grid.grid,
+            stride_px: grid.stride_px as f64 * scale,
+            box_px: grid.box_px as f64 * scale,
+        },
+        images: samples
+            .iter()
+            .zip(predictions)
+            .map(|(s, p)| AnchorImage {
+                id: s.id.clone(),
+                anchors: p
+                    .anchors
+                    .iter()
+                    .map(|a| AnchorPrediction {
+                        offset_px: a.offset_px.map(|v| v * scale),
+                        ..*a
+                    })
+                    .collect(),
+            })
+            .collect(),
+    }
+}
+
+/// Scores predictions as the original code scored the paper's tables
+/// (`garm_eval::original`): classification+localization with its box handling and, from
+/// the predictions' anchors, its landmark mAP.
+pub fn score_original(
+    samples: &[InputSample],
+    predictions: &[Prediction],
+    grid: &AnchorGrid,
+    voc: &Metrics,
+) -> Result<OriginalMetrics, garm_eval::EvalError> {
+    let gt = ground_truth_set(samples, grid.image_size_px);
+    let pred = prediction_set(samples, predictions, grid.image_size_px);
+    let anchors = anchor_set(samples, predictions, grid);
+    let map = garm_eval::original::original_map(&gt, &anchors, "<validation anchors>")?;
+    Ok(OriginalMetrics {
+        protocol: "original".into(),
+        images: voc.images,
+        classification_error: voc.classification_error,
+        cls_loc_error: garm_eval::original::cls_loc_error(&gt, &pred),
+        map: Some(map.map),
+        ap: map.ap_by_name(),
+    })
 }
 
 /// Scores predictions against the ground truth with the paper's settings.

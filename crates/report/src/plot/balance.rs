@@ -12,8 +12,8 @@ use plotters::style::text_anchor::{HPos, VPos};
 use crate::ablation::Ablation;
 use crate::plot::style::{
     LABEL_PX, TICK_PX, TITLE_PX, ablation_color, anchored, lighten, no_data, text,
-    whole_number_label,
 };
+use crate::plot::ticks::Ticks;
 use crate::plot::{DrawResult, Plot};
 use crate::runs::{RunSummary, runs_of};
 
@@ -127,6 +127,7 @@ impl Plot for ClassBalancePlot {
             .max(1) as f64
             * 1.15;
         let n = classes.len() as f64;
+        let ticks = Ticks::whole_covering(0.0, top, 11);
         let mut chart = ChartBuilder::on(root)
             .caption(
                 "training images per garment class, before and after balancing",
@@ -135,13 +136,12 @@ impl Plot for ClassBalancePlot {
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(60)
-            .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)?;
+            .build_cartesian_2d(-0.5..n - 0.5, ticks.axis())?;
         chart
             .configure_mesh()
             .disable_x_mesh()
             .x_label_formatter(&|_| String::new())
             .y_desc("images")
-            .y_label_formatter(&whole_number_label)
             .label_style(text(TICK_PX))
             .axis_desc_style(text(LABEL_PX))
             .light_line_style(WHITE)

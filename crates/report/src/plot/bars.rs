@@ -1,7 +1,7 @@
-//! Bar charts of the two tables: Table 1 as grouped bars, ours beside the paper's with ±1
-//! sample std error bars when several seeds ran (`table1`), and the appendix's per-landmark AP
-//! as horizontal bars for the four ablations, ours and the paper's side by side
-//! (`landmark_ap`).
+//! Bar charts of the two tables: Table 1 as grouped bars, ours (Pascal VOC, and for the
+//! classif.+local. error also scored as the original code) beside the paper's with ±1 sample
+//! std error bars when several seeds ran (`table1`), and the appendix's per-landmark AP as
+//! horizontal bars for the four ablations, ours and the paper's side by side (`landmark_ap`).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -10,6 +10,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 use crate::ablation::Ablation;
 use crate::appendix::Appendix;
 use crate::plot::style::{LABEL_PX, TICK_PX, TITLE_PX, ablation_color, anchored, lighten, text};
+use crate::plot::ticks::Ticks;
 use crate::plot::{DrawResult, Plot};
 use crate::stats::{Spread, fixed1};
 use crate::table1::Table1;
@@ -22,13 +23,17 @@ const PAPER_LIGHTEN: f64 = 0.55;
 pub struct BarGroup {
     /// The ablation.
     pub ablation: Ablation,
-    /// Ours, percent (mean, std over seeds); `None` without runs.
+    /// Ours (Pascal VOC), percent (mean, std over seeds); `None` without runs.
     pub ours: Option<Spread>,
+    /// Ours scored as the original code, percent; `None` without runs that log it (and
+    /// always for the classification error, which both scorings compute alike).
+    pub original: Option<Spread>,
     /// The paper's, percent; `None` where the paper has no value.
     pub paper: Option<f64>,
 }
 
 /// Table 1 as two panels of grouped bars: classification error and classif.+local. error.
+/// A panel draws the bar scored as the original code only when some group has it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table1Plot {
     /// Classification error per ablation.
@@ -37,18 +42,21 @@ pub struct Table1Plot {
     pub cls_loc: Vec<BarGroup>,
 }
 
+type Pick = fn(&crate::table1::Table1Row) -> (Option<Spread>, Option<Spread>, Option<f64>);
+
 impl Table1Plot {
     /// The bars of `table`.
     pub fn from_table(table: &Table1) -> Self {
-        let groups = |pick: fn(&crate::table1::Table1Row) -> (Option<Spread>, Option<f64>)| {
+        let groups = |pick: Pick| {
             table
                 .rows
                 .iter()
                 .map(|r| {
-                    let (ours, paper) = pick(r);
+                    let (ours, original, paper) = pick(r);
                     BarGroup {
                         ablation: r.ablation,
                         ours: ours.map(|s| s.scaled(100.0)),
+                        original: original.map(|s| s.scaled(100.0)),
                         paper,
                     }
                 })
@@ -58,10 +66,62 @@ impl Table1Plot {
             classification: groups(|r| {
                 (
                     r.classification_error,
+                    None,
                     r.paper.map(|p| p.classification_error_pct),
                 )
             }),
-            cls_loc: groups(|r| (r.cls_loc_error, r.paper.map(|p| p.cls_loc_error_pct))),
+            cls_loc: groups(|r| {
+                (
+                    r.cls_loc_error,
+                    r.cls_loc_error_original,
+                    r.paper.map(|p| p.cls_loc_error_pct),
+                )
+            }),
+        }
+    }
+}
+
+/// How one bar of a group is filled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum BarStyle {
+    /// Solid in the ablation's colour (ours, Pascal VOC).
+    Solid,
+    /// White with a thick border in the ablation's colour (ours scored as the original code).
+    Outlined,
+    /// The ablation's colour mixed with white (the paper's).
+    Pale,
+}
+
+impl BarStyle {
+    fn draw<DB: DrawingBackend, CT: plotters::coord::CoordTranslate<From = (f64, f64)>>(
+        self,
+        chart: &mut ChartContext<'_, DB, CT>,
+        corners: [(f64, f64); 2],
+        color: RGBColor,
+    ) -> DrawResult<DB> {
+        match self {
+            Self::Solid => {
+                chart.draw_series(std::iter::once(Rectangle::new(corners, color.filled())))?
+            }
+            Self::Pale => chart.draw_series(std::iter::once(Rectangle::new(
+                corners,
+                lighten(color, PAPER_LIGHTEN).filled(),
+            )))?,
+            Self::Outlined => chart.draw_series([
+                Rectangle::new(corners, WHITE.filled()),
+                Rectangle::new(corners, color.stroke_width(3)),
+            ])?,
+        };
+        Ok(())
+    }
+
+    /// A legend swatch of this style in `color`, centred vertically on `y`.
+    fn swatch(self, (x, y): (i32, i32), color: RGBColor) -> Rectangle<(i32, i32)> {
+        let corners = [(x, y - 6), (x + 14, y + 6)];
+        match self {
+            Self::Solid => Rectangle::new(corners, color.filled()),
+            Self::Outlined => Rectangle::new(corners, color.stroke_width(3)),
+            Self::Pale => Rectangle::new(corners, lighten(color, PAPER_LIGHTEN).filled()),
         }
     }
 }
@@ -72,36 +132,56 @@ fn percent_axis_top(values: impl Iterator<Item = f64>) -> f64 {
     (values.fold(0.0, f64::max) * 1.3).clamp(5.0, 130.0)
 }
 
+/// The bars of `group`, left to right: (style, value with its std, text when missing);
+/// the bar scored as the original code only with `show_original`.
+fn bars_of(group: &BarGroup, show_original: bool) -> Vec<(BarStyle, Option<Spread>, &'static str)> {
+    let mut bars = vec![(BarStyle::Solid, group.ours, "no run")];
+    if show_original {
+        bars.push((BarStyle::Outlined, group.original, "-"));
+    }
+    bars.push((
+        BarStyle::Pale,
+        group.paper.map(|mean| Spread {
+            mean,
+            std: None,
+            n: 1,
+        }),
+        "n/a",
+    ));
+    bars
+}
+
 fn draw_groups<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     area: &DrawingArea<DB, Shift>,
     title: &str,
     groups: &[BarGroup],
 ) -> DrawResult<DB> {
+    let show_original = groups.iter().any(|g| g.original.is_some());
     let top = percent_axis_top(groups.iter().flat_map(|g| {
-        [
-            g.ours.map_or(0.0, |s| s.mean + s.std.unwrap_or(0.0)),
-            g.paper.unwrap_or(0.0),
-        ]
+        bars_of(g, show_original)
+            .into_iter()
+            .map(|(_, v, _)| v.map_or(0.0, |s| s.mean + s.std.unwrap_or(0.0)))
     }));
+    let ticks = Ticks::covering(0.0, top, 11);
     let n = groups.len() as f64;
     let mut chart = ChartBuilder::on(area)
         .caption(title, text(LABEL_PX + 2))
         .margin(15)
         .x_label_area_size(50)
         .y_label_area_size(55)
-        .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)?;
+        .build_cartesian_2d(-0.5..n - 0.5, ticks.axis())?;
     chart
         .configure_mesh()
         .disable_x_mesh()
         .x_label_formatter(&|_| String::new())
-        .y_label_formatter(&|v| format!("{v:.0}"))
         .y_desc("error (%)")
         .label_style(text(TICK_PX))
         .axis_desc_style(text(LABEL_PX))
         .light_line_style(WHITE)
         .draw()?;
-    let width = 0.36;
+    let slots = if show_original { 3.0 } else { 2.0 };
+    let width = 0.72 / slots;
     for (i, g) in groups.iter().enumerate() {
         let x = i as f64;
         let color = ablation_color(g.ablation);
@@ -111,62 +191,61 @@ fn draw_groups<DB: DrawingBackend>(
             (label_x, label_y + 10),
             anchored(TICK_PX, HPos::Center, VPos::Top),
         ))?;
-        let ours_top = g.ours.map(|s| s.mean + s.std.unwrap_or(0.0));
-        let bars = [
-            (x - width, g.ours.map(|s| s.mean), ours_top, color, "no run"),
-            (x, g.paper, g.paper, lighten(color, PAPER_LIGHTEN), "n/a"),
-        ];
-        for (left, value, label_at, fill, missing) in bars {
+        for (k, (style, value, missing)) in bars_of(g, show_original).into_iter().enumerate() {
+            let left = x - slots * width / 2.0 + k as f64 * width;
             let centre = left + width / 2.0;
-            match value {
-                Some(v) => {
-                    chart.draw_series(std::iter::once(Rectangle::new(
-                        [(left, 0.0), (left + width, v)],
-                        fill.filled(),
-                    )))?;
-                    let (px, py) = chart.backend_coord(&(centre, label_at.unwrap_or(v)));
-                    root.draw(&Text::new(
-                        fixed1(v),
-                        (px, py - 4),
-                        anchored(TICK_PX, HPos::Center, VPos::Bottom),
-                    ))?;
-                }
-                None => {
-                    let (px, py) = chart.backend_coord(&(centre, 0.0));
-                    root.draw(&Text::new(
-                        missing.to_owned(),
-                        (px, py - 4),
-                        anchored(TICK_PX, HPos::Center, VPos::Bottom),
-                    ))?;
-                }
+            let Some(Spread { mean, std, .. }) = value else {
+                let (px, py) = chart.backend_coord(&(centre, 0.0));
+                root.draw(&Text::new(
+                    missing.to_owned(),
+                    (px, py - 4),
+                    anchored(TICK_PX, HPos::Center, VPos::Bottom),
+                ))?;
+                continue;
+            };
+            style.draw(&mut chart, [(left, 0.0), (left + width, mean)], color)?;
+            let (px, py) = chart.backend_coord(&(centre, mean + std.unwrap_or(0.0)));
+            root.draw(&Text::new(
+                fixed1(mean),
+                (px, py - 4),
+                anchored(TICK_PX, HPos::Center, VPos::Bottom),
+            ))?;
+            if let Some(std) = std {
+                let cap = width / 5.0;
+                let (lo, hi) = ((mean - std).max(0.0), mean + std);
+                chart.draw_series([
+                    PathElement::new(vec![(centre, lo), (centre, hi)], BLACK.stroke_width(2)),
+                    PathElement::new(
+                        vec![(centre - cap, lo), (centre + cap, lo)],
+                        BLACK.stroke_width(2),
+                    ),
+                    PathElement::new(
+                        vec![(centre - cap, hi), (centre + cap, hi)],
+                        BLACK.stroke_width(2),
+                    ),
+                ])?;
             }
-        }
-        if let Some(Spread {
-            mean,
-            std: Some(std),
-            ..
-        }) = g.ours
-        {
-            let c = x - width / 2.0;
-            let cap = width / 5.0;
-            let (lo, hi) = ((mean - std).max(0.0), mean + std);
-            chart.draw_series([
-                PathElement::new(vec![(c, lo), (c, hi)], BLACK.stroke_width(2)),
-                PathElement::new(vec![(c - cap, lo), (c + cap, lo)], BLACK.stroke_width(2)),
-                PathElement::new(vec![(c - cap, hi), (c + cap, hi)], BLACK.stroke_width(2)),
-            ])?;
         }
     }
     let dark = RGBColor(90, 90, 90);
-    let pale = lighten(dark, PAPER_LIGHTEN);
-    chart
-        .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
-        .label("ours (bar; ±1 std over seeds when several)")
-        .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], dark.filled()));
-    chart
-        .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
-        .label("paper")
-        .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], pale.filled()));
+    let mut legend = vec![(
+        BarStyle::Solid,
+        if show_original {
+            "ours, Pascal VOC (bar; ±1 std over seeds when several)"
+        } else {
+            "ours (bar; ±1 std over seeds when several)"
+        },
+    )];
+    if show_original {
+        legend.push((BarStyle::Outlined, "ours scored as the original code"));
+    }
+    legend.push((BarStyle::Pale, "paper"));
+    for (style, label) in legend {
+        chart
+            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
+            .label(label)
+            .legend(move |p| style.swatch(p, dark));
+    }
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -240,17 +319,17 @@ fn draw_landmark_panel<DB: DrawingBackend>(
     values: &[[Option<f64>; 4]],
 ) -> DrawResult<DB> {
     let rows = values.len();
+    let ticks = Ticks::covering(0.0, 100.0, 11);
     let mut chart = ChartBuilder::on(area)
         .caption(title, text(LABEL_PX + 2))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(if labels.is_some() { 150 } else { 8 })
-        .build_cartesian_2d(0.0..100.0, -0.5..rows as f64 - 0.5)?;
+        .build_cartesian_2d(ticks.axis(), -0.5..rows as f64 - 0.5)?;
     chart
         .configure_mesh()
         .disable_y_mesh()
         .y_label_formatter(&|_| String::new())
-        .x_label_formatter(&|v| format!("{v:.0}"))
         .x_desc("AP (%)")
         .label_style(text(TICK_PX))
         .axis_desc_style(text(LABEL_PX))
@@ -352,11 +431,50 @@ mod tests {
         let plot = Table1Plot::from_table(&table1(&runs));
         let base = plot.cls_loc[Ablation::Base.index()];
         assert!((base.ours.unwrap().mean - 50.0).abs() < 1e-9);
+        // Logs without the original protocol: no such bar in either panel.
+        assert_eq!(base.original, None);
+        assert_eq!(bars_of(&base, false).len(), 2);
         // 0.4, 0.6: std sqrt(0.02) = 0.1414 -> 14.14 percent points.
         assert!((base.ours.unwrap().std.unwrap() - 100.0 * 0.02_f64.sqrt()).abs() < 1e-9);
         assert_eq!(base.paper, Some(56.7));
         assert_eq!(plot.cls_loc[Ablation::Sc.index()].paper, None);
         assert_eq!(plot.cls_loc[Ablation::Sc.index()].ours, None);
+    }
+
+    #[test]
+    fn the_cls_loc_panel_has_the_bar_scored_as_the_original_code() {
+        use crate::test_data::with_original;
+        // Base: VOC 0.6, original 0.5 (one run): bars 60.0, 50.0 and the paper's 56.7.
+        // Bridge: a log without `original`: its middle bar is "-".
+        let runs = [
+            run_with_epochs(
+                "b1",
+                Ablation::Base,
+                1,
+                &[with_original(metrics(1, 0.0, 0.6, 0.0), 0.5, 0.1, &[])],
+            ),
+            run_with_epochs("g1", Ablation::Bridge, 1, &[metrics(1, 0.0, 0.3, 0.0)]),
+        ];
+        let plot = Table1Plot::from_table(&table1(&runs));
+        let base = plot.cls_loc[Ablation::Base.index()];
+        assert!((base.original.unwrap().mean - 50.0).abs() < 1e-9);
+        let bars = bars_of(&base, true);
+        let styles: Vec<BarStyle> = bars.iter().map(|b| b.0).collect();
+        assert_eq!(
+            styles,
+            [BarStyle::Solid, BarStyle::Outlined, BarStyle::Pale]
+        );
+        assert_eq!(bars[2].1.unwrap().mean, 56.7);
+        let bridge = bars_of(&plot.cls_loc[Ablation::Bridge.index()], true);
+        assert_eq!((bridge[1].1, bridge[1].2), (None, "-"));
+        // The classification panel never has it.
+        assert!(plot.classification.iter().all(|g| g.original.is_none()));
+        // Both panels render.
+        assert!(
+            crate::plot::render_svg(&plot)
+                .unwrap()
+                .contains("original code")
+        );
     }
 
     #[test]

@@ -10,6 +10,7 @@ pub mod font;
 pub mod grid;
 pub mod style;
 pub mod text;
+pub mod ticks;
 
 use image::ImageEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};

@@ -48,16 +48,6 @@ pub fn no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, message: &str)
     ))
 }
 
-/// A tick label for an axis of whole numbers (steps, image counts): the number when `v` is
-/// whole, nothing between (so a short axis never shows "1, 1, 2").
-pub fn whole_number_label(v: &f64) -> String {
-    if v.fract() == 0.0 {
-        format!("{v:.0}")
-    } else {
-        String::new()
-    }
-}
-
 /// The colour of landmark class `index` (0-based, `garm_taxonomy::LANDMARK_NAMES` order):
 /// 27 hues spread round the colour wheel, alternating two lightness levels.
 pub fn landmark_color(index: usize) -> RGBColor {
@@ -79,13 +69,6 @@ mod tests {
         // 0 + 255 * 0.5 = 127.5 -> 128; 100 + 155 * 0.5 = 177.5 -> 178.
         assert_eq!(lighten(RGBColor(0, 100, 255), 0.5), RGBColor(128, 178, 255));
         assert_eq!(lighten(RGBColor(0, 0, 0), 1.0), WHITE);
-    }
-
-    #[test]
-    fn whole_number_labels_skip_fractions() {
-        assert_eq!(whole_number_label(&2.0), "2");
-        assert_eq!(whole_number_label(&2.5), "");
-        assert_eq!(whole_number_label(&0.0), "0");
     }
 
     #[test]

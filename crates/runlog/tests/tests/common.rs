@@ -74,6 +74,7 @@ pub fn val_metrics(epoch: u32) -> ValMetrics {
         pck: BTreeMap::from([("0.05".into(), 0.3), ("0.1".into(), 0.6)]),
         images: 20,
         duplicates_per_image: Some(0.05 * e),
+        original: None,
     }
 }
 
