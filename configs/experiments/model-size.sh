@@ -56,11 +56,12 @@ fi
 
 # 4. Epochs per candidate: one seed of the reproduction trains base, sc and bridge on the
 #    3030 training images and ad on its 9147 balanced ones, 18237 images an epoch, in two
-#    one-thread streams; at 85 % of step 3's speed (validation, batch building) and 22.4
-#    minutes of training (the rest of the 30 minutes for the data stages and a margin),
-#    epochs = 0.125 x step 3's img/s. Measured 2026-12-20 (AMD EPYC, 2 cores, two benches
-#    side by side): 223, 135, 141, 86, 84, 54 img/s in the order below.
-declare -A EPOCHS=([w16-s128]=28 [w16-s160]=17 [w24-s128]=18 [w24-s160]=11 [w32-s128]=10 [w32-s160]=7)
+#    one-thread streams. At 75 % of step 3's speed (validation, batch building; the 14.0-min
+#    seed of 2026-12-18 ran its streams at about 160 img/s) epochs = 0.1 x step 3's img/s
+#    costs 20.3 min of training, which leaves the data stages (2.5 min) and a margin of
+#    1.3x for a slower machine inside the 30 minutes. Measured 2026-12-20 (AMD EPYC, 2
+#    cores, two benches side by side): 223, 135, 141, 86, 84, 54 img/s in the order below.
+declare -A EPOCHS=([w16-s128]=22 [w16-s160]=13 [w24-s128]=14 [w24-s160]=9 [w32-s128]=8 [w32-s160]=5)
 run() { # NAME: w<width>-s<size>
     local name=$1 w=${1#w}; w=${w%%-*}; local s=${1##*-s}
     config "$w" "$s" "${EPOCHS[$name]}" "$WORK/$name.json"

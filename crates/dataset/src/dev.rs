@@ -237,15 +237,12 @@ mod tests {
         assert_eq!(dev.samples_in(Split::Val).unwrap().len(), 3);
         assert_eq!(read_dev_record(&dev.dir).unwrap(), Some(record));
         // Same seed, same carve; another seed, another carve (3 of 8: 56 possible sets).
-        let again = Bundle::open(tmp.path().join(carve_dir(&carve, "dev2", 7))).unwrap();
+        carve("dev2", 7);
+        carve("dev3", 8);
+        let again = Bundle::open(tmp.path().join("dev2")).unwrap();
         assert_eq!(again.split, dev.split);
-        let other = Bundle::open(tmp.path().join(carve_dir(&carve, "dev3", 8))).unwrap();
+        let other = Bundle::open(tmp.path().join("dev3")).unwrap();
         assert_ne!(other.split, dev.split);
-    }
-
-    fn carve_dir(carve: &dyn Fn(&str, u64) -> DevRecord, out: &'static str, seed: u64) -> &'static str {
-        carve(out, seed);
-        out
     }
 
     #[test]
