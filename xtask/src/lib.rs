@@ -18,9 +18,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+pub mod architecture;
 pub mod bench;
 pub mod features;
 pub mod gpu;
+pub mod layers;
 pub mod pipeline;
 
 use pipeline::PipelineConfig;

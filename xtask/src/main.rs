@@ -44,6 +44,16 @@ enum Cmd {
     /// burn's stack (so the GPU build after the default one does not recompile polars and
     /// most of the graph); exits 1 and names the crates when it does.
     Features,
+    /// Check the dependency rules of ARCHITECTURE.md against `cargo metadata`: each
+    /// crate depends only on lower layers, eval/runlog/report never reach burn, kernels
+    /// never the model or the data, xtask links no workspace crate; exits 1 naming each
+    /// broken rule; then that ARCHITECTURE.md has a heading per crate and names no module
+    /// that is gone.
+    Layers {
+        /// First regenerate ARCHITECTURE.md's layer table (between its markers).
+        #[arg(long)]
+        write: bool,
+    },
 }
 
 fn main() {
@@ -70,6 +80,7 @@ fn run() -> Result<()> {
         Cmd::Bench(args) => return run_bench(&args),
         Cmd::GpuCheck => return xtask::gpu::gpu_check(&workspace_root()),
         Cmd::Features => return xtask::features::check(&workspace_root()),
+        Cmd::Layers { write } => return xtask::architecture::check(&workspace_root(), write),
     };
     let ctx = context(&p)?;
     build_binaries(&ctx)?;
