@@ -202,7 +202,8 @@ impl Outline {
     }
 }
 
-fn u(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
+/// A draw from the uniform distribution on `[lo, hi)`.
+fn uniform(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.random::<f64>()
 }
 
@@ -322,52 +323,58 @@ fn top(
     long: bool,
     front: bool,
 ) -> Template {
-    let y_sh = -0.38;
-    let y_b = 0.4;
-    let aw = u(rng, 0.25, 0.31);
-    let bw = aw * u(rng, 0.92, 1.0);
-    let sw = aw * u(rng, 0.86, 1.0);
-    let nw = match kind {
-        TopKind::Tshirt => u(rng, 0.08, 0.11),
-        TopKind::Polo => u(rng, 0.09, 0.12),
-        TopKind::Hoody => u(rng, 0.09, 0.11),
+    let shoulder_y = -0.38;
+    let hem_y = 0.4;
+    let armpit_half_width = uniform(rng, 0.25, 0.31);
+    let hem_half_width = armpit_half_width * uniform(rng, 0.92, 1.0);
+    let shoulder_half_width = armpit_half_width * uniform(rng, 0.86, 1.0);
+    let neck_half_width = match kind {
+        TopKind::Tshirt => uniform(rng, 0.08, 0.11),
+        TopKind::Polo => uniform(rng, 0.09, 0.12),
+        TopKind::Hoody => uniform(rng, 0.09, 0.11),
     };
-    let y_a = y_sh + u(rng, 0.19, 0.25);
-    let armpit = [-aw, y_a];
-    let shoulder = [-sw, y_sh + u(rng, 0.03, 0.05)];
+    let armpit_y = shoulder_y + uniform(rng, 0.19, 0.25);
+    let armpit = [-armpit_half_width, armpit_y];
+    let shoulder = [-shoulder_half_width, shoulder_y + uniform(rng, 0.03, 0.05)];
     let span = dist(armpit, shoulder);
     // Sleeve length and cuff width belong to the cut; each sleeve has its own
     // pose (angle, and a little shortening where it lies bunched up).
     let (length, cuff) = if long {
-        (u(rng, 0.5, 0.64), span * 0.5 * u(rng, 0.45, 0.6))
+        (
+            uniform(rng, 0.5, 0.64),
+            span * 0.5 * uniform(rng, 0.45, 0.6),
+        )
     } else {
-        (u(rng, 0.15, 0.24), span * 0.5 * u(rng, 0.75, 0.95))
+        (
+            uniform(rng, 0.15, 0.24),
+            span * 0.5 * uniform(rng, 0.75, 0.95),
+        )
     };
     let max_angle = if long { 0.95 } else { 0.9 };
     let mut sleeve_pose = || {
         (
-            u(pose, 0.2, max_angle),
-            length * u(pose, 0.93, 1.0),
-            cuff * u(pose, 0.95, 1.05),
+            uniform(pose, 0.2, max_angle),
+            length * uniform(pose, 0.93, 1.0),
+            cuff * uniform(pose, 0.95, 1.05),
         )
     };
-    let (ar, lr, cr) = sleeve_pose();
-    let (al, ll, cl) = sleeve_pose();
-    let (r_in, r_out, r_dir) = sleeve(armpit, shoulder, ar, lr, cr);
-    let (l_in_m, l_out_m, l_dir_m) = sleeve(armpit, shoulder, al, ll, cl);
+    let (angle_r, length_r, cuff_r) = sleeve_pose();
+    let (angle_l, length_l, cuff_l) = sleeve_pose();
+    let (r_in, r_out, r_dir) = sleeve(armpit, shoulder, angle_r, length_r, cuff_r);
+    let (l_in_m, l_out_m, l_dir_m) = sleeve(armpit, shoulder, angle_l, length_l, cuff_l);
     let (l_in, l_out) = (mirror(l_in_m), mirror(l_out_m));
     let l_dir = mirror(l_dir_m);
-    let neck_r = [-nw, y_sh];
-    let front_neck_depth = u(rng, 0.05, 0.09);
-    let back_neck_depth = u(rng, 0.015, 0.03);
+    let neck_r = [-neck_half_width, shoulder_y];
+    let front_neck_depth = uniform(rng, 0.05, 0.09);
+    let back_neck_depth = uniform(rng, 0.015, 0.03);
     let neck_depth = if front {
         front_neck_depth
     } else {
         back_neck_depth
     };
 
-    let mut o = Outline::start("bottom-left", [bw, y_b]);
-    o.line([-bw, y_b], Some("bottom-right"))
+    let mut o = Outline::start("bottom-left", [hem_half_width, hem_y]);
+    o.line([-hem_half_width, hem_y], Some("bottom-right"))
         .line(armpit, Some("right-armpit"))
         .line(r_in, Some("right-sleeve-inner"))
         .line(r_out, Some("right-sleeve-outer"))
@@ -376,12 +383,12 @@ fn top(
     match kind {
         TopKind::Tshirt => {
             o.line(neck_r, Some("neckline-right")).curve(
-                [0.0, y_sh + 2.0 * neck_depth],
+                [0.0, shoulder_y + 2.0 * neck_depth],
                 mirror(neck_r),
                 Some("neckline-left"),
             );
             // A ribbed neck band following the neckline curve.
-            let ctrl = [0.0, y_sh + 2.0 * neck_depth];
+            let ctrl = [0.0, shoulder_y + 2.0 * neck_depth];
             let n = 16;
             let mut band = Vec::with_capacity(2 * n + 2);
             for k in 0..=n {
@@ -399,34 +406,37 @@ fn top(
             details.push(poly(band, Paint::Shade(0.86), Side::Front));
             if rng.random::<f64>() < 0.5 {
                 // A printed motif on the chest.
-                let c = [u(rng, -0.08, 0.08), u(rng, -0.15, 0.05)];
-                let r = u(rng, 0.05, 0.1);
+                let c = [uniform(rng, -0.08, 0.08), uniform(rng, -0.15, 0.05)];
+                let r = uniform(rng, 0.05, 0.1);
                 details.push(disc(c, r, Paint::Secondary, Side::Front));
             }
         }
         TopKind::Polo => {
-            let ch = u(rng, 0.04, 0.07);
-            let collar_r = [-nw * u(rng, 0.8, 0.95), y_sh - ch];
+            let collar_height = uniform(rng, 0.04, 0.07);
+            let collar_r = [
+                -neck_half_width * uniform(rng, 0.8, 0.95),
+                shoulder_y - collar_height,
+            ];
             o.line(neck_r, Some("neckline-right"))
                 .line(collar_r, Some("collar-right"))
                 .curve(
-                    [0.0, y_sh - ch - 0.015],
+                    [0.0, shoulder_y - collar_height - 0.015],
                     mirror(collar_r),
                     Some("collar-left"),
                 )
                 .line(mirror(neck_r), Some("neckline-left"));
             // Collar flaps, placket and buttons on the front.
-            let tip = [0.0, y_sh + u(rng, 0.1, 0.14)];
+            let tip = [0.0, shoulder_y + uniform(rng, 0.1, 0.14)];
             let flap_r = vec![
                 neck_r,
-                [-nw * 0.2, y_sh],
+                [-neck_half_width * 0.2, shoulder_y],
                 [-0.012, tip[1]],
-                [-nw * 0.9, y_sh + 0.09],
+                [-neck_half_width * 0.9, shoulder_y + 0.09],
             ];
             let flap_l: Vec<Pt> = flap_r.iter().map(|p| mirror(*p)).collect();
             details.push(poly(flap_r, Paint::Shade(1.12), Side::Front));
             details.push(poly(flap_l, Paint::Shade(1.12), Side::Front));
-            let bottom = tip[1] + u(rng, 0.08, 0.12);
+            let bottom = tip[1] + uniform(rng, 0.08, 0.12);
             details.push(poly(
                 vec![
                     [-0.025, tip[1]],
@@ -448,39 +458,46 @@ fn top(
             ));
         }
         TopKind::Hoody => {
-            let hw = nw * u(rng, 1.25, 1.6);
-            let hh = u(rng, 0.17, 0.25);
-            let top = [u(pose, -0.03, 0.03), y_sh - hh];
-            let hood_r = [-hw, y_sh + 0.005];
+            let hood_half_width = neck_half_width * uniform(rng, 1.25, 1.6);
+            let hood_height = uniform(rng, 0.17, 0.25);
+            let top = [uniform(pose, -0.03, 0.03), shoulder_y - hood_height];
+            let hood_r = [-hood_half_width, shoulder_y + 0.005];
             o.line(hood_r, Some("hood-right"))
-                .curve([-hw * 1.05, y_sh - hh * 1.05], top, Some("hood-top"))
                 .curve(
-                    [hw * 1.05, y_sh - hh * 1.05],
+                    [-hood_half_width * 1.05, shoulder_y - hood_height * 1.05],
+                    top,
+                    Some("hood-top"),
+                )
+                .curve(
+                    [hood_half_width * 1.05, shoulder_y - hood_height * 1.05],
                     mirror(hood_r),
                     Some("hood-left"),
                 );
             // Face opening (the lining shows), strings and a kangaroo pocket.
             let open = vec![
-                [-hw * 0.75, y_sh + 0.01],
-                [-hw * 0.55, y_sh - hh * 0.55],
-                [top[0] * 0.5, y_sh - hh * 0.7],
-                [hw * 0.55, y_sh - hh * 0.55],
-                [hw * 0.75, y_sh + 0.01],
-                [0.0, y_sh + 0.07],
+                [-hood_half_width * 0.75, shoulder_y + 0.01],
+                [-hood_half_width * 0.55, shoulder_y - hood_height * 0.55],
+                [top[0] * 0.5, shoulder_y - hood_height * 0.7],
+                [hood_half_width * 0.55, shoulder_y - hood_height * 0.55],
+                [hood_half_width * 0.75, shoulder_y + 0.01],
+                [0.0, shoulder_y + 0.07],
             ];
             details.push(poly(open, Paint::Shade(0.62), Side::Front));
             for sx in [-1.0, 1.0] {
-                let a = [sx * 0.035, y_sh + 0.05];
-                let b = [sx * u(pose, 0.03, 0.06), y_sh + u(pose, 0.17, 0.25)];
+                let a = [sx * 0.035, shoulder_y + 0.05];
+                let b = [
+                    sx * uniform(pose, 0.03, 0.06),
+                    shoulder_y + uniform(pose, 0.17, 0.25),
+                ];
                 details.push(seg(a, b, 0.006, Paint::Secondary, Side::Front));
             }
-            let py = u(rng, 0.1, 0.17);
+            let pocket_top_y = uniform(rng, 0.1, 0.17);
             details.push(poly(
                 vec![
-                    [-bw * 0.62, y_b - 0.06],
-                    [bw * 0.62, y_b - 0.06],
-                    [bw * 0.45, py],
-                    [-bw * 0.45, py],
+                    [-hem_half_width * 0.62, hem_y - 0.06],
+                    [hem_half_width * 0.62, hem_y - 0.06],
+                    [hem_half_width * 0.45, pocket_top_y],
+                    [-hem_half_width * 0.45, pocket_top_y],
                 ],
                 Paint::Shade(0.88),
                 Side::Front,
@@ -488,7 +505,12 @@ fn top(
             // Hem band, both sides.
             for side in [Side::Front, Side::Back] {
                 details.push(poly(
-                    vec![[-bw, y_b - 0.05], [bw, y_b - 0.05], [bw, y_b], [-bw, y_b]],
+                    vec![
+                        [-hem_half_width, hem_y - 0.05],
+                        [hem_half_width, hem_y - 0.05],
+                        [hem_half_width, hem_y],
+                        [-hem_half_width, hem_y],
+                    ],
                     Paint::Shade(0.85),
                     side,
                 ));
@@ -513,10 +535,10 @@ fn top(
     // Neck label on the back.
     details.push(poly(
         vec![
-            [-0.03, y_sh + 0.01],
-            [0.03, y_sh + 0.01],
-            [0.03, y_sh + 0.05],
-            [-0.03, y_sh + 0.05],
+            [-0.03, shoulder_y + 0.01],
+            [0.03, shoulder_y + 0.01],
+            [0.03, shoulder_y + 0.05],
+            [-0.03, shoulder_y + 0.05],
         ],
         Paint::Secondary,
         Side::Back,
@@ -528,13 +550,13 @@ fn top(
 }
 
 fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
-    let y_w = -0.5;
-    let ww = u(rng, 0.19, 0.24);
-    let y_c = y_w + u(rng, 0.27, 0.34);
-    let hem = u(rng, 0.065, 0.09);
-    let leg = u(rng, 0.62, 0.72);
+    let waist_y = -0.5;
+    let waist_width = uniform(rng, 0.19, 0.24);
+    let crotch_y = waist_y + uniform(rng, 0.27, 0.34);
+    let hem = uniform(rng, 0.065, 0.09);
+    let leg = uniform(rng, 0.62, 0.72);
     let leg_end = |beta: f64| -> (Pt, Pt) {
-        let o = [ww * 0.5, y_c];
+        let o = [waist_width * 0.5, crotch_y];
         let c = [o[0] + leg * beta.sin(), o[1] + leg * beta.cos()];
         let n = [beta.cos(), -beta.sin()];
         let outer = [c[0] + hem * n[0], c[1] + hem * n[1]];
@@ -542,52 +564,57 @@ fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
         (outer, inner)
     };
     // Legs spread a little at least, so the crotch is a visible corner.
-    let (lo, li) = leg_end(u(pose, 0.1, 0.45));
-    let (ro_m, ri_m) = leg_end(u(pose, 0.1, 0.45));
-    let (ro, ri) = (mirror(ro_m), mirror(ri_m));
-    let hip = ww + u(rng, 0.005, 0.025);
-    let mut o = Outline::start("left-leg-outer", lo);
-    o.line(li, Some("left-leg-inner"))
-        .line([0.0, y_c], Some("crotch"))
-        .line(ri, Some("right-leg-inner"))
-        .line(ro, Some("right-leg-outer"))
-        .line([-hip, y_w + 0.15], None)
-        .line([-ww, y_w], Some("top-right"))
-        .line([ww, y_w], Some("top-left"))
-        .line([hip, y_w + 0.15], None);
+    let (left_outer, left_inner) = leg_end(uniform(pose, 0.1, 0.45));
+    let (right_outer_m, right_inner_m) = leg_end(uniform(pose, 0.1, 0.45));
+    let (right_outer, right_inner) = (mirror(right_outer_m), mirror(right_inner_m));
+    let hip = waist_width + uniform(rng, 0.005, 0.025);
+    let mut o = Outline::start("left-leg-outer", left_outer);
+    o.line(left_inner, Some("left-leg-inner"))
+        .line([0.0, crotch_y], Some("crotch"))
+        .line(right_inner, Some("right-leg-inner"))
+        .line(right_outer, Some("right-leg-outer"))
+        .line([-hip, waist_y + 0.15], None)
+        .line([-waist_width, waist_y], Some("top-right"))
+        .line([waist_width, waist_y], Some("top-left"))
+        .line([hip, waist_y + 0.15], None);
     let mut details = Vec::new();
     for side in [Side::Front, Side::Back] {
         details.push(poly(
-            vec![[-ww, y_w], [ww, y_w], [ww, y_w + 0.04], [-ww, y_w + 0.04]],
+            vec![
+                [-waist_width, waist_y],
+                [waist_width, waist_y],
+                [waist_width, waist_y + 0.04],
+                [-waist_width, waist_y + 0.04],
+            ],
             Paint::Shade(0.88),
             side,
         ));
     }
     // Fly, front pockets, a button.
     details.push(seg(
-        [0.02, y_w + 0.04],
-        [0.03, y_c - 0.05],
+        [0.02, waist_y + 0.04],
+        [0.03, crotch_y - 0.05],
         0.003,
         Paint::Stitch,
         Side::Front,
     ));
     details.push(seg(
-        [0.03, y_c - 0.05],
-        [0.0, y_c - 0.02],
+        [0.03, crotch_y - 0.05],
+        [0.0, crotch_y - 0.02],
         0.003,
         Paint::Stitch,
         Side::Front,
     ));
     for sx in [-1.0, 1.0] {
         details.push(seg(
-            [sx * (ww - 0.09), y_w + 0.04],
-            [sx * ww, y_w + 0.11],
+            [sx * (waist_width - 0.09), waist_y + 0.04],
+            [sx * waist_width, waist_y + 0.11],
             0.003,
             Paint::Stitch,
             Side::Front,
         ));
         // Back pockets.
-        let c = [sx * ww * 0.5, y_w + 0.15];
+        let c = [sx * waist_width * 0.5, waist_y + 0.15];
         details.push(poly(
             vec![
                 [c[0] - 0.055, c[1] - 0.05],
@@ -601,13 +628,13 @@ fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
         ));
     }
     details.push(disc(
-        [0.0, y_w + 0.02],
+        [0.0, waist_y + 0.02],
         0.012,
         Paint::Secondary,
         Side::Front,
     ));
     // Hems on both legs, both sides.
-    for (outer, inner) in [(lo, li), (ro, ri)] {
+    for (outer, inner) in [(left_outer, left_inner), (right_outer, right_inner)] {
         let up = [0.0, -0.035];
         let mut q = vec![inner, outer];
         q.push([outer[0] + up[0], outer[1] + up[1]]);
@@ -623,39 +650,54 @@ fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
 }
 
 fn towel(rng: &mut impl Rng) -> Template {
-    let a = u(rng, 0.28, 0.5);
-    let b = 0.5;
-    let mut o = Outline::start("bottom-left", [a, b]);
-    o.line([-a, b], Some("bottom-right"))
-        .line([-a, -b], Some("top-right"))
-        .line([a, -b], Some("top-left"));
-    let band_lo = b - u(rng, 0.07, 0.1);
-    let band_hi = band_lo - u(rng, 0.04, 0.08);
+    let half_width = uniform(rng, 0.28, 0.5);
+    let half_height = 0.5;
+    let mut o = Outline::start("bottom-left", [half_width, half_height]);
+    o.line([-half_width, half_height], Some("bottom-right"))
+        .line([-half_width, -half_height], Some("top-right"))
+        .line([half_width, -half_height], Some("top-left"));
+    let band_lo = half_height - uniform(rng, 0.07, 0.1);
+    let band_hi = band_lo - uniform(rng, 0.04, 0.08);
     let mut details = Vec::new();
     for side in [Side::Front, Side::Back] {
-        // A woven band near the bottom edge only, and a tag at the top-left corner.
+        // A woven band near the bottom edge only, and half_width tag at the top-left corner.
         details.push(poly(
-            vec![[-a, band_hi], [a, band_hi], [a, band_lo], [-a, band_lo]],
+            vec![
+                [-half_width, band_hi],
+                [half_width, band_hi],
+                [half_width, band_lo],
+                [-half_width, band_lo],
+            ],
             Paint::Secondary,
             side,
         ));
         details.push(poly(
-            vec![[-a, b - 0.025], [a, b - 0.025], [a, b], [-a, b]],
+            vec![
+                [-half_width, half_height - 0.025],
+                [half_width, half_height - 0.025],
+                [half_width, half_height],
+                [-half_width, half_height],
+            ],
             Paint::Shade(0.85),
             side,
         ));
         details.push(poly(
-            vec![[-a, -b], [a, -b], [a, -b + 0.025], [-a, -b + 0.025]],
+            vec![
+                [-half_width, -half_height],
+                [half_width, -half_height],
+                [half_width, -half_height + 0.025],
+                [-half_width, -half_height + 0.025],
+            ],
             Paint::Shade(0.85),
             side,
         ));
     }
     details.push(poly(
         vec![
-            [a - 0.09, -b + 0.03],
-            [a - 0.03, -b + 0.03],
-            [a - 0.03, -b + 0.1],
-            [a - 0.09, -b + 0.1],
+            [half_width - 0.09, -half_height + 0.03],
+            [half_width - 0.03, -half_height + 0.03],
+            [half_width - 0.03, -half_height + 0.1],
+            [half_width - 0.09, -half_height + 0.1],
         ],
         Paint::Stitch,
         Side::Front,
@@ -667,25 +709,29 @@ fn towel(rng: &mut impl Rng) -> Template {
 }
 
 fn skirt(rng: &mut impl Rng) -> Template {
-    let h = 0.5;
-    let wt = u(rng, 0.2, 0.28);
-    let wb = wt * u(rng, 1.4, 2.1);
-    let mut o = Outline::start("bottom-left", [wb, h]);
+    let hem_y = 0.5;
+    let waist_half_width = uniform(rng, 0.2, 0.28);
+    let hem_half_width = waist_half_width * uniform(rng, 1.4, 2.1);
+    let mut o = Outline::start("bottom-left", [hem_half_width, hem_y]);
     o.curve(
-        [0.0, h + u(rng, 0.03, 0.09)],
-        [-wb, h],
+        [0.0, hem_y + uniform(rng, 0.03, 0.09)],
+        [-hem_half_width, hem_y],
         Some("bottom-right"),
     )
-    .line([-wt, -h], Some("top-right"))
-    .curve([0.0, -h - 0.02], [wt, -h], Some("top-left"));
+    .line([-waist_half_width, -hem_y], Some("top-right"))
+    .curve(
+        [0.0, -hem_y - 0.02],
+        [waist_half_width, -hem_y],
+        Some("top-left"),
+    );
     let mut details = Vec::new();
     for side in [Side::Front, Side::Back] {
         details.push(poly(
             vec![
-                [-wt, -h],
-                [wt, -h],
-                [wt * 1.01, -h + 0.07],
-                [-wt * 1.01, -h + 0.07],
+                [-waist_half_width, -hem_y],
+                [waist_half_width, -hem_y],
+                [waist_half_width * 1.01, -hem_y + 0.07],
+                [-waist_half_width * 1.01, -hem_y + 0.07],
             ],
             Paint::Shade(0.82),
             side,
@@ -696,8 +742,8 @@ fn skirt(rng: &mut impl Rng) -> Template {
         for k in 1..pleats {
             let t = k as f64 / pleats as f64 * 2.0 - 1.0;
             details.push(seg(
-                [t * wt, -h + 0.07],
-                [t * wb * 0.97, h],
+                [t * waist_half_width, -hem_y + 0.07],
+                [t * hem_half_width * 0.97, hem_y],
                 0.005,
                 Paint::Shade(0.8),
                 Side::Front,
@@ -705,8 +751,8 @@ fn skirt(rng: &mut impl Rng) -> Template {
         }
     }
     details.push(seg(
-        [0.0, -h + 0.07],
-        [0.0, -h + 0.25],
+        [0.0, -hem_y + 0.07],
+        [0.0, -hem_y + 0.25],
         0.004,
         Paint::Stitch,
         Side::Back,
@@ -718,29 +764,35 @@ fn skirt(rng: &mut impl Rng) -> Template {
 }
 
 fn bluse(rng: &mut impl Rng, front: bool) -> Template {
-    let y_sh = -0.36;
-    let y_b = 0.36;
-    let aw = u(rng, 0.26, 0.32);
-    let bw = aw * u(rng, 0.92, 1.02);
-    let sw = aw * u(rng, 0.68, 0.82);
-    let nw = u(rng, 0.08, 0.11);
-    let ch = u(rng, 0.035, 0.06);
-    let y_a = y_sh + u(rng, 0.2, 0.26);
-    let armpit = [-aw, y_a];
-    let shoulder = [-sw, y_sh + u(rng, 0.02, 0.04)];
-    let neck_r = [-nw, y_sh];
-    let collar_r = [-nw * u(rng, 0.75, 0.9), y_sh - ch];
-    let mid = [0.0, y_b + u(rng, 0.05, 0.09)];
-    let hole = [-(sw + (aw - sw) * 0.15), y_a - 0.04];
-    let mut o = Outline::start("bottom-left", [bw, y_b]);
+    let shoulder_y = -0.36;
+    let hem_y = 0.36;
+    let armpit_half_width = uniform(rng, 0.26, 0.32);
+    let hem_half_width = armpit_half_width * uniform(rng, 0.92, 1.02);
+    let shoulder_half_width = armpit_half_width * uniform(rng, 0.68, 0.82);
+    let neck_half_width = uniform(rng, 0.08, 0.11);
+    let collar_height = uniform(rng, 0.035, 0.06);
+    let armpit_y = shoulder_y + uniform(rng, 0.2, 0.26);
+    let armpit = [-armpit_half_width, armpit_y];
+    let shoulder = [-shoulder_half_width, shoulder_y + uniform(rng, 0.02, 0.04)];
+    let neck_r = [-neck_half_width, shoulder_y];
+    let collar_r = [
+        -neck_half_width * uniform(rng, 0.75, 0.9),
+        shoulder_y - collar_height,
+    ];
+    let mid = [0.0, hem_y + uniform(rng, 0.05, 0.09)];
+    let hole = [
+        -(shoulder_half_width + (armpit_half_width - shoulder_half_width) * 0.15),
+        armpit_y - 0.04,
+    ];
+    let mut o = Outline::start("bottom-left", [hem_half_width, hem_y]);
     o.line(mid, Some("bottom-middle"))
-        .line([-bw, y_b], Some("bottom-right"))
+        .line([-hem_half_width, hem_y], Some("bottom-right"))
         .line(armpit, Some("right-armpit"))
         .curve(hole, shoulder, Some("right-shoulder"))
         .line(neck_r, Some("neckline-right"))
         .line(collar_r, Some("collar-right"))
         .curve(
-            [0.0, y_sh - ch - 0.012],
+            [0.0, shoulder_y - collar_height - 0.012],
             mirror(collar_r),
             Some("collar-left"),
         )
@@ -748,12 +800,12 @@ fn bluse(rng: &mut impl Rng, front: bool) -> Template {
         .line(mirror(shoulder), Some("left-shoulder"))
         .curve(mirror(hole), mirror(armpit), Some("left-armpit"));
     let mut details = Vec::new();
-    let tip = [0.0, y_sh + u(rng, 0.09, 0.13)];
+    let tip = [0.0, shoulder_y + uniform(rng, 0.09, 0.13)];
     let flap_r = vec![
         neck_r,
-        [-nw * 0.2, y_sh],
+        [-neck_half_width * 0.2, shoulder_y],
         [-0.01, tip[1]],
-        [-nw * 1.0, y_sh + 0.08],
+        [-neck_half_width * 1.0, shoulder_y + 0.08],
     ];
     let flap_l: Vec<Pt> = flap_r.iter().map(|p| mirror(*p)).collect();
     details.push(poly(flap_r, Paint::Shade(1.12), Side::Front));
@@ -771,8 +823,15 @@ fn bluse(rng: &mut impl Rng, front: bool) -> Template {
         Side::Back,
     ));
     details.push(seg(
-        [0.0, y_sh + 0.02],
-        [0.0, if front { y_sh + 0.02 } else { y_sh + 0.12 }],
+        [0.0, shoulder_y + 0.02],
+        [
+            0.0,
+            if front {
+                shoulder_y + 0.02
+            } else {
+                shoulder_y + 0.12
+            },
+        ],
         0.004,
         Paint::Shade(0.85),
         Side::Back,
