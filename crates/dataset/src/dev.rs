@@ -90,10 +90,7 @@ pub fn carve_dev(config: &DevConfig) -> Result<DevRecord, DataError> {
             ),
         });
     }
-    let items: Vec<(String, usize)> = train
-        .iter()
-        .map(|s| (s.id.clone(), s.garment_id))
-        .collect();
+    let items: Vec<(String, usize)> = train.iter().map(|s| (s.id.clone(), s.garment_id)).collect();
     let split = split_ids(&items, config.count, config.seed, false)?;
 
     let writer = BundleWriter::create(&config.out_dir, config.force, &[&config.bundle_dir])?;
@@ -172,8 +169,16 @@ mod tests {
             .map(|i| {
                 let id = format!("cloA{i:05}");
                 let landmarks = vec![
-                    LandmarkPoint { landmark_id: 15, x_px: 10.0 + i as f32, y_px: 20.0 },
-                    LandmarkPoint { landmark_id: 17, x_px: 90.0, y_px: 70.0 + i as f32 },
+                    LandmarkPoint {
+                        landmark_id: 15,
+                        x_px: 10.0 + i as f32,
+                        y_px: 20.0,
+                    },
+                    LandmarkPoint {
+                        landmark_id: 17,
+                        x_px: 90.0,
+                        y_px: 70.0 + i as f32,
+                    },
                 ];
                 let image = image::RgbImage::from_pixel(8, 8, image::Rgb([i as u8, 0, 0]));
                 bundle::save_png(&image, &dir.join(format!("images/{id}.png"))).unwrap();
@@ -260,7 +265,10 @@ mod tests {
         // 4 training samples: 4 would leave none for training.
         let e = carve_dev(&config(4)).unwrap_err();
         assert!(e.to_string().contains("below 4"), "{e}");
-        assert!(matches!(carve_dev(&config(0)), Err(DataError::BadSplit { .. })));
+        assert!(matches!(
+            carve_dev(&config(0)),
+            Err(DataError::BadSplit { .. })
+        ));
         assert!(!tmp.path().join("dev").exists());
         std::fs::remove_file(src.join(bundle::SPLIT_FILE)).unwrap();
         let e = carve_dev(&config(1)).unwrap_err();

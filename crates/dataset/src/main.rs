@@ -6,219 +6,20 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
+use clap::Parser;
 
-use garm_data::augment::{AugmentConfig, HueMode};
+use garm_data::augment::AugmentConfig;
 use garm_data::augment_bundle::{self, AugmentBundleConfig, Balance};
 use garm_data::bundle::{self, Bundle, BundleWriter};
 use garm_data::import::{self, ImportConfig};
 use garm_data::{split, stats, synth};
 
-/// Dataset tool of the GarmNet workspace: CTU garment import, synthetic CTU data,
-/// train/val split, class balancing and augmentation.
-#[derive(Debug, Parser)]
-#[command(name = "garm-data", version, about, long_about = None)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
+mod cli;
 
-#[derive(Debug, Subcommand)]
-enum Command {
-    /// Write a synthetic dataset in the exact CTU layout (FlatAndWrinkled/ and
-    /// Folded/ with cloA*.yaml, cloC*.png colour and cloD*.png depth images),
-    /// plus wardrobe.json at the root: which garment instance (e.g. polo-03) each
-    /// sample shows. Written into OUT.tmp-PID and renamed at the end (removed on
-    /// error and Ctrl-C); refused up front when the disk cannot hold the
-    /// estimated output.
-    Synth {
-        /// Output directory (a CTU tree).
-        #[arg(long)]
-        out: PathBuf,
-        /// Number of samples (1..=99999).
-        #[arg(long, default_value_t = 600, value_parser = clap::value_parser!(u32).range(1..=99_999))]
-        count: u32,
-        /// Seed of every random choice: same seed, same bytes.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Width of the colour images in pixels (32..=8192).
-        #[arg(long, default_value_t = 1280, value_parser = clap::value_parser!(u32).range(32..=8192))]
-        width: u32,
-        /// Height of the colour images in pixels (32..=8192).
-        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(32..=8192))]
-        height: u32,
-        /// Physical garments per class (1..=1000). Each keeps its colours,
-        /// pattern, size, proportions and details in all its photos; only pose,
-        /// wrinkles, folds, lighting and noise change. The k-th sample of a class
-        /// shows its garment k mod N.
-        #[arg(long, default_value_t = synth::wardrobe::DEFAULT_GARMENTS_PER_CLASS as u32,
-            value_parser = clap::value_parser!(u32).range(1..=synth::wardrobe::MAX_GARMENTS_PER_CLASS as i64))]
-        garments_per_class: u32,
-        /// Share of folded samples, in [0, 1]; the default is the real set's
-        /// 1280/3330, so --count 3330 gives 2050 flat and wrinkled and 1280 folded.
-        #[arg(long, default_value_t = synth::CTU_FOLDED_SHARE)]
-        folded_share: f64,
-        /// Replace an existing output directory (only a CTU tree that synth
-        /// wrote).
-        #[arg(long)]
-        force: bool,
-    },
-    /// Import a CTU tree (FlatAndWrinkled/ and Folded/, or a flat folder of
-    /// cloA*.yaml files) into a dataset bundle: manifest.parquet,
-    /// landmarks.parquet, resized images/ and import-report.json.
-    Import {
-        /// The CTU directory (only read).
-        #[arg(long)]
-        ctu: PathBuf,
-        /// The bundle directory to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Side of the square bundle images in pixels (1..=4096; aspect ratio
-        /// ignored, as in the original GarmNet).
-        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u32).range(1..=import::MAX_SIZE_PX as i64))]
-        size: u32,
-        /// Skip invalid samples and list them in import-report.json instead of
-        /// failing on the first one.
-        #[arg(long)]
-        skip_invalid: bool,
-        /// Replace an existing bundle (only a bundle).
-        #[arg(long)]
-        force: bool,
-    },
-    /// Write BUNDLE/split.parquet: a seeded random train/val split, a pure
-    /// function of the sample ids and the seed, and BUNDLE/split.json
-    /// ({"kind": "random"|"stratified"|"unseen-garments", "seed", "val_count"}).
-    Split {
-        /// The bundle.
-        bundle: PathBuf,
-        /// Number of validation samples (the paper uses 300): at least 1 and
-        /// fewer than the bundle's samples.
-        #[arg(long, default_value_t = 300)]
-        val: usize,
-        /// Seed of the shuffle.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Keep the class proportions in the validation set (every class with at
-        /// least 2 samples gets at least 1 validation sample).
-        #[arg(long, conflicts_with = "unseen_garments")]
-        stratify: bool,
-        /// Put whole garments in validation (no garment instance on both sides):
-        /// shuffled garments are moved until the count reaches --val, so the
-        /// final count is at least --val (short of --val plus the last garment's
-        /// photos); every class keeps a training garment. Needs a bundle with
-        /// garment_instance (imported from a synthetic tree with wardrobe.json).
-        #[arg(long)]
-        unseen_garments: bool,
-        /// Replace an existing split.
-        #[arg(long)]
-        force: bool,
-    },
-    /// Write a development bundle DEV: the training samples of BUNDLE (images
-    /// hard-linked, or copied), split at random into train and --count dev samples
-    /// that take the validation role, and DEV/dev.json saying where they came from.
-    /// BUNDLE's validation samples are not in DEV, so settings chosen by training
-    /// and scoring on DEV (model size, epochs, augmentation) never see the images
-    /// that the report's tables score. Augment DEV itself for augmented runs.
-    Dev {
-        /// The bundle to carve from (imported, with a split; only read).
-        bundle: PathBuf,
-        /// The development bundle to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Number of development samples: at least 1 and fewer than BUNDLE's
-        /// training samples.
-        #[arg(long, default_value_t = 300)]
-        count: usize,
-        /// Seed of the shuffle.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Replace an existing output bundle (only a bundle; never the input).
-        #[arg(long)]
-        force: bool,
-    },
-    /// Print sample counts per class and shape (and per split) of a bundle.
-    Stats {
-        /// The bundle.
-        bundle: PathBuf,
-    },
-    /// Write a new bundle AUG: the training split of BUNDLE balanced by
-    /// repetition and augmented (Gaussian noise, hue noise, optional flip), plus
-    /// the validation split unchanged. BUNDLE is only read. Written into
-    /// AUG.tmp-PID and renamed at the end (removed on error and Ctrl-C); refused
-    /// up front when the disk cannot hold the estimated output.
-    Augment {
-        /// The bundle to augment (needs a split).
-        bundle: PathBuf,
-        /// The augmented bundle to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Class balancing: `auto` (repeat factors that make the classes as even
-        /// as whole repeats allow), `none`, or explicit factors such as
-        /// `pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8`
-        /// (the original GarmNet's factors). Factors are whole numbers in
-        /// 0..=100 (auto too); classes not listed get 1.
-        #[arg(long, default_value = "auto")]
-        balance: String,
-        /// Standard deviation of the i.i.d. Gaussian pixel noise, in 0-255 units
-        /// (result clamped to 0-255), in [0, 255]; 0 disables it.
-        #[arg(long, default_value_t = 10.0)]
-        noise_sigma: f32,
-        /// Hue noise: `hsv` rotates the hue in HSV space by an angle drawn per
-        /// image from N(0, sigma) degrees, keeping saturation and value;
-        /// `channel-offset` reproduces the original code: one N(0, sigma) offset
-        /// per image added to each RGB channel.
-        #[arg(long, value_enum, default_value = "hsv")]
-        hue_mode: HueMode,
-        /// Sigma of the hue noise: degrees in [0, 360] for `hsv`, 0-255 units in
-        /// [0, 255] for `channel-offset`; 0 disables it.
-        #[arg(long, default_value_t = 10.0)]
-        hue_sigma: f32,
-        /// Probability of a horizontal flip per copy, in [0, 1] (mirrors the
-        /// landmarks and swaps left/right classes).
-        #[arg(long, default_value_t = 0.0)]
-        flip: f32,
-        /// Seed; each image's randomness comes from (seed, source id, copy).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Replace an existing output bundle (only a bundle; never the input).
-        #[arg(long)]
-        force: bool,
-    },
-    /// Draw one sample (image, landmarks with names, box, class) into a PNG.
-    Show {
-        /// The bundle.
-        bundle: PathBuf,
-        /// The sample id (e.g. cloA00023, or cloA00023-c1 in an augmented bundle).
-        id: String,
-        /// The PNG to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Side of the drawing in pixels (1..=4096; the bundle image is scaled
-        /// to it).
-        #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=SHOW_MAX_SIZE_PX as i64))]
-        size: u32,
-        /// Replace an existing file (never one inside the bundle).
-        #[arg(long)]
-        force: bool,
-    },
-}
-
-/// Largest `show --size`.
-const SHOW_MAX_SIZE_PX: u32 = 4096;
+use cli::{Cli, Command, SHOW_MAX_SIZE_PX};
 
 fn main() -> ExitCode {
-    // First, before any thread (rayon's pool) exists: Ctrl-C removes staged outputs.
-    garm_io::interrupt::install();
-    restore_default_sigpipe();
-    match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            // A failure caused by Ctrl-C removing the output: exit 130, quietly.
-            garm_io::interrupt::exit_if_interrupted();
-            eprintln!("error: {err:#}");
-            ExitCode::FAILURE
-        }
-    }
+    garm_io::run_main(|| run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -506,15 +307,4 @@ fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<
     staged.commit()?;
     println!("wrote {}", out.display());
     Ok(())
-}
-
-/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
-/// panicking in `println!`: Rust ignores SIGPIPE by default.
-fn restore_default_sigpipe() {
-    #[cfg(unix)]
-    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
-    // disposition for SIGPIPE.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
 }

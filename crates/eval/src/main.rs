@@ -1,7 +1,6 @@
 //! `garm-eval`: scores a prediction file against a ground-truth file and prints the
 //! metrics as tables or, with `--json`, as one JSON object.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -9,44 +8,9 @@ use clap::Parser;
 use garm_eval::original::{AnchorSet, OriginalMetrics, cls_loc_error, original_map};
 use garm_eval::{EvalConfig, EvalSet, evaluate, table};
 
-/// How the predictions are scored.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum Protocol {
-    /// Pascal VOC matching of decoded landmarks, corner IoU of garment boxes (ours).
-    Voc,
-    /// As the GarmNet authors' code scored the paper's tables (crate README, "The
-    /// original protocol"); its mAP needs --anchors.
-    Original,
-}
+mod cli;
 
-/// Score garment and landmark predictions against ground truth (GarmNet metrics:
-/// classification error, classification+localization error, landmark AP/mAP, PCK).
-#[derive(Parser, Debug)]
-#[command(version)]
-struct Args {
-    /// Ground-truth JSON file ({"images": [{"id", "garment", "landmarks"}]}).
-    #[arg(long)]
-    gt: PathBuf,
-    /// Prediction JSON file, same shape, with scores.
-    #[arg(long)]
-    pred: PathBuf,
-    /// Side in pixels of the square that stands for a landmark when matching: a finite
-    /// number > 0 (up to 1e6).
-    #[arg(long, default_value_t = 26.0)]
-    landmark_box: f64,
-    /// Print one JSON object instead of tables.
-    #[arg(long)]
-    json: bool,
-    /// `voc` (the default) or `original`: classification+localization error and, with
-    /// --anchors, the landmark mAP computed as the original code computed the paper's
-    /// numbers. Coordinates must be in the 224-px paper frame (as `garm export` writes).
-    #[arg(long, value_enum, default_value = "voc")]
-    protocol: Protocol,
-    /// Per-anchor predictions for the original mAP (`garm export --anchors`; format in
-    /// the crate README). Only with --protocol original.
-    #[arg(long)]
-    anchors: Option<PathBuf>,
-}
+use cli::{Args, Protocol};
 
 fn run(args: &Args) -> anyhow::Result<String> {
     let gt = EvalSet::from_json_file(&args.gt).context("cannot load the ground truth")?;
@@ -115,32 +79,10 @@ fn run_original(
 }
 
 fn main() -> ExitCode {
-    // garm-eval writes nothing but stdout; installed for the house rule that every binary
-    // handles Ctrl-C the same way (exit 130).
-    garm_io::interrupt::install();
-    restore_default_sigpipe();
-    let args = Args::parse();
-    match run(&args) {
-        Ok(text) => {
-            print!("{text}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            // A failure caused by Ctrl-C removing the output: exit 130, quietly.
-            garm_io::interrupt::exit_if_interrupted();
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
-}
-
-/// Dies quietly on a closed pipe (`garm ... | head`), as command-line tools do, instead of
-/// panicking in `println!`: Rust ignores SIGPIPE by default.
-fn restore_default_sigpipe() {
-    #[cfg(unix)]
-    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
-    // disposition for SIGPIPE.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    // garm-eval writes nothing but stdout; it shares every binary's main (Ctrl-C: exit 130).
+    garm_io::run_main(|| {
+        let text = run(&Args::parse())?;
+        print!("{text}");
+        anyhow::Ok(())
+    })
 }

@@ -10,13 +10,17 @@
 //! - **Disk space checked first** where the output size follows from the
 //!   arguments ([`space::ensure_free`]).
 //! - **Images by content, not by extension** ([`sniff::ImageFormat::sniff`]).
+//! - **One `main`**: the Ctrl-C handler, SIGPIPE and the error line of every binary
+//!   ([`run_main`]).
 
+pub mod binary;
 pub mod error;
 pub mod interrupt;
 pub mod sniff;
 pub mod space;
 pub mod staged;
 
+pub use binary::run_main;
 pub use error::IoError;
 pub use sniff::ImageFormat;
 pub use staged::{Staged, check_distinct, check_output};

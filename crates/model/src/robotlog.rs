@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use crate::predict::Predictor;
-use crate::train::trainer::runlog_prediction;
+use crate::train::messages::runlog_prediction;
 
 /// What [`predict_mcap`] needs.
 #[derive(Debug, Clone)]

@@ -1,9 +1,33 @@
-//! `garm runs list`: the runs under a folder, read from their logs.
+//! `garm runs list` (the runs under a folder, read from their logs) and `garm runs
+//! recover` (a truncated run log rewritten complete).
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use garm_io::Staged;
 use garm_runlog::RunLog;
+
+use crate::cli::RunsCommand;
+
+/// Runs `garm runs COMMAND`.
+pub fn run(command: RunsCommand) -> Result<()> {
+    match command {
+        RunsCommand::List { dir } => list(&dir),
+        RunsCommand::Recover { file, out, force } => recover(&file, out, force),
+    }
+}
+
+/// Rewrites the damaged log `file` into `out` (default: FILE with `.recovered.mcap`).
+fn recover(file: &Path, out: Option<std::path::PathBuf>, force: bool) -> Result<()> {
+    let out = out.unwrap_or_else(|| file.with_extension("recovered.mcap"));
+    let staged = Staged::file(&out, force, &[file])?;
+    let report = garm_runlog::recover(file, staged.path())
+        .with_context(|| format!("cannot recover {}", file.display()))?;
+    staged.commit()?;
+    println!("{report:?}");
+    println!("wrote {}", out.display());
+    Ok(())
+}
 
 /// Prints one line per run folder that holds a `run.mcap`.
 pub fn list(dir: &Path) -> Result<()> {

@@ -69,8 +69,8 @@ pub use foxglove::{
     PointsAnnotation, PointsAnnotationType, TextAnnotation, Time,
 };
 pub use messages::{
-    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, Prediction, RunMeta,
-    OriginalMetrics, TrainLoss, ValMetrics, ValSample,
+    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, OriginalMetrics, PredLandmark,
+    Prediction, RunMeta, TrainLoss, ValMetrics, ValSample,
 };
 pub use reader::{
     AttachmentRecord, ChannelInfo, MetadataRecord, RawMessage, RunLog, SchemaInfo, ValAnnotations,

@@ -5,6 +5,10 @@ pub mod checkpoint;
 pub mod config;
 pub mod data;
 pub mod limits;
+pub mod messages;
+mod preflight;
+mod run_folder;
+mod step;
 pub mod trainer;
 pub mod validate;
 

@@ -11,6 +11,10 @@ use garm_eval::original::{
 use garm_eval::{EvalConfig, EvalSet, GarmentRecord, ImageRecord, LandmarkRecord, Metrics};
 use garm_taxonomy::{GARMENT_NAMES, landmark_name};
 
+use garm_runlog::{RunLogWriter, ValMetrics};
+
+use super::messages::{encode_png, val_metrics_message, val_sample_message};
+use super::trainer::TrainError;
 use crate::anchors::AnchorGrid;
 use crate::batch::InputSample;
 use crate::decode::{DecodeOptions, Prediction, decode};
@@ -112,7 +116,11 @@ pub fn prediction_record(id: &str, p: &Prediction, scale: f32) -> ImageRecord {
 /// The per-anchor predictions of `samples` in the paper frame, for the original
 /// protocol's mAP (`garm_eval::original::AnchorSet`; what `garm export --anchors` writes).
 /// Offsets and the grid scale by `224 / S`.
-pub fn anchor_set(samples: &[InputSample], predictions: &[Prediction], grid: &AnchorGrid) -> AnchorSet {
+pub fn anchor_set(
+    samples: &[InputSample],
+    predictions: &[Prediction],
+    grid: &AnchorGrid,
+) -> AnchorSet {
     let scale = (PAPER_FRAME_PX / grid.image_size_px) as f64;
     AnchorSet {
         grid: AnchorGridSpec {
@@ -170,4 +178,48 @@ pub fn score(
     let gt = ground_truth_set(samples, size_px);
     let pred = prediction_set(samples, predictions, size_px);
     garm_eval::evaluate(&gt, &pred, &EvalConfig::paper())
+}
+
+/// What the validation of an epoch needs besides the model and the samples.
+#[derive(Debug, Clone, Copy)]
+pub struct ValidationPlan<'a> {
+    /// The anchor grid the model predicts on.
+    pub grid: &'a AnchorGrid,
+    /// How predictions are decoded (threshold, spatial constraint).
+    pub decode: DecodeOptions,
+    /// Images per forward pass.
+    pub batch_size: usize,
+    /// The first this many samples are logged with their picture every epoch.
+    pub logged_images: usize,
+    /// The (non-autodiff) device.
+    pub device: &'a Device,
+}
+
+/// Validation after epoch `epoch` (numbered from 1): every sample predicted and scored
+/// under both protocols (Pascal VOC and the original code's), the metrics and the first
+/// `plan.logged_images` samples with their pictures written to `writer`. Returns the
+/// logged metrics.
+pub fn validate_epoch(
+    model: &GarmNet,
+    samples: &[InputSample],
+    plan: &ValidationPlan,
+    epoch: u32,
+    writer: &mut RunLogWriter,
+) -> Result<ValMetrics, TrainError> {
+    let predictions = predict_samples(
+        model,
+        samples,
+        plan.grid,
+        plan.decode,
+        plan.batch_size,
+        plan.device,
+    );
+    let metrics = score(samples, &predictions, plan.grid.image_size_px)?;
+    let original = score_original(samples, &predictions, plan.grid, &metrics)?;
+    let message = val_metrics_message(epoch, &metrics, Some(&original));
+    writer.log_val_metrics(&message)?;
+    for (s, p) in samples.iter().zip(&predictions).take(plan.logged_images) {
+        writer.log_val_image(&val_sample_message(epoch, s, p), &encode_png(&s.image))?;
+    }
+    Ok(message)
 }

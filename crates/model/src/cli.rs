@@ -1,0 +1,267 @@
+//! The command line of `garm`: clap's types, whose doc comments are the `--help` text.
+//! Each command's work is in `commands/`.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use garm_model::train::Ablation;
+
+/// GarmNet: garment class, box and landmarks from one top-view image.
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about,
+    long_about = None,
+    after_help = "Environment (a value that is not a number is an error):\n  \
+        GARM_ALLOC_CACHE_MB  freed large blocks kept for the next training step, MiB \
+        (default 3072)\n  \
+        GARM_CONV_KEEP_MB    largest im2col matrix a training convolution keeps for its \
+        weight gradient, MiB (default 64; 0 rebuilds every one)\n  \
+        GARM_SPIN_MS         how long an idle CPU thread spins for work before it sleeps \
+        for the rest of the command, ms (default 1000; 0 never spins)"
+)]
+pub struct Cli {
+    /// Compute backend: cpu (burn flex), cuda or wgpu (when built with that feature).
+    #[arg(long, global = true, default_value = "cpu")]
+    pub backend: String,
+    /// CPU threads, 1 to 1024 (default: all cores, or RAYON_NUM_THREADS).
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..=1024))]
+    pub threads: Option<u16>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train one ablation on a dataset bundle; writes RUN/run.mcap, checkpoints and RUN/model.bpk.
+    Train(TrainArgs),
+    /// Predict garment and landmarks on images; coordinates in each image's pixels.
+    Predict(PredictArgs),
+    /// Write the ground truth and the predictions of a bundle split as garm-eval JSON
+    /// (paper frame: 224 x 224 pixels).
+    Export(ExportArgs),
+    /// The detector's ceiling: the ground-truth targets of a split decoded as if they were
+    /// predictions (every positive anchor at score 1, its exact offset) and scored like a
+    /// model. The best any model can reach with that anchor grid and box.
+    Ceiling(CeilingArgs),
+    /// Inspect run logs.
+    Runs {
+        #[command(subcommand)]
+        command: RunsCommand,
+    },
+    /// Measure training throughput or inference speed on random data (key=value lines).
+    Bench(BenchArgs),
+}
+
+// The arguments of `garm train` (its help text is the variant's doc comment).
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Dataset bundle with a split (`garm-data import` + `garm-data split`; `ad` needs
+    /// `garm-data augment`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Which ablation of the paper to train.
+    #[arg(long, value_enum)]
+    pub ablation: Ablation,
+    /// Training configuration (JSON, e.g. configs/quick.json); every field's allowed
+    /// range is in configs/README.md, and an out-of-range value is refused before
+    /// anything is written.
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Run folder (refused if it exists, unless --resume). It is created only once the
+    /// run can start, and removed again if the run fails or is interrupted before its
+    /// first epoch ends.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override the config's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Initialise the trunk from a torchvision ResNet state dict (`.pth` or
+    /// `.safetensors`, e.g. torchvision's `resnet50` ImageNet weights); overrides the
+    /// config's `pretrained`, and the run's saved config records it.
+    #[arg(long)]
+    pub pretrained: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint; refused unless the config
+    /// (seed and pretrained weights included), the ablation and the data are those the
+    /// run was started with.
+    #[arg(long)]
+    pub resume: bool,
+    /// Stop after this many epochs, at least 1 (the run can be resumed later).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub stop_after: Option<u32>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+// The arguments of `garm predict` (its help text is the variant's doc comment).
+#[derive(Args, Debug)]
+pub struct PredictArgs {
+    /// Trained run folder.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Images, PNG or JPEG (recognised by their content, not their name). Each
+    /// prediction's id is the file stem; images whose stems collide get their path
+    /// instead (`a/img.png`, `b/img.png` -> `a_img`, `b_img`).
+    #[arg(required_unless_present = "mcap", conflicts_with = "mcap")]
+    pub images: Vec<PathBuf>,
+    /// Write predictions here (garm-eval JSON) instead of stdout; with --mcap, the
+    /// annotated MCAP file (required).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write one overlay PNG per image (`ID.png`) into this new folder; it appears only
+    /// when every image has been predicted.
+    #[arg(long, conflicts_with = "mcap")]
+    pub overlay: Option<PathBuf>,
+    /// Predict on the camera frames of a robot log instead of image files: every
+    /// `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8, mono8) and
+    /// `sensor_msgs/msg/CompressedImage` (jpeg, png) in CDR, and `foxglove.CompressedImage`
+    /// in JSON. --out gets the chosen topics' messages unchanged plus, per image,
+    /// `TOPIC/garmnet/annotations` (foxglove.ImageAnnotations) and
+    /// `TOPIC/garmnet/prediction` (JSON), stamped with the image's timestamp.
+    #[arg(long, value_name = "IN.mcap")]
+    pub mcap: Option<PathBuf>,
+    /// With --mcap: the topics to annotate (repeatable; default: every topic whose
+    /// schema is an image).
+    #[arg(long = "topic", requires = "mcap")]
+    pub topics: Vec<String>,
+    /// With --mcap: count and skip messages of unsupported schemas or encodings on the
+    /// chosen topics (copied unannotated) instead of failing.
+    #[arg(long, requires = "mcap")]
+    pub skip_unsupported: bool,
+    /// With --mcap: frames per forward pass, 1 to 256.
+    #[arg(long, default_value_t = 8, requires = "mcap", value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub batch: u16,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Replace an existing --out file or --overlay folder.
+    #[arg(long)]
+    pub force: bool,
+}
+
+// The arguments of `garm export` (its help text is the variant's doc comment).
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// Trained run folder.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Dataset bundle with a split.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Which split.
+    #[arg(long, value_enum, default_value = "val")]
+    pub split: SplitArg,
+    /// Ground-truth output file.
+    #[arg(long)]
+    pub gt: PathBuf,
+    /// Predictions output file (must differ from --gt).
+    #[arg(long)]
+    pub pred: PathBuf,
+    /// Also write the per-anchor predictions (every cell's argmax class, its
+    /// probability and its offset, paper frame) that the original code's landmark
+    /// mAP ranks: `garm-eval --protocol original --anchors FILE` scores the paper's
+    /// way (format in crates/eval/README.md).
+    #[arg(long)]
+    pub anchors: Option<PathBuf>,
+    /// Overwrite existing output files (all are checked before any is written).
+    #[arg(long)]
+    pub force: bool,
+}
+
+// The arguments of `garm ceiling` (its help text is the variant's doc comment).
+#[derive(Args, Debug)]
+pub struct CeilingArgs {
+    /// Dataset bundle with a split (only its landmarks are read).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Training configurations to measure (e.g. configs/quick.json configs/paper.json);
+    /// each is named by its file stem.
+    #[arg(long = "config", required = true, num_args = 1..)]
+    pub configs: Vec<PathBuf>,
+    /// Which split.
+    #[arg(long, value_enum, default_value = "val")]
+    pub split: SplitArg,
+    /// Also write the results as `ceiling.json` (the format `garm-report` reads).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Overwrite an existing --json file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+// The arguments of `garm bench` (its help text is the variant's doc comment).
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// What to measure.
+    #[arg(value_enum)]
+    pub what: BenchWhat,
+    /// Trunk: resnet18, resnet34, resnet50 (not with --config).
+    #[arg(long, default_value = "resnet50", conflicts_with = "config")]
+    pub trunk: String,
+    /// Base width of the trunk, 1 to 1024 (64 in torchvision; not with --config).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u16).range(1..=1024), conflicts_with = "config")]
+    pub width: u16,
+    /// Input side in pixels: a multiple of 16 from 64 to 2048 (not with --config).
+    #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u16).range(64..=2048), conflicts_with = "config")]
+    pub size: u16,
+    /// Batch size, 2 to 4096 (batch norm needs two samples to train).
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u16).range(2..=4096))]
+    pub batch: u16,
+    /// Timed training steps, 1 to 10000.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=10000))]
+    pub steps: u16,
+    /// Timed batch-1 forward passes, 1 to 10000.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u16).range(1..=10000))]
+    pub iters: u16,
+    /// GarmNet-B (the bridge), as the PyTorch reference.
+    #[arg(long)]
+    pub bridge: bool,
+    /// Take the model and the optimizer from a training config instead of
+    /// --trunk/--width/--size and the paper's Adadelta 1.0.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// CPU convolution: this crate's im2col + gemm kernels, or burn-flex's own (to
+    /// measure the difference).
+    #[arg(long, value_enum, default_value_t = ConvArg::Garm)]
+    pub conv: ConvArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ConvArg {
+    Garm,
+    Burn,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum RunsCommand {
+    /// List the runs under a folder with ablation, epochs done and final metrics.
+    List {
+        /// Folder holding run folders.
+        #[arg(default_value = "runs")]
+        dir: PathBuf,
+    },
+    /// Rewrite a truncated run log (e.g. after a kill) into a complete MCAP file.
+    Recover {
+        /// The damaged run.mcap.
+        file: PathBuf,
+        /// Output file (default: FILE with .recovered.mcap).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Replace an existing output file (never the input).
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SplitArg {
+    Train,
+    Val,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum BenchWhat {
+    Train,
+    Infer,
+}

@@ -1,0 +1,84 @@
+//! `garm export`: the ground truth, predictions and (optionally) per-anchor predictions of
+//! a bundle split, in the paper frame, for `garm-eval`.
+
+use anyhow::{Context, Result};
+use burn::prelude::Device;
+use garm_model::predict::Predictor;
+use garm_model::train::validate::{ground_truth_set, predict_samples, prediction_set};
+
+use super::{split_of, stage_text};
+use crate::cli::ExportArgs;
+
+/// Writes the files of `args` (all checked before the model is loaded).
+pub fn run(args: ExportArgs, device: Device) -> Result<()> {
+    let ExportArgs {
+        run,
+        data,
+        split,
+        gt,
+        pred,
+        anchors,
+        force,
+    } = args;
+    let mut outputs = vec![gt.as_path(), pred.as_path()];
+    outputs.extend(anchors.as_deref());
+    garm_io::check_distinct(&outputs)?;
+    let inputs = [run.as_path(), data.as_path()];
+    for output in &outputs {
+        garm_io::check_output(output, force, &inputs)?;
+    }
+    let predictor = Predictor::load(&run, &device)
+        .with_context(|| format!("cannot load run {}", run.display()))?;
+    let bundle = garm_data::bundle::Bundle::open(&data)?;
+    let split = split_of(split);
+    let size = predictor.config.model.image_size;
+    let samples = garm_model::train::data::load_split(&bundle, split, size as u32)?;
+    let predictions = predict_samples(
+        &predictor.model,
+        &samples,
+        &predictor.grid,
+        predictor.decode_options(),
+        predictor.config.batch_size,
+        &device,
+    );
+    let gt_file = stage_text(
+        &gt,
+        &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?,
+        force,
+        &inputs,
+    )?;
+    let pred_file = stage_text(
+        &pred,
+        &serde_json::to_string_pretty(&prediction_set(&samples, &predictions, size as f32))?,
+        force,
+        &inputs,
+    )?;
+    let anchors_file = match &anchors {
+        Some(path) => Some(stage_text(
+            path,
+            &serde_json::to_string(&garm_model::train::validate::anchor_set(
+                &samples,
+                &predictions,
+                &predictor.grid,
+            ))?,
+            force,
+            &inputs,
+        )?),
+        None => None,
+    };
+    gt_file.commit()?;
+    pred_file.commit()?;
+    if let Some(file) = anchors_file {
+        file.commit()?;
+    }
+    println!(
+        "{} images -> {} and {}{}",
+        samples.len(),
+        gt.display(),
+        pred.display(),
+        anchors
+            .map(|a| format!(" (anchors: {})", a.display()))
+            .unwrap_or_default()
+    );
+    Ok(())
+}
