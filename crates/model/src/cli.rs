@@ -62,7 +62,7 @@ pub struct TrainArgs {
     pub data: PathBuf,
     /// Which ablation of the paper to train.
     #[arg(long, value_enum)]
-    pub ablation: Ablation,
+    pub ablation: AblationArg,
     /// Training configuration (JSON, e.g. configs/quick.json); every field's allowed
     /// range is in configs/README.md, and an out-of-range value is refused before
     /// anything is written.
@@ -264,4 +264,27 @@ pub enum SplitArg {
 pub enum BenchWhat {
     Train,
     Infer,
+}
+
+/// `--ablation`: its values and their help come from [`Ablation`] (`garm-taxonomy`).
+#[derive(Debug, Clone, Copy)]
+pub struct AblationArg(pub Ablation);
+
+impl ValueEnum for AblationArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        const VARIANTS: [AblationArg; 4] = {
+            let all = Ablation::ALL;
+            [
+                AblationArg(all[0]),
+                AblationArg(all[1]),
+                AblationArg(all[2]),
+                AblationArg(all[3]),
+            ]
+        };
+        &VARIANTS
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.id()).help(self.0.description()))
+    }
 }

@@ -1,5 +1,6 @@
 //! Garment and landmark classes of the CTU garment dataset: names, ids, the
-//! landmarks each garment has, the left/right mirror table and the paper's row order.
+//! landmarks each garment has, the left/right mirror table and the paper's row order;
+//! and the paper's four ablations ([`Ablation`], `ablation.rs`).
 //!
 //! This crate has no dependencies so that every other crate (dataset, model, eval,
 //! report) can share one definition of the classes.
@@ -11,6 +12,10 @@
 //!   maps the dataset's typos (`rigth`, `sleave`) onto them.
 
 #![deny(missing_docs)]
+
+pub mod ablation;
+
+pub use ablation::Ablation;
 
 /// Number of garment classes.
 pub const N_GARMENTS: usize = 9;

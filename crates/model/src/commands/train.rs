@@ -19,6 +19,7 @@ pub fn run(args: TrainArgs, device: Device) -> Result<()> {
         stop_after,
         quiet,
     } = args;
+    let ablation = ablation.0;
     let mut cfg = TrainConfig::from_file(&config)?;
     if let Some(seed) = seed {
         cfg.seed = seed;

@@ -9,55 +9,15 @@ use crate::optim::adadelta::AdadeltaConfig;
 use crate::optim::adam::FusedAdam;
 use crate::train::limits::FieldViolation;
 
-/// The paper's ablations.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Ablation {
-    /// GarmNet: trunk + landmark detector + garment localizer, joint training.
-    Base,
-    /// GarmNet (S.C.): base + the spatial one-landmark-per-class loss.
-    Sc,
-    /// GarmNet-B: base + the bridge from landmark probabilities to the localizer.
-    Bridge,
-    /// GarmNet-B (A.D.): bridge trained on the balanced, noise-augmented bundle.
-    Ad,
-}
+/// The paper's ablations (one definition for training and the report, in
+/// `garm-taxonomy`).
+pub use garm_taxonomy::Ablation;
 
-impl Ablation {
-    /// All four, in the paper's order.
-    pub const ALL: [Ablation; 4] = [Ablation::Base, Ablation::Sc, Ablation::Bridge, Ablation::Ad];
-
-    /// The id used in run names and logs (`base`, `sc`, `bridge`, `ad`).
-    pub fn id(self) -> &'static str {
-        match self {
-            Ablation::Base => "base",
-            Ablation::Sc => "sc",
-            Ablation::Bridge => "bridge",
-            Ablation::Ad => "ad",
-        }
-    }
-
-    /// The paper's name of the model.
-    pub fn paper_name(self) -> &'static str {
-        match self {
-            Ablation::Base => "GarmNet",
-            Ablation::Sc => "GarmNet (S.C.)",
-            Ablation::Bridge => "GarmNet-B",
-            Ablation::Ad => "GarmNet-B (A.D.)",
-        }
-    }
-
-    /// Sets the model switches of this ablation on `model`.
-    pub fn apply(self, model: GarmNetConfig) -> GarmNetConfig {
-        let bridge = matches!(self, Ablation::Bridge | Ablation::Ad);
-        let sc = matches!(self, Ablation::Sc);
-        model.with_bridge(bridge).with_spatial_constraint(sc)
-    }
-
-    /// Whether the ablation trains on an augmented bundle.
-    pub fn needs_augmented_data(self) -> bool {
-        matches!(self, Ablation::Ad)
-    }
+/// The model switches of an ablation set on a model configuration.
+pub fn apply_ablation(ablation: Ablation, model: GarmNetConfig) -> GarmNetConfig {
+    model
+        .with_bridge(ablation.has_bridge())
+        .with_spatial_constraint(ablation.has_spatial_constraint())
 }
 
 /// The optimizer and its learning rate.
@@ -535,11 +495,14 @@ mod tests {
     #[test]
     fn ablations_set_the_switches() {
         let m = GarmNetConfig::new(crate::config::TrunkConfig::resnet18());
-        assert!(Ablation::Bridge.apply(m.clone()).bridge);
-        assert!(!Ablation::Bridge.apply(m.clone()).spatial_constraint);
-        assert!(Ablation::Sc.apply(m.clone()).spatial_constraint);
-        assert!(Ablation::Ad.apply(m.clone()).bridge);
-        let b = Ablation::Base.apply(m.with_bridge(true).with_spatial_constraint(true));
+        assert!(apply_ablation(Ablation::Bridge, m.clone()).bridge);
+        assert!(!apply_ablation(Ablation::Bridge, m.clone()).spatial_constraint);
+        assert!(apply_ablation(Ablation::Sc, m.clone()).spatial_constraint);
+        assert!(apply_ablation(Ablation::Ad, m.clone()).bridge);
+        let b = apply_ablation(
+            Ablation::Base,
+            m.with_bridge(true).with_spatial_constraint(true),
+        );
         assert!(!b.bridge && !b.spatial_constraint);
     }
 }

@@ -114,7 +114,7 @@ pub struct TrainSummary {
 /// The configuration a run actually uses: the ablation's switches applied.
 pub fn effective_config(config: &TrainConfig, ablation: Ablation) -> TrainConfig {
     let mut c = config.clone();
-    c.model = ablation.apply(c.model.clone());
+    c.model = super::config::apply_ablation(ablation, c.model.clone());
     c
 }
 

@@ -15,10 +15,14 @@ pub const LABEL_PX: u32 = 16;
 /// Font size of tick labels and bar values, pixels.
 pub const TICK_PX: u32 = 13;
 
-/// The colour of an ablation.
+/// The colour of an ablation in every plot, from the colour-blind-safe Okabe-Ito palette.
 pub fn ablation_color(a: Ablation) -> RGBColor {
-    let (r, g, b) = a.rgb();
-    RGBColor(r, g, b)
+    match a {
+        Ablation::Base => RGBColor(0, 114, 178),
+        Ablation::Sc => RGBColor(230, 159, 0),
+        Ablation::Bridge => RGBColor(0, 158, 115),
+        Ablation::Ad => RGBColor(204, 121, 167),
+    }
 }
 
 /// `c` mixed with white: `amount` 0 gives `c`, 1 white. Used for the paper's bars, so that
