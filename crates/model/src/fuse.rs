@@ -110,25 +110,14 @@ impl FusedTrunk {
     /// Same as [`ResNetTrunk::forward`] in inference mode.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
         let stem = conv::forward_act(&self.conv1, x, Activation::Relu);
-        let mut x = garm_kernels::pool::forward(&self.maxpool, stem);
-        for b in &self.blocks2 {
-            x = b.forward(x);
-        }
-        let conv3 = x.clone();
-        for b in &self.blocks3 {
-            x = b.forward(x);
-        }
-        let conv4 = x.clone();
-        for b in &self.blocks4 {
-            x = b.forward(x);
-        }
-        let [b, c, _, _] = x.dims();
-        let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
-        TrunkFeatures {
-            conv3,
-            conv4,
-            pooled5,
-        }
+        let x = garm_kernels::pool::forward(&self.maxpool, stem);
+        crate::trunk::stages_forward(
+            x,
+            &self.blocks2,
+            &self.blocks3,
+            &self.blocks4,
+            FusedBlock::forward,
+        )
     }
 }
 

@@ -210,25 +210,44 @@ impl ResNetTrunk {
     /// `[batch, 3, S, S]` -> `conv3_x` and `conv4_x` maps and pooled `conv5_x` feature.
     pub fn forward(&self, x: Tensor<4>) -> TrunkFeatures {
         let stem = norm::forward_relu(&self.bn1, conv::forward(&self.conv1, x));
-        let mut x = pool::forward(&self.maxpool, stem);
-        for block in self.layer1.iter().chain(&self.layer2) {
-            x = block.forward(x);
-        }
-        let conv3 = x.clone();
-        for block in &self.layer3 {
-            x = block.forward(x);
-        }
-        let conv4 = x.clone();
-        for block in &self.layer4 {
-            x = block.forward(x);
-        }
-        // Global average pool: mean over the two spatial dims.
-        let [b, c, _, _] = x.dims();
-        let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
-        TrunkFeatures {
-            conv3,
-            conv4,
-            pooled5,
-        }
+        let x = pool::forward(&self.maxpool, stem);
+        stages_forward(
+            x,
+            self.layer1.iter().chain(&self.layer2),
+            &self.layer3,
+            &self.layer4,
+            ResidualBlock::forward,
+        )
+    }
+}
+
+/// The trunk after its stem and pool, for any kind of block (the training blocks here, the
+/// fused ones of `fuse.rs`): the `conv2_x` and `conv3_x` blocks (`to_conv3`), then
+/// `conv4_x`, then `conv5_x` and its global average pool. `[batch, c, S/4, S/4]` in.
+pub(crate) fn stages_forward<'a, B: 'a>(
+    mut x: Tensor<4>,
+    to_conv3: impl IntoIterator<Item = &'a B>,
+    conv4_blocks: &'a [B],
+    conv5_blocks: &'a [B],
+    block: impl Fn(&B, Tensor<4>) -> Tensor<4>,
+) -> TrunkFeatures {
+    for b in to_conv3 {
+        x = block(b, x);
+    }
+    let conv3 = x.clone();
+    for b in conv4_blocks {
+        x = block(b, x);
+    }
+    let conv4 = x.clone();
+    for b in conv5_blocks {
+        x = block(b, x);
+    }
+    // Global average pool: mean over the two spatial dims.
+    let [b, c, _, _] = x.dims();
+    let pooled5 = x.mean_dim(3).mean_dim(2).reshape([b, c]);
+    TrunkFeatures {
+        conv3,
+        conv4,
+        pooled5,
     }
 }

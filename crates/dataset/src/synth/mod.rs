@@ -67,8 +67,9 @@ pub const GROUP_FLAT_AND_WRINKLED: &str = "FlatAndWrinkled";
 /// Name of the group folder of folded samples.
 pub const GROUP_FOLDED: &str = "Folded";
 
-/// Relative class weights: the inverse of the original repeat factors.
-const REPEAT_FACTORS: [f64; 9] = [1.0, 2.0, 5.0, 3.0, 3.0, 5.0, 6.0, 8.0, 8.0];
+/// The original code's class repeat factors (`garm_taxonomy::ORIGINAL_BALANCE_FACTORS`):
+/// the class weights are their inverses.
+const REPEAT_FACTORS: [u32; garm_taxonomy::N_GARMENTS] = garm_taxonomy::ORIGINAL_BALANCE_FACTORS;
 
 /// Share of face-down (`facing: back`) samples.
 const BACK_SHARE: f64 = 0.1;
@@ -331,7 +332,7 @@ pub fn class_quotas(count: usize) -> [usize; 9] {
     let base = if count >= 9 { 1 } else { 0 };
     q.iter_mut().for_each(|v| *v = base);
     let rest = count - 9 * base;
-    let w: Vec<f64> = REPEAT_FACTORS.iter().map(|f| 1.0 / f).collect();
+    let w: Vec<f64> = REPEAT_FACTORS.iter().map(|&f| 1.0 / f64::from(f)).collect();
     let total: f64 = w.iter().sum();
     let exact: Vec<f64> = w.iter().map(|wi| rest as f64 * wi / total).collect();
     let mut given = 0;

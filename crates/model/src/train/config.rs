@@ -279,36 +279,15 @@ impl TrainConfig {
 
     /// Every hyperparameter as `dotted.key -> value` strings (the run log's `config` record).
     pub fn flatten(&self) -> std::collections::BTreeMap<String, String> {
-        fn walk(
-            prefix: &str,
-            v: &serde_json::Value,
-            out: &mut std::collections::BTreeMap<String, String>,
-        ) {
-            match v {
-                serde_json::Value::Object(map) => {
-                    for (k, v) in map {
-                        let key = if prefix.is_empty() {
-                            k.clone()
-                        } else {
-                            format!("{prefix}.{k}")
-                        };
-                        walk(&key, v, out);
-                    }
-                }
-                serde_json::Value::String(s) => {
-                    out.insert(prefix.to_string(), s.clone());
-                }
-                other => {
-                    out.insert(prefix.to_string(), other.to_string());
-                }
-            }
-        }
+        let value = serde_json::to_value(self).expect("config serialises");
         let mut out = std::collections::BTreeMap::new();
-        walk(
-            "",
-            &serde_json::to_value(self).expect("config serialises"),
-            &mut out,
-        );
+        super::json_leaves::for_each_leaf("", &value, &mut |key, leaf| {
+            let text = match leaf {
+                serde_json::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            out.insert(key, text);
+        });
         out
     }
 }

@@ -357,26 +357,16 @@ pub fn leaves_of<'a>(
     value: &'a serde_json::Value,
     out: &mut Vec<(String, &'a serde_json::Value)>,
 ) {
-    match value {
-        serde_json::Value::Object(map) => {
-            for (k, v) in map {
-                let key = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
-                leaves_of(&key, v, out);
-            }
-        }
+    super::json_leaves::for_each_leaf(prefix, value, &mut |key, leaf| match leaf {
         // Arrays of strings (the departures) are one leaf; arrays of numbers are checked
         // element by element.
         serde_json::Value::Array(items) if items.iter().all(|v| v.is_number()) => {
             for item in items {
-                out.push((format!("{prefix}[]"), item));
+                out.push((format!("{key}[]"), item));
             }
         }
-        other => out.push((prefix.to_string(), other)),
-    }
+        other => out.push((key, other)),
+    });
 }
 
 fn admits(allowed: Allowed, value: &serde_json::Value) -> bool {

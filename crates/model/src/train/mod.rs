@@ -4,6 +4,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod data;
+pub mod json_leaves;
 pub mod limits;
 pub mod messages;
 mod preflight;
