@@ -1,7 +1,7 @@
 //! `garm-data`: the command line of the dataset crate (synthetic CTU data, import,
 //! split, statistics, augmentation, and a picture of one sample).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 

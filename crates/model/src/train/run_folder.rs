@@ -7,7 +7,6 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use burn::optim::ModuleOptimizer;
-use burn::prelude::*;
 use garm_data::bundle::Bundle;
 use garm_data::sample::Split;
 use garm_runlog::{ClassCounts, CountStage, RunLogWriter, RunMeta};

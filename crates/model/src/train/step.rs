@@ -3,7 +3,6 @@
 //! or the optimizer's use starts and ends here.
 
 use burn::optim::{GradientsParams, ModuleOptimizer};
-use burn::prelude::*;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
