@@ -34,6 +34,7 @@ use super::preflight::{check_run, load_samples, refused};
 use super::run_folder::RunFolder;
 use super::step::{batch_rngs, epoch_order, train_step};
 use super::validate::{ValidationPlan, validate_epoch};
+use crate::anchors::AnchorGrid;
 use crate::batch::{BatchLayout, InputSample, build_batch};
 use crate::decode::DecodeOptions;
 use crate::model::GarmNet;
@@ -128,13 +129,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         .model
         .anchor_grid()
         .ok_or_else(|| refused("image size too small for an anchor grid", &options.data))?;
-    let layout = BatchLayout {
-        grid,
-        n_landmarks: config.model.n_landmarks,
-        n_garments: config.model.n_garments,
-        spatial_constraint: config.model.spatial_constraint,
-        background_per_image: config.background_per_image,
-    };
+    let layout = batch_layout(&config, grid);
     let device = options.device.clone();
     let ad_device = device.clone().autodiff();
     let mut model = config.model.init_seeded(config.seed, &ad_device);
@@ -154,16 +149,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
 
     let schedule = Schedule::new(&config, train_samples.len(), options, run.state);
     let bar = progress_bar(options, &schedule, run.state);
-    let plan = ValidationPlan {
-        grid: &grid,
-        decode: DecodeOptions {
-            spatial_constraint: config.model.spatial_constraint,
-            score_threshold: config.score_threshold,
-        },
-        batch_size: config.batch_size,
-        logged_images: config.logged_val_images,
-        device: &device,
-    };
+    let plan = validation_plan(&config, &grid, &device);
     let mut throughput = Throughput {
         images_seen: 0,
         started: Instant::now(),
@@ -205,6 +191,35 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         elapsed_secs: started.elapsed().as_secs_f64(),
         train_images_per_sec: throughput.images_per_sec(),
     })
+}
+
+/// The targets' layout of the training batches.
+fn batch_layout(config: &TrainConfig, grid: AnchorGrid) -> BatchLayout {
+    BatchLayout {
+        grid,
+        n_landmarks: config.model.n_landmarks,
+        n_garments: config.model.n_garments,
+        spatial_constraint: config.model.spatial_constraint,
+        background_per_image: config.background_per_image,
+    }
+}
+
+/// How each epoch is validated: decoded as the config says, in training-sized batches.
+fn validation_plan<'a>(
+    config: &TrainConfig,
+    grid: &'a AnchorGrid,
+    device: &'a Device,
+) -> ValidationPlan<'a> {
+    ValidationPlan {
+        grid,
+        decode: DecodeOptions {
+            spatial_constraint: config.model.spatial_constraint,
+            score_threshold: config.score_threshold,
+        },
+        batch_size: config.batch_size,
+        logged_images: config.logged_val_images,
+        device,
+    }
 }
 
 /// The steps of the whole run and of this invocation.
@@ -308,7 +323,7 @@ impl EpochRun<'_> {
             model = next;
             state.global_step += 1;
             throughput.images_seen += chunk.len();
-            if state.global_step % config.log_every_steps as u64 == 0 {
+            if state.global_step.is_multiple_of(config.log_every_steps as u64) {
                 let ips = throughput.images_per_sec();
                 let values = terms.values();
                 self.bar.set_message(format!(
