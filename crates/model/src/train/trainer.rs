@@ -323,7 +323,10 @@ impl EpochRun<'_> {
             model = next;
             state.global_step += 1;
             throughput.images_seen += chunk.len();
-            if state.global_step.is_multiple_of(config.log_every_steps as u64) {
+            if state
+                .global_step
+                .is_multiple_of(config.log_every_steps as u64)
+            {
                 let ips = throughput.images_per_sec();
                 let values = terms.values();
                 self.bar.set_message(format!(
