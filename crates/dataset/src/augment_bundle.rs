@@ -198,25 +198,14 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
 
-    bundle::write_tables(writer.dir(), &samples, true)?;
-    bundle::write_split(&writer.dir().join(bundle::SPLIT_FILE), &split)?;
-    // The split's description travels with it (same validation samples).
-    if let Some(info) = &src.split_info {
-        let split_path = writer.dir().join(bundle::SPLIT_FILE);
-        let info = crate::split::SplitInfo {
-            table: Some(bundle::file_check(&split_path)?),
-            ..info.clone()
-        };
-        bundle::write_json(&writer.dir().join(bundle::SPLIT_INFO_FILE), &info)?;
+    bundle::write_samples(writer.dir(), &samples, BundleKind::Augmented, src.image_size_px())?;
+    match &src.split_info {
+        // The split's description travels with it (same validation samples).
+        Some(info) => {
+            bundle::write_split_files(writer.dir(), &split, info.clone())?;
+        }
+        None => bundle::write_split(&writer.dir().join(bundle::SPLIT_FILE), &split)?,
     }
-    let meta = BundleMeta {
-        format_version: bundle::FORMAT_VERSION,
-        kind: BundleKind::Augmented,
-        image_size_px: src.image_size_px(),
-        samples: samples.len(),
-        tables: bundle::table_checks(writer.dir())?,
-    };
-    bundle::write_json(&writer.dir().join(bundle::META_FILE), &meta)?;
     let summary = AugmentSummary {
         train_before,
         factors,

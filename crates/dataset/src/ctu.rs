@@ -22,8 +22,7 @@ use serde::Deserialize;
 use crate::error::DataError;
 use crate::sample::{Facing, LandmarkPoint, Shape};
 
-/// The CTU group folders, in the order they are listed.
-pub const GROUPS: [&str; 2] = ["FlatAndWrinkled", "Folded"];
+pub use crate::bundle::GROUPS;
 
 /// One annotation file found by [`discover`].
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -105,24 +105,14 @@ pub fn carve_dev(config: &DevConfig) -> Result<DevRecord, DataError> {
         samples.push(carried);
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
-    bundle::write_tables(writer.dir(), &samples, false)?;
-    let split_path = writer.dir().join(bundle::SPLIT_FILE);
-    bundle::write_split(&split_path, &split)?;
+    bundle::write_samples(writer.dir(), &samples, BundleKind::Imported, src.image_size_px())?;
     let info = SplitInfo {
         kind: SplitKind::Random,
         seed: config.seed,
         val_count: config.count,
-        table: Some(bundle::file_check(&split_path)?),
+        table: None,
     };
-    bundle::write_json(&writer.dir().join(bundle::SPLIT_INFO_FILE), &info)?;
-    let meta = BundleMeta {
-        format_version: bundle::FORMAT_VERSION,
-        kind: BundleKind::Imported,
-        image_size_px: src.image_size_px(),
-        samples: samples.len(),
-        tables: bundle::table_checks(writer.dir())?,
-    };
-    bundle::write_json(&writer.dir().join(bundle::META_FILE), &meta)?;
+    bundle::write_split_files(writer.dir(), &split, info)?;
     let record = DevRecord {
         source_bundle: config.bundle_dir.clone(),
         source_split: bundle::file_check(&src.dir.join(bundle::SPLIT_FILE))?,
@@ -201,15 +191,7 @@ mod tests {
                 }
             })
             .collect();
-        bundle::write_tables(dir, &samples, false).unwrap();
-        let meta = BundleMeta {
-            format_version: bundle::FORMAT_VERSION,
-            kind: BundleKind::Imported,
-            image_size_px: 8,
-            samples: n,
-            tables: bundle::table_checks(dir).unwrap(),
-        };
-        bundle::write_json(&dir.join(bundle::META_FILE), &meta).unwrap();
+        bundle::write_samples(dir, &samples, BundleKind::Imported, 8).unwrap();
         crate::split::split_bundle(dir, n_val, 0, false, false).unwrap();
     }
 

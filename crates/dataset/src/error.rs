@@ -157,8 +157,9 @@ pub enum DataError {
         /// The existing output.
         path: PathBuf,
     },
-    /// `--force` was given but the existing output does not look like something we wrote.
-    #[error("refusing to replace a non-empty directory that is not a bundle {path}")]
+    /// `--force` was given but the existing output does not look like something we wrote
+    /// (a symlink never does: neither it nor its target is replaced).
+    #[error("refusing to replace what is not a bundle, a generated CTU tree or an empty directory {path}")]
     NotReplaceable {
         /// The existing directory.
         path: PathBuf,

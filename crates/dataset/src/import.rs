@@ -33,8 +33,7 @@ use crate::synth::wardrobe::{WARDROBE_FILE, WardrobeFile};
 /// all source pixels instead of aliasing.
 pub const RESIZE_FILTER: FilterType = FilterType::CatmullRom;
 
-/// Largest side of the bundle images (`--size`).
-pub const MAX_SIZE_PX: u32 = 4096;
+pub use crate::bundle::MAX_SIZE_PX;
 
 /// Options of an import.
 #[derive(Debug, Clone)]
@@ -162,15 +161,7 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     samples.sort_by(|a, b| a.id.cmp(&b.id));
     skipped.sort_by(|a: &SkippedFile, b| a.file.cmp(&b.file));
 
-    bundle::write_tables(writer.dir(), &samples, false)?;
-    let meta = BundleMeta {
-        format_version: bundle::FORMAT_VERSION,
-        kind: BundleKind::Imported,
-        image_size_px: config.size_px,
-        samples: samples.len(),
-        tables: bundle::table_checks(writer.dir())?,
-    };
-    bundle::write_json(&writer.dir().join(bundle::META_FILE), &meta)?;
+    bundle::write_samples(writer.dir(), &samples, BundleKind::Imported, config.size_px)?;
     let report = report_of(
         config,
         files.len() + is_duplicate.iter().filter(|d| **d).count(),

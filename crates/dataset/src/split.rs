@@ -35,53 +35,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::bundle::{self, Bundle};
+pub use crate::bundle::{SplitInfo, SplitKind};
 use crate::error::DataError;
 use crate::sample::Split;
-
-/// How a split was made; the `kind` of `split.json`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SplitKind {
-    /// Random samples (`random`).
-    Random,
-    /// Random samples in proportion to the class sizes (`stratified`).
-    Stratified,
-    /// Whole garment instances (`unseen-garments`).
-    UnseenGarments,
-}
-
-impl SplitKind {
-    /// `random`, `stratified` or `unseen-garments` (the spelling of `split.json`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            SplitKind::Random => "random",
-            SplitKind::Stratified => "stratified",
-            SplitKind::UnseenGarments => "unseen-garments",
-        }
-    }
-}
-
-impl std::fmt::Display for SplitKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// The content of `BUNDLE/split.json`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct SplitInfo {
-    /// How the split was made.
-    pub kind: SplitKind,
-    /// The seed of the shuffle.
-    pub seed: u64,
-    /// Number of validation samples in `split.parquet`.
-    pub val_count: usize,
-    /// Size and hash of `split.parquet` as written, checked by
-    /// [`crate::bundle::Bundle::open`] before it is parsed; absent in splits
-    /// written before the check existed (and then not written).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub table: Option<bundle::FileCheck>,
-}
 
 /// Splits a bundle (random or stratified); see [`split_bundle_as`].
 pub fn split_bundle(
@@ -171,14 +127,13 @@ pub fn split_bundle_as(
     if info_path.exists() {
         std::fs::remove_file(&info_path).map_err(|e| DataError::io("remove", &info_path, e))?;
     }
-    bundle::write_split(&path, &map)?;
     let info = SplitInfo {
         kind,
         seed,
         val_count: map.values().filter(|s| **s == Split::Val).count(),
-        table: Some(bundle::file_check(&path)?),
+        table: None,
     };
-    bundle::write_json_atomic(&info_path, &info)?;
+    bundle::write_split_files(dir, &map, info)?;
     Ok(map)
 }
 

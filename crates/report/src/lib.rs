@@ -60,7 +60,7 @@
 //! # Damaged or implausible logs
 //!
 //! Every value the report uses is checked against its documented range before anything is
-//! built ([`runs::check_values`]): rates, AP and PCK must be fractions in [0, 1], losses,
+//! built ([`runs::check_values`], which calls the run-log reader's [`garm_runlog::RunLog::check_ranges`]): rates, AP and PCK must be fractions in [0, 1], losses,
 //! learning rates, throughputs and duplicate counts finite and non-negative, epochs
 //! numbered from 1, the training epochs non-decreasing with the step, no validation epoch
 //! beyond the last trained one, validation images of a sane size with finite coordinates.

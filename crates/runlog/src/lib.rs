@@ -56,6 +56,7 @@
 pub mod error;
 pub mod foxglove;
 pub mod messages;
+pub mod ranges;
 pub mod reader;
 pub mod recover;
 pub mod robot;
@@ -76,6 +77,7 @@ pub use reader::{
     AttachmentRecord, ChannelInfo, MetadataRecord, RawMessage, RunLog, SchemaInfo, ValAnnotations,
     ValImage,
 };
+pub use ranges::{MAX_IMAGE_SIDE_PX, OutOfRange};
 pub use recover::{RecoverReport, recover};
 pub use schema::{TOPICS, Topic, TopicInfo};
 pub use writer::{ResumeReport, RunLogWriter, now_unix_ns};

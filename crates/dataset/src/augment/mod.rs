@@ -59,16 +59,7 @@ impl Default for AugmentConfig {
     }
 }
 
-/// 64-bit FNV-1a hash (stable across platforms and Rust versions, unlike std's
-/// `DefaultHasher`).
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
+pub use crate::bundle::fnv1a64;
 
 /// The generator of one augmented image: ChaCha8 keyed by the seed, the FNV-1a
 /// hash of the source sample id and the copy index.
@@ -151,13 +142,6 @@ mod tests {
         RgbImage::from_fn(40, 30, |x, y| {
             image::Rgb([(x * 6) as u8, (y * 8) as u8, 200])
         })
-    }
-
-    #[test]
-    fn fnv1a_matches_the_reference_values() {
-        // Published FNV-1a 64 test vectors: "" and "a".
-        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
 
     #[test]

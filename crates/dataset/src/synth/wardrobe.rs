@@ -27,8 +27,7 @@ use super::shapes::cut_is_drawable;
 pub const DEFAULT_GARMENTS_PER_CLASS: usize = 4;
 /// Largest accepted number of garments per class.
 pub const MAX_GARMENTS_PER_CLASS: usize = 1000;
-/// The file, at the root of a generated CTU tree, naming each sample's garment.
-pub const WARDROBE_FILE: &str = "wardrobe.json";
+pub use crate::bundle::WARDROBE_FILE;
 /// Main-colour candidates drawn per garment.
 pub const COLOUR_CANDIDATES: usize = 24;
 /// Wanted RGB distance between the main colours of two garments of a class.

@@ -16,7 +16,7 @@
 //! forward keeps im2col + gemm. A portable copy with `f32::mul_add` (compiled with FMA)
 //! checks the same chains on CPUs without AVX-512, in the tests.
 
-use super::kernels::ConvShape;
+use super::shape::ConvShape;
 
 /// Output channels per register block (the weights broadcast at each tap).
 const CO_BLOCK: usize = 8;

@@ -22,7 +22,7 @@
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
-use super::kernels::ConvShape;
+use super::shape::ConvShape;
 
 /// The default limit per convolution call: 64 MiB (the quick model's strided 3x3 at batch
 /// 16 needs 2.25 MiB; ResNet-50's stage-2 one at 224 px and batch 30 needs 103 MiB and

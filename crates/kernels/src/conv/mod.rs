@@ -14,11 +14,16 @@
 //! - `weight`: `[co, ci, kh, kw]`
 //! - output: `[batch, co, oh, ow]`, `oh = (h + top + bottom - kh) / stride + 1`
 
+mod backward;
 pub mod direct;
 pub mod ext;
 pub mod flush;
+mod forward;
+mod gemm;
+mod im2col;
 pub mod keep;
 pub mod kernels;
+mod shape;
 pub mod timing;
 
 use std::sync::atomic::{AtomicU8, Ordering};

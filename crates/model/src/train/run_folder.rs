@@ -82,9 +82,7 @@ fn log_data_header(
             stage: CountStage::BeforeBalance,
             counts: before,
         })?;
-        let mut after = class_counts(train_samples, CountStage::AfterBalance);
-        after.stage = CountStage::AfterBalance;
-        writer.log_class_counts(&after)?;
+        writer.log_class_counts(&class_counts(train_samples, CountStage::AfterBalance))?;
     }
     Ok(())
 }

@@ -1,0 +1,148 @@
+//! The atomic bundle writer and the rule for which existing outputs `--force` may replace.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use garm_io::IoError;
+
+use super::files::{write_json, write_json_atomic};
+use super::format::{
+    BundleKind, BundleMeta, FORMAT_VERSION, GROUPS, IMAGES_DIR, META_FILE, SPLIT_FILE,
+    SPLIT_INFO_FILE, SplitInfo, WARDROBE_FILE, file_check, table_checks,
+};
+use super::tables::{write_split, write_tables};
+use crate::error::DataError;
+use crate::sample::{SampleRecord, Split};
+
+/// Builds a bundle (or any output directory) in `OUT.tmp-<pid>` (a
+/// [`garm_io::Staged`] directory, so Ctrl-C removes it once
+/// [`garm_io::interrupt::install`] has run) and renames it to `OUT` in
+/// [`BundleWriter::finish`]; dropping it unfinished removes the temporary
+/// directory.
+#[derive(Debug)]
+pub struct BundleWriter {
+    staged: garm_io::Staged,
+}
+
+impl BundleWriter {
+    /// Checks that `out` may be written (absent, or `force` and replaceable; not
+    /// overlapping any of `inputs`) and creates the temporary directory with its
+    /// `images/` folder.
+    pub fn create(out: &Path, force: bool, inputs: &[&Path]) -> Result<BundleWriter, DataError> {
+        let writer = BundleWriter::create_empty(out, force, inputs)?;
+        std::fs::create_dir(writer.images_dir())
+            .map_err(|e| DataError::io("create directory", writer.images_dir(), e))?;
+        Ok(writer)
+    }
+
+    /// Like [`BundleWriter::create`] but without the `images/` folder (for other
+    /// output trees, such as a synthetic CTU tree).
+    pub fn create_empty(
+        out: &Path,
+        force: bool,
+        inputs: &[&Path],
+    ) -> Result<BundleWriter, DataError> {
+        check_output(out, force, inputs)?;
+        if out.file_name().is_none() {
+            return Err(DataError::InvalidParameter {
+                what: "output path",
+                reason: format!("{} has no file name", out.display()),
+            });
+        }
+        let staged = garm_io::Staged::dir(out, force, inputs)?;
+        Ok(BundleWriter { staged })
+    }
+
+    /// The directory to write into (the temporary one).
+    pub fn dir(&self) -> &Path {
+        self.staged.path()
+    }
+
+    /// `dir()/images`.
+    pub fn images_dir(&self) -> PathBuf {
+        self.dir().join(IMAGES_DIR)
+    }
+
+    /// Moves the finished directory to its final place (replacing an existing
+    /// output, which `create` has checked) and returns that path.
+    pub fn finish(self) -> Result<PathBuf, DataError> {
+        Ok(self.staged.commit()?)
+    }
+}
+
+/// Writes the tables of `samples` (sorted by id) and their `bundle.json`, with the
+/// tables' checks, into `dir` (a [`BundleWriter`]'s directory): how every command that
+/// makes a bundle finishes its contents. An augmented bundle's manifest has the
+/// `source_id`, `copy` and `flipped` columns.
+pub fn write_samples(
+    dir: &Path,
+    samples: &[SampleRecord],
+    kind: BundleKind,
+    image_size_px: u32,
+) -> Result<BundleMeta, DataError> {
+    write_tables(dir, samples, kind == BundleKind::Augmented)?;
+    let meta = BundleMeta {
+        format_version: FORMAT_VERSION,
+        kind,
+        image_size_px,
+        samples: samples.len(),
+        tables: table_checks(dir)?,
+    };
+    write_json(&dir.join(META_FILE), &meta)?;
+    Ok(meta)
+}
+
+/// Writes `split.parquet` and then `split.json` (`info` with the table's check, both
+/// through temporary files renamed into place) into the bundle `dir`, and returns the
+/// `split.json` written.
+pub fn write_split_files(
+    dir: &Path,
+    split: &BTreeMap<String, Split>,
+    info: SplitInfo,
+) -> Result<SplitInfo, DataError> {
+    let split_path = dir.join(SPLIT_FILE);
+    write_split(&split_path, split)?;
+    let info = SplitInfo {
+        table: Some(file_check(&split_path)?),
+        ..info
+    };
+    write_json_atomic(&dir.join(SPLIT_INFO_FILE), &info)?;
+    Ok(info)
+}
+
+/// Checks that an output directory may be (re)written: [`garm_io::check_output`]'s rule
+/// (not overlapping an input; an existing path, a symlink included, needs `force`), and an
+/// existing one must be a real directory (never a symlink: neither it nor what it points
+/// to is replaced) holding a bundle, a CTU tree we generated (`FlatAndWrinkled/`,
+/// `Folded/`, `wardrobe.json` only) or nothing.
+pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), DataError> {
+    garm_io::check_output(out, force, inputs).map_err(|e| match e {
+        IoError::Exists { path } => DataError::OutputExists { path },
+        IoError::OverlapsInput { output, input } => DataError::OutputOverlapsInput { output, input },
+        other => other.into(),
+    })?;
+    let Ok(meta) = out.symlink_metadata() else {
+        return Ok(());
+    };
+    if !meta.is_dir() || !is_replaceable(out) {
+        return Err(DataError::NotReplaceable {
+            path: out.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+/// Whether an existing directory holds only what a bundle writer may replace.
+fn is_replaceable(dir: &Path) -> bool {
+    if dir.join(META_FILE).is_file() {
+        return true;
+    }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return false;
+    };
+    entries.filter_map(|e| e.ok()).all(|e| {
+        let name = e.file_name();
+        let name = name.to_string_lossy();
+        GROUPS.contains(&name.as_ref()) || name == WARDROBE_FILE
+    })
+}
