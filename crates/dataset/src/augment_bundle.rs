@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::augment::{AugmentConfig, HueMode, augment_sample, balance};
-use crate::bundle::{self, Bundle, BundleKind, BundleMeta, BundleWriter};
+use crate::bundle::{self, Bundle, BundleKind, BundleWriter};
 use crate::error::DataError;
 use crate::import::progress_bar;
 use crate::sample::{LandmarkPoint, SampleRecord, Split, box_of};
@@ -198,7 +198,12 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
 
-    bundle::write_samples(writer.dir(), &samples, BundleKind::Augmented, src.image_size_px())?;
+    bundle::write_samples(
+        writer.dir(),
+        &samples,
+        BundleKind::Augmented,
+        src.image_size_px(),
+    )?;
     match &src.split_info {
         // The split's description travels with it (same validation samples).
         Some(info) => {

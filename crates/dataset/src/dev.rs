@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::bundle::{self, Bundle, BundleKind, BundleMeta, BundleWriter};
+use crate::bundle::{self, Bundle, BundleKind, BundleWriter};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Split};
 use crate::split::{SplitInfo, SplitKind, split_ids};
@@ -105,7 +105,12 @@ pub fn carve_dev(config: &DevConfig) -> Result<DevRecord, DataError> {
         samples.push(carried);
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
-    bundle::write_samples(writer.dir(), &samples, BundleKind::Imported, src.image_size_px())?;
+    bundle::write_samples(
+        writer.dir(),
+        &samples,
+        BundleKind::Imported,
+        src.image_size_px(),
+    )?;
     let info = SplitInfo {
         kind: SplitKind::Random,
         seed: config.seed,

@@ -159,7 +159,9 @@ pub enum DataError {
     },
     /// `--force` was given but the existing output does not look like something we wrote
     /// (a symlink never does: neither it nor its target is replaced).
-    #[error("refusing to replace what is not a bundle, a generated CTU tree or an empty directory {path}")]
+    #[error(
+        "refusing to replace what is not a bundle, a generated CTU tree or an empty directory {path}"
+    )]
     NotReplaceable {
         /// The existing directory.
         path: PathBuf,

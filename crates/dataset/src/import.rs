@@ -22,7 +22,7 @@ use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bundle::{self, BundleKind, BundleMeta, BundleWriter};
+use crate::bundle::{self, BundleKind, BundleWriter};
 use crate::ctu::{self, Annotation, AnnotationFile};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Shape, box_of};

@@ -32,7 +32,6 @@ use std::collections::BTreeMap;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 use crate::bundle::{self, Bundle};
 pub use crate::bundle::{SplitInfo, SplitKind};

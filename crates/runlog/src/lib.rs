@@ -73,11 +73,11 @@ pub use messages::{
     BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, OriginalMetrics, PredLandmark,
     Prediction, RunMeta, TrainLoss, ValMetrics, ValSample,
 };
+pub use ranges::{MAX_IMAGE_SIDE_PX, OutOfRange};
 pub use reader::{
     AttachmentRecord, ChannelInfo, MetadataRecord, RawMessage, RunLog, SchemaInfo, ValAnnotations,
     ValImage,
 };
-pub use ranges::{MAX_IMAGE_SIDE_PX, OutOfRange};
 pub use recover::{RecoverReport, recover};
 pub use schema::{TOPICS, Topic, TopicInfo};
 pub use writer::{ResumeReport, RunLogWriter, now_unix_ns};

@@ -152,7 +152,7 @@ pub fn file_check(path: &Path) -> Result<FileCheck, DataError> {
 }
 
 /// Compares a file with its recorded check.
-fn verify_file(path: &Path, want: &FileCheck) -> Result<(), DataError> {
+pub(super) fn verify_file(path: &Path, want: &FileCheck) -> Result<(), DataError> {
     let found = file_check(path)?;
     if &found != want {
         return Err(DataError::InvalidBundle {
@@ -167,7 +167,10 @@ fn verify_file(path: &Path, want: &FileCheck) -> Result<(), DataError> {
 }
 
 /// Compares the tables of `dir` with the checks of its `bundle.json`.
-fn verify_tables(dir: &Path, tables: &BTreeMap<String, FileCheck>) -> Result<(), DataError> {
+pub(super) fn verify_tables(
+    dir: &Path,
+    tables: &BTreeMap<String, FileCheck>,
+) -> Result<(), DataError> {
     for (name, want) in tables {
         if !CHECKED_TABLES.contains(&name.as_str()) {
             return Err(DataError::InvalidBundle {

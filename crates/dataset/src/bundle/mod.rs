@@ -153,8 +153,7 @@ impl Bundle {
             return Err(DataError::InvalidBundle {
                 reason: format!(
                     "image_size_px {} is outside 1..={}",
-                    meta.image_size_px,
-                    MAX_SIZE_PX
+                    meta.image_size_px, MAX_SIZE_PX
                 ),
                 path: dir.join(META_FILE),
             });

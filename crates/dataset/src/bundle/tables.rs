@@ -64,7 +64,7 @@ pub fn read_split(path: &Path) -> Result<BTreeMap<String, Split>, DataError> {
     Ok(map)
 }
 
-fn check_split_covers(
+pub(super) fn check_split_covers(
     split: &BTreeMap<String, Split>,
     samples: &[SampleRecord],
     path: &Path,
@@ -158,7 +158,7 @@ fn landmarks_frame(samples: &[SampleRecord]) -> PolarsResult<DataFrame> {
     )
 }
 
-fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, DataError> {
+pub(super) fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, DataError> {
     let df = read_parquet(path)?;
     let ids = str_column(&df, "id", path)?;
     let groups = str_column(&df, "group", path)?;
@@ -239,7 +239,7 @@ fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, Data
     Ok(samples)
 }
 
-fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Result<(), DataError> {
+pub(super) fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Result<(), DataError> {
     let df = read_parquet(path)?;
     let ids = str_column(&df, "id", path)?;
     let index = u32_column(&df, "index", path)?;

@@ -221,8 +221,7 @@ fn writer_is_atomic_and_refuses_overwrites() {
     let err = BundleWriter::create(&foreign, true, &[]).unwrap_err();
     assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
 
-    let err =
-        BundleWriter::create(&tmp.path().join("home/sub"), true, &[&foreign]).unwrap_err();
+    let err = BundleWriter::create(&tmp.path().join("home/sub"), true, &[&foreign]).unwrap_err();
     assert!(
         matches!(err, DataError::OutputOverlapsInput { .. }),
         "{err}"

@@ -118,7 +118,9 @@ pub fn write_split_files(
 pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), DataError> {
     garm_io::check_output(out, force, inputs).map_err(|e| match e {
         IoError::Exists { path } => DataError::OutputExists { path },
-        IoError::OverlapsInput { output, input } => DataError::OutputOverlapsInput { output, input },
+        IoError::OverlapsInput { output, input } => {
+            DataError::OutputOverlapsInput { output, input }
+        }
         other => other.into(),
     })?;
     let Ok(meta) = out.symlink_metadata() else {

@@ -3,7 +3,6 @@
 
 use std::mem::MaybeUninit;
 
-use super::flush::flushing_subnormals;
 use super::gemm::*;
 use super::im2col::*;
 use super::shape::ConvShape;

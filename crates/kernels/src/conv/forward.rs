@@ -6,12 +6,11 @@ use std::mem::MaybeUninit;
 use std::ops::Range;
 
 use super::direct;
-use super::flush::flushing_subnormals;
 use super::gemm::*;
 use super::im2col::*;
 use super::shape::ConvShape;
 use super::timing::{self, Pass};
-use crate::buffer::{self, Uninit};
+use crate::buffer::Uninit;
 use crate::par;
 
 /// What an inference convolution applies to its output in the same pass, while the
@@ -29,7 +28,7 @@ pub struct Epilogue<'a> {
 impl Epilogue<'_> {
     /// Applies it to the output block `y [co, P]` of image `img`, in parallel over channels
     /// when `parallel`.
-    fn apply(&self, s: &ConvShape, img: usize, y: &mut [f32], parallel: bool) {
+    pub(super) fn apply(&self, s: &ConvShape, img: usize, y: &mut [f32], parallel: bool) {
         let p = s.p();
         let residual = self
             .residual

@@ -3,8 +3,9 @@
 
 use std::mem::MaybeUninit;
 
+use super::flush::flushing_subnormals;
 use super::shape::ConvShape;
-use crate::par;
+use crate::{buffer, par};
 
 /// `dst[m, n] = lhs[m, k] · rhs[k, n]` with explicit row/column strides, into a buffer
 /// that need not be initialised (every element of the `m x n` block is written).
@@ -84,7 +85,7 @@ pub(super) fn gemm_add(
 /// `dst = (ptr, len, row stride)` must address `len` elements that nothing else borrows,
 /// initialised when `accumulate` is set.
 #[allow(clippy::too_many_arguments)]
-unsafe fn gemm_raw(
+pub(super) unsafe fn gemm_raw(
     m: usize,
     n: usize,
     k: usize,
@@ -154,7 +155,7 @@ impl Blocks {
     const MIN_COLUMNS: usize = 256;
     const MIN_CHANNELS: usize = 64;
 
-    fn of(co: usize, p: usize) -> Self {
+    pub(super) fn of(co: usize, p: usize) -> Self {
         let count =
             |len: usize, min: usize| [8, 4, 2].into_iter().find(|c| len / c >= min).unwrap_or(1);
         if p >= 2 * Self::MIN_COLUMNS {
@@ -167,7 +168,7 @@ impl Blocks {
 
 /// A pointer that may cross threads: each task writes a disjoint block through it.
 #[derive(Clone, Copy)]
-pub(super) struct SharedOut(*mut f32);
+pub(super) struct SharedOut(pub(super) *mut f32);
 // SAFETY: the tasks of [`gemm_into_blocks`] write disjoint elements and the caller waits
 // for all of them before reading.
 unsafe impl Send for SharedOut {}
@@ -179,14 +180,19 @@ impl SharedOut {
     /// # Safety
     ///
     /// `offset` must lie inside the allocation.
-    unsafe fn at(self, offset: usize) -> *mut f32 {
+    pub(super) unsafe fn at(self, offset: usize) -> *mut f32 {
         // SAFETY: the caller keeps `offset` inside the allocation.
         unsafe { self.0.add(offset) }
     }
 }
 
 /// `dst[co, P] = weight[co, K] · rhs[K, P]` (both row-major) in [`Blocks`] on the pool.
-pub(super) fn gemm_into_blocks(s: &ConvShape, dst: &mut [MaybeUninit<f32>], weight: &[f32], rhs: &[f32]) {
+pub(super) fn gemm_into_blocks(
+    s: &ConvShape,
+    dst: &mut [MaybeUninit<f32>],
+    weight: &[f32],
+    rhs: &[f32],
+) {
     let (co, k, p) = (s.co, s.k(), s.p());
     assert_eq!(dst.len(), co * p, "gemm blocks: dst length");
     let out = SharedOut(dst.as_mut_ptr().cast::<f32>());

@@ -2,13 +2,20 @@
 //! column gradient folded back; each thread's scratch buffer for them.
 
 use std::cell::RefCell;
+use std::ops::Range;
 
 use super::shape::ConvShape;
 use crate::par;
 
 /// The valid output columns `[lo, hi)` of kernel column `kx` for one input row: those
 /// `ox` with `0 <= ox·s + kx - pad < w`.
-pub(super) fn valid_range(out: usize, s: usize, k_off: usize, pad: usize, w: usize) -> (usize, usize) {
+pub(super) fn valid_range(
+    out: usize,
+    s: usize,
+    k_off: usize,
+    pad: usize,
+    w: usize,
+) -> (usize, usize) {
     // ox·s + k_off >= pad  <=>  ox >= ceil((pad - k_off) / s)
     let lo = if k_off >= pad {
         0

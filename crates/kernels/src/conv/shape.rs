@@ -94,11 +94,11 @@ impl ConvShape {
         }
     }
 
-    fn x_len(&self) -> usize {
+    pub(super) fn x_len(&self) -> usize {
         self.ci * self.h * self.w
     }
 
-    fn y_len(&self) -> usize {
+    pub(super) fn y_len(&self) -> usize {
         self.co * self.p()
     }
 }

@@ -1,6 +1,7 @@
 //! The kernels against the textbook convolution, bit for bit where the order is fixed.
 
 use super::super::{backward::*, forward::*, gemm::*, im2col::*, shape::*};
+use crate::buffer::Uninit;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -20,8 +21,7 @@ fn direct(s: &ConvShape, x: &[f32], w: &[f32]) -> Vec<f64> {
                             for kx in 0..s.kw {
                                 let iy = (oy * s.stride[0] + ky) as isize - s.pad[0] as isize;
                                 let ix = (ox * s.stride[1] + kx) as isize - s.pad[2] as isize;
-                                if iy < 0 || ix < 0 || iy >= s.h as isize || ix >= s.w as isize
-                                {
+                                if iy < 0 || ix < 0 || iy >= s.h as isize || ix >= s.w as isize {
                                     continue;
                                 }
                                 let xv =
@@ -131,8 +131,8 @@ fn im2col_equals_its_definition_bit_for_bit() {
                         for ox in 0..ow {
                             let iy = (oy * s.stride[0] + ky) as isize - s.pad[0] as isize;
                             let ix = (ox * s.stride[1] + kx) as isize - s.pad[2] as isize;
-                            let inside = (0..s.h as isize).contains(&iy)
-                                && (0..s.w as isize).contains(&ix);
+                            let inside =
+                                (0..s.h as isize).contains(&iy) && (0..s.w as isize).contains(&ix);
                             expect[((c * s.kh + ky) * s.kw + kx) * oh * ow + oy * ow + ox] =
                                 if inside {
                                     x_img[(c * s.h + iy as usize) * s.w + ix as usize]
