@@ -404,8 +404,7 @@ pub fn train(ctx: &Ctx) -> Result<()> {
                     println!("== {stage}: resuming the interrupted run");
                     args.push("--resume".into());
                 } else {
-                    std::fs::remove_dir_all(&run)
-                        .with_context(|| format!("cannot clear {}", run.display()))?;
+                    replace_run_folder(&run, &stage, ctx.force)?;
                 }
             }
             // Record the stamp before training so that an interrupted run is recognised.
@@ -415,6 +414,60 @@ pub fn train(ctx: &Ctx) -> Result<()> {
         }
     }
     run_train_jobs(ctx, jobs)
+}
+
+/// What a training run writes into its folder (`garm train`: the saved config, the log,
+/// the final weights, the checkpoint and its staging folders, and `NAME.tmp` files of a
+/// write in progress).
+const RUN_FOLDER_ENTRIES: [&str; 6] = [
+    "config.json",
+    "run.mcap",
+    "model.bpk",
+    "checkpoint",
+    "checkpoint.tmp",
+    "checkpoint.old",
+];
+
+/// The first entry of `run` that a training run does not write, if any.
+fn foreign_entry(run: &Path) -> Result<Option<String>> {
+    let mut names: Vec<String> = std::fs::read_dir(run)
+        .with_context(|| format!("cannot list {}", run.display()))?
+        .map(|e| e.map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect::<std::io::Result<_>>()
+        .with_context(|| format!("cannot list {}", run.display()))?;
+    names.sort();
+    Ok(names
+        .into_iter()
+        .find(|n| !RUN_FOLDER_ENTRIES.contains(&n.as_str()) && !n.ends_with(".tmp")))
+}
+
+/// Removes a stale run folder before it is trained again, saying so. A folder holding
+/// anything a training run does not write (a person's notes, another tool's output) is
+/// refused unless `force`, so that nothing but the stage's own output is deleted.
+fn replace_run_folder(run: &Path, stage: &str, force: bool) -> Result<()> {
+    let meta = run
+        .symlink_metadata()
+        .with_context(|| format!("cannot read {}", run.display()))?;
+    if !meta.is_dir() {
+        bail!(
+            "refusing to replace {}: it is not a run folder (remove it, or choose another --out)",
+            run.display()
+        );
+    }
+    if let Some(name) = foreign_entry(run)?
+        && !force
+    {
+        bail!(
+            "refusing to replace the run folder of {stage}: it holds {name:?}, which a training \
+             run does not write (move it away, or pass --force to delete it with the run) {}",
+            run.display()
+        );
+    }
+    println!(
+        "== {stage}: replacing the stale run {} (its inputs changed, or --force)",
+        run.display()
+    );
+    std::fs::remove_dir_all(run).with_context(|| format!("cannot clear {}", run.display()))
 }
 
 /// Runs the jobs, `ctx.jobs` at a time. With one job at a time the run prints its progress
@@ -581,5 +634,32 @@ mod tests {
         assert_eq!(manifest_dir_parent(Some(member)), other);
         assert_eq!(manifest_dir_parent(None), compiled);
         std::fs::remove_dir_all(&other).unwrap();
+    }
+
+    /// A stale run folder is cleared only when it holds nothing but what `garm train`
+    /// writes; a person's notes inside it stop the reproduction unless --force (issue 29).
+    #[test]
+    fn a_run_folder_with_foreign_files_is_kept_without_force() {
+        let root = std::env::temp_dir().join(format!("xtask-run-{}", std::process::id()));
+        let run = root.join("base-s0");
+        std::fs::create_dir_all(run.join("checkpoint")).unwrap();
+        for f in ["config.json", "run.mcap", "model.bpk.tmp"] {
+            std::fs::write(run.join(f), "x").unwrap();
+        }
+        assert_eq!(foreign_entry(&run).unwrap(), None);
+        std::fs::write(run.join("notes.txt"), "mine").unwrap();
+        assert_eq!(foreign_entry(&run).unwrap().as_deref(), Some("notes.txt"));
+        let err = replace_run_folder(&run, "train-base-s0", false).unwrap_err();
+        let err = format!("{err:#}");
+        assert!(err.contains("it holds \"notes.txt\""), "{err}");
+        assert!(err.ends_with("base-s0"), "{err}");
+        assert!(run.join("notes.txt").is_file(), "nothing was deleted");
+        replace_run_folder(&run, "train-base-s0", true).unwrap();
+        assert!(!run.exists());
+        // Without foreign files no --force is needed.
+        std::fs::create_dir_all(run.join("checkpoint")).unwrap();
+        replace_run_folder(&run, "train-base-s0", false).unwrap();
+        assert!(!run.exists());
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::augment::{AugmentConfig, HueMode, augment_sample, balance};
-use crate::bundle::{self, Bundle, BundleKind, BundleWriter};
+use crate::bundle::{self, Bundle, BundleKind, BundleWriter, OutputKind};
 use crate::error::DataError;
 use crate::import::progress_bar;
 use crate::sample::{LandmarkPoint, SampleRecord, Split, box_of};
@@ -157,12 +157,22 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         .flat_map(|s| (0..factors[s.garment_id]).map(move |copy| (*s, copy)))
         .collect();
 
-    bundle::check_output(&config.out_dir, config.force, &[&config.bundle_dir])?;
+    bundle::check_output(
+        &config.out_dir,
+        config.force,
+        &[&config.bundle_dir],
+        OutputKind::AugmentedBundle,
+    )?;
     garm_io::space::ensure_free(
         &config.out_dir,
         estimated_bytes(src.image_size_px(), jobs.len(), val.len()),
     )?;
-    let writer = BundleWriter::create(&config.out_dir, config.force, &[&config.bundle_dir])?;
+    let writer = BundleWriter::create(
+        &config.out_dir,
+        config.force,
+        &[&config.bundle_dir],
+        OutputKind::AugmentedBundle,
+    )?;
     let images_dir = writer.images_dir();
     let bar = progress_bar(jobs.len() as u64, config.progress, "augment");
     let made: Vec<Result<SampleRecord, DataError>> = jobs

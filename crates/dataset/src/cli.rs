@@ -51,8 +51,9 @@ pub enum Command {
         /// 1280/3330, so --count 3330 gives 2050 flat and wrinkled and 1280 folded.
         #[arg(long, default_value_t = synth::CTU_FOLDED_SHARE)]
         folded_share: f64,
-        /// Replace an existing output directory (only a CTU tree that synth
-        /// wrote).
+        /// Replace an existing output directory: only a CTU tree that synth wrote
+        /// (its groups of cloX*.yaml/.png files and wardrobe.json, nothing else) or an
+        /// empty folder.
         #[arg(long)]
         force: bool,
     },
@@ -74,7 +75,8 @@ pub enum Command {
         /// failing on the first one.
         #[arg(long)]
         skip_invalid: bool,
-        /// Replace an existing bundle (only a bundle).
+        /// Replace an existing output: only a bundle that import wrote, holding nothing
+        /// its writer did not write, or an empty folder.
         #[arg(long)]
         force: bool,
     },
@@ -125,7 +127,8 @@ pub enum Command {
         /// Seed of the shuffle.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Replace an existing output bundle (only a bundle; never the input).
+        /// Replace an existing output: only a development bundle that dev wrote,
+        /// holding nothing its writer did not write, or an empty folder; never the input.
         #[arg(long)]
         force: bool,
     },
@@ -173,7 +176,8 @@ pub enum Command {
         /// Seed; each image's randomness comes from (seed, source id, copy).
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Replace an existing output bundle (only a bundle; never the input).
+        /// Replace an existing output: only an augmented bundle that augment wrote,
+        /// holding nothing its writer did not write, or an empty folder; never the input.
         #[arg(long)]
         force: bool,
     },

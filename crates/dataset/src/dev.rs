@@ -16,13 +16,13 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::bundle::{self, Bundle, BundleKind, BundleWriter};
+use crate::bundle::{self, Bundle, BundleKind, BundleWriter, OutputKind};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Split};
 use crate::split::{SplitInfo, SplitKind, split_ids};
 
 /// The provenance file of a development bundle.
-pub const DEV_FILE: &str = "dev.json";
+pub use crate::bundle::DEV_FILE;
 
 /// Options of [`carve_dev`].
 #[derive(Debug, Clone)]
@@ -93,7 +93,12 @@ pub fn carve_dev(config: &DevConfig) -> Result<DevRecord, DataError> {
     let items: Vec<(String, usize)> = train.iter().map(|s| (s.id.clone(), s.garment_id)).collect();
     let split = split_ids(&items, config.count, config.seed, false)?;
 
-    let writer = BundleWriter::create(&config.out_dir, config.force, &[&config.bundle_dir])?;
+    let writer = BundleWriter::create(
+        &config.out_dir,
+        config.force,
+        &[&config.bundle_dir],
+        OutputKind::DevBundle,
+    )?;
     let images_dir = writer.images_dir();
     let mut samples = Vec::with_capacity(train.len());
     for s in &train {

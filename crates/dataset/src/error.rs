@@ -157,13 +157,15 @@ pub enum DataError {
         /// The existing output.
         path: PathBuf,
     },
-    /// `--force` was given but the existing output does not look like something we wrote
-    /// (a symlink never does: neither it nor its target is replaced).
-    #[error(
-        "refusing to replace what is not a bundle, a generated CTU tree or an empty directory {path}"
-    )]
+    /// `--force` was given but the existing output is not an output of the kind the command
+    /// writes (a symlink never is: neither it nor its target is replaced).
+    #[error("refusing to replace with --force what is not {wanted} or an empty folder ({reason}) {path}")]
     NotReplaceable {
-        /// The existing directory.
+        /// What it is instead, or what it holds that the writer does not write.
+        reason: String,
+        /// The kind the command writes ([`crate::bundle::OutputKind::describe`]).
+        wanted: &'static str,
+        /// The existing output.
         path: PathBuf,
     },
     /// The output would overwrite or sit inside the input.

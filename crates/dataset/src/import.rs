@@ -22,7 +22,7 @@ use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::bundle::{self, BundleKind, BundleWriter};
+use crate::bundle::{self, BundleKind, BundleWriter, OutputKind};
 use crate::ctu::{self, Annotation, AnnotationFile};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Shape, box_of};
@@ -95,7 +95,12 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
             reason: format!("must be 1..={MAX_SIZE_PX} pixels, got {}", config.size_px),
         });
     }
-    bundle::check_output(&config.out_dir, config.force, &[&config.ctu_dir])?;
+    bundle::check_output(
+        &config.out_dir,
+        config.force,
+        &[&config.ctu_dir],
+        OutputKind::ImportedBundle,
+    )?;
     let files = ctu::discover(&config.ctu_dir)?;
     let wardrobe = read_wardrobe(&config.ctu_dir, &files)?;
     let mut skipped = Vec::new();
@@ -132,7 +137,12 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     }
 
     // Pass 2: decode, resize, encode into the temporary bundle.
-    let writer = BundleWriter::create(&config.out_dir, config.force, &[&config.ctu_dir])?;
+    let writer = BundleWriter::create(
+        &config.out_dir,
+        config.force,
+        &[&config.ctu_dir],
+        OutputKind::ImportedBundle,
+    )?;
     let images_dir = writer.images_dir();
     let bar = progress_bar(annotations.len() as u64, config.progress, "import");
     let written: Vec<Result<(), DataError>> = annotations

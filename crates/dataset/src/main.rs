@@ -10,7 +10,7 @@ use clap::Parser;
 
 use garm_data::augment::AugmentConfig;
 use garm_data::augment_bundle::{self, AugmentBundleConfig, Balance};
-use garm_data::bundle::{self, Bundle, BundleWriter};
+use garm_data::bundle::{self, Bundle, BundleWriter, OutputKind};
 use garm_data::import::{self, ImportConfig};
 use garm_data::{split, stats, synth};
 
@@ -132,10 +132,10 @@ fn rate(n: usize, secs: f64) -> f64 {
 
 fn run_synth(out: &Path, config: &synth::SynthConfig, force: bool) -> Result<()> {
     config.validate().context("invalid synth options")?;
-    bundle::check_output(out, force, &[])?;
+    bundle::check_output(out, force, &[], OutputKind::SynthCtuTree)?;
     garm_io::space::ensure_free(out, config.estimated_bytes())
         .context("refusing to start the synthetic dataset")?;
-    let writer = BundleWriter::create_empty(out, force, &[])
+    let writer = BundleWriter::create_empty(out, force, &[], OutputKind::SynthCtuTree)
         .with_context(|| format!("cannot write the synthetic dataset {}", out.display()))?;
     let summary = synth::generate(config, writer.dir(), true)
         .with_context(|| format!("synthetic generation into {} failed", out.display()))?;

@@ -58,11 +58,13 @@
 
 mod files;
 mod format;
+mod ownership;
 mod tables;
 mod writer;
 
 pub use files::*;
 pub use format::*;
+pub use ownership::{DEV_FILE, OutputKind, identify};
 pub use tables::*;
 pub use writer::*;
 

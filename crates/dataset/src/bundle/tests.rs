@@ -197,40 +197,106 @@ fn writer_is_atomic_and_refuses_overwrites() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     {
-        let w = BundleWriter::create(&out, false, &[]).unwrap();
+        let w = BundleWriter::create(&out, false, &[], OutputKind::ImportedBundle).unwrap();
         std::fs::write(w.dir().join("partial"), "x").unwrap();
         // dropped without finish: nothing remains
     }
     assert!(!out.exists());
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
 
-    let w = BundleWriter::create(&out, false, &[]).unwrap();
-    write_json(&w.dir().join(META_FILE), &1).unwrap();
+    let w = BundleWriter::create(&out, false, &[], OutputKind::ImportedBundle).unwrap();
+    write_samples(w.dir(), &[record("a", 2)], BundleKind::Imported, 64).unwrap();
     w.finish().unwrap();
     assert!(out.join(META_FILE).is_file());
 
-    let err = BundleWriter::create(&out, false, &[]).unwrap_err();
+    let err = BundleWriter::create(&out, false, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::OutputExists { .. }), "{err}");
-    let w = BundleWriter::create(&out, true, &[]).unwrap();
+    let w = BundleWriter::create(&out, true, &[], OutputKind::ImportedBundle).unwrap();
     w.finish().unwrap();
     assert!(!out.join(META_FILE).exists(), "the old bundle was replaced");
 
     let foreign = tmp.path().join("home");
     std::fs::create_dir_all(&foreign).unwrap();
     std::fs::write(foreign.join("thesis.tex"), "x").unwrap();
-    let err = BundleWriter::create(&foreign, true, &[]).unwrap_err();
+    let err = BundleWriter::create(&foreign, true, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
 
-    let err = BundleWriter::create(&tmp.path().join("home/sub"), true, &[&foreign]).unwrap_err();
+    let err = BundleWriter::create(&tmp.path().join("home/sub"), true, &[&foreign], OutputKind::ImportedBundle).unwrap_err();
     assert!(
         matches!(err, DataError::OutputOverlapsInput { .. }),
         "{err}"
     );
-    let err = BundleWriter::create(tmp.path(), true, &[&foreign]).unwrap_err();
+    let err = BundleWriter::create(tmp.path(), true, &[&foreign], OutputKind::ImportedBundle).unwrap_err();
     assert!(
         matches!(err, DataError::OutputOverlapsInput { .. }),
         "{err}"
     );
+}
+
+/// `--force` replaces only what the command writes (issue 29): a folder whose bundle.json
+/// is not a bundle's, a bundle with a person's file or folder inside, or a bundle or CTU
+/// tree of another kind is refused, naming why, and nothing in it is touched.
+#[test]
+fn force_replaces_only_an_output_of_the_commands_kind() {
+    let tmp = tempfile::tempdir().unwrap();
+    let refused = |out: &Path, kind: OutputKind| -> String {
+        let err = BundleWriter::create(out, true, &[], kind).unwrap_err();
+        assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
+        assert!(err.to_string().ends_with(out.file_name().unwrap().to_str().unwrap()), "{err}");
+        err.to_string()
+    };
+
+    // A garbage bundle.json beside a person's thesis.
+    let garbage = tmp.path().join("garbage");
+    std::fs::create_dir_all(garbage.join("thesis")).unwrap();
+    std::fs::write(garbage.join("thesis/chapter1.tex"), "x").unwrap();
+    std::fs::write(garbage.join(META_FILE), "{}").unwrap();
+    let err = refused(&garbage, OutputKind::ImportedBundle);
+    assert!(err.contains("its bundle.json is not one"), "{err}");
+    assert!(garbage.join("thesis/chapter1.tex").is_file());
+
+    // A valid bundle with a person's folder inside.
+    let bundle = tmp.path().join("bundle");
+    write_bundle(&bundle, &[record("a", 2)], BundleKind::Imported);
+    std::fs::create_dir_all(bundle.join("notes")).unwrap();
+    let err = refused(&bundle, OutputKind::ImportedBundle);
+    assert!(err.contains("it holds \"notes\", which no bundle writer writes"), "{err}");
+    std::fs::remove_dir(bundle.join("notes")).unwrap();
+    std::fs::create_dir_all(bundle.join("images/sub")).unwrap();
+    let err = refused(&bundle, OutputKind::ImportedBundle);
+    assert!(err.contains("its images/ holds \"sub\""), "{err}");
+    std::fs::remove_dir(bundle.join("images/sub")).unwrap();
+    std::fs::write(bundle.join("images/a.png"), "png").unwrap();
+
+    // Another kind: an imported bundle is not augment's, nor a development bundle.
+    let err = refused(&bundle, OutputKind::AugmentedBundle);
+    assert!(err.contains("not an augmented bundle") && err.contains("it is an imported bundle"), "{err}");
+    refused(&bundle, OutputKind::DevBundle);
+    refused(&bundle, OutputKind::SynthCtuTree);
+    // ... and of its own kind it is replaced.
+    BundleWriter::create(&bundle, true, &[], OutputKind::ImportedBundle)
+        .unwrap()
+        .finish()
+        .unwrap();
+    assert!(!bundle.join(META_FILE).exists());
+
+    // A CTU tree made by hand (no wardrobe.json) or holding another file.
+    let tree = tmp.path().join("ctu");
+    std::fs::create_dir_all(tree.join("Folded")).unwrap();
+    std::fs::write(tree.join("Folded/cloA00001.yaml"), "x").unwrap();
+    let err = refused(&tree, OutputKind::SynthCtuTree);
+    assert!(err.contains("neither a bundle.json nor a wardrobe.json"), "{err}");
+    std::fs::write(tree.join(WARDROBE_FILE), "{}").unwrap();
+    std::fs::write(tree.join("Folded/README.txt"), "mine").unwrap();
+    let err = refused(&tree, OutputKind::SynthCtuTree);
+    assert!(err.contains("its Folded/ holds \"README.txt\""), "{err}");
+    refused(&tree, OutputKind::ImportedBundle);
+    std::fs::remove_file(tree.join("Folded/README.txt")).unwrap();
+    BundleWriter::create_empty(&tree, true, &[], OutputKind::SynthCtuTree)
+        .unwrap()
+        .finish()
+        .unwrap();
+    assert!(!tree.join(WARDROBE_FILE).exists());
 }
 
 /// One rule for symlinks, `garm_io`'s: a symlink at the output path exists (dangling or
@@ -242,9 +308,9 @@ fn a_symlink_output_needs_force_and_is_never_replaced() {
     let tmp = tempfile::tempdir().unwrap();
     let dangling = tmp.path().join("dangling");
     std::os::unix::fs::symlink(tmp.path().join("nowhere"), &dangling).unwrap();
-    let err = BundleWriter::create(&dangling, false, &[]).unwrap_err();
+    let err = BundleWriter::create(&dangling, false, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::OutputExists { .. }), "{err}");
-    let err = BundleWriter::create(&dangling, true, &[]).unwrap_err();
+    let err = BundleWriter::create(&dangling, true, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
 
     // A link to a real bundle: replacing through it would delete the linked bundle.
@@ -252,7 +318,7 @@ fn a_symlink_output_needs_force_and_is_never_replaced() {
     write_bundle(&target, &[record("a", 2)], BundleKind::Imported);
     let link = tmp.path().join("link");
     std::os::unix::fs::symlink(&target, &link).unwrap();
-    let err = BundleWriter::create(&link, true, &[]).unwrap_err();
+    let err = BundleWriter::create(&link, true, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
     assert!(err.to_string().ends_with("link"), "{err}");
     assert!(link.symlink_metadata().unwrap().file_type().is_symlink());

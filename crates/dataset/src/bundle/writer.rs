@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use garm_io::IoError;
 
 use super::files::{write_json, write_json_atomic};
+use super::ownership::{OutputKind, identify};
 use super::format::{
-    BundleKind, BundleMeta, FORMAT_VERSION, GROUPS, IMAGES_DIR, META_FILE, SPLIT_FILE,
-    SPLIT_INFO_FILE, SplitInfo, WARDROBE_FILE, file_check, table_checks,
+    BundleKind, BundleMeta, FORMAT_VERSION, IMAGES_DIR, META_FILE, SPLIT_FILE, SPLIT_INFO_FILE, SplitInfo,
+    file_check, table_checks,
 };
 use super::tables::{write_split, write_tables};
 use crate::error::DataError;
@@ -28,8 +29,13 @@ impl BundleWriter {
     /// Checks that `out` may be written (absent, or `force` and replaceable; not
     /// overlapping any of `inputs`) and creates the temporary directory with its
     /// `images/` folder.
-    pub fn create(out: &Path, force: bool, inputs: &[&Path]) -> Result<BundleWriter, DataError> {
-        let writer = BundleWriter::create_empty(out, force, inputs)?;
+    pub fn create(
+        out: &Path,
+        force: bool,
+        inputs: &[&Path],
+        kind: OutputKind,
+    ) -> Result<BundleWriter, DataError> {
+        let writer = BundleWriter::create_empty(out, force, inputs, kind)?;
         std::fs::create_dir(writer.images_dir())
             .map_err(|e| DataError::io("create directory", writer.images_dir(), e))?;
         Ok(writer)
@@ -41,8 +47,9 @@ impl BundleWriter {
         out: &Path,
         force: bool,
         inputs: &[&Path],
+        kind: OutputKind,
     ) -> Result<BundleWriter, DataError> {
-        check_output(out, force, inputs)?;
+        check_output(out, force, inputs, kind)?;
         if out.file_name().is_none() {
             return Err(DataError::InvalidParameter {
                 what: "output path",
@@ -110,12 +117,18 @@ pub fn write_split_files(
     Ok(info)
 }
 
-/// Checks that an output directory may be (re)written: [`garm_io::check_output`]'s rule
-/// (not overlapping an input; an existing path, a symlink included, needs `force`), and an
-/// existing one must be a real directory (never a symlink: neither it nor what it points
-/// to is replaced) holding a bundle, a CTU tree we generated (`FlatAndWrinkled/`,
-/// `Folded/`, `wardrobe.json` only) or nothing.
-pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), DataError> {
+/// Checks that an output directory may be (re)written as `kind`: [`garm_io::check_output`]'s
+/// rule (not overlapping an input; an existing path, a symlink included, needs `force`),
+/// and an existing one must be a real directory (never a symlink: neither it nor what it
+/// points to is replaced) that is empty or holds exactly an output of `kind`
+/// ([`identify`](super::identify)): `--force` never replaces another kind of output, nor
+/// one with anything inside that its writer did not write.
+pub fn check_output(
+    out: &Path,
+    force: bool,
+    inputs: &[&Path],
+    kind: OutputKind,
+) -> Result<(), DataError> {
     garm_io::check_output(out, force, inputs).map_err(|e| match e {
         IoError::Exists { path } => DataError::OutputExists { path },
         IoError::OverlapsInput { output, input } => {
@@ -126,25 +139,21 @@ pub fn check_output(out: &Path, force: bool, inputs: &[&Path]) -> Result<(), Dat
     let Ok(meta) = out.symlink_metadata() else {
         return Ok(());
     };
-    if !meta.is_dir() || !is_replaceable(out) {
-        return Err(DataError::NotReplaceable {
-            path: out.to_path_buf(),
-        });
-    }
-    Ok(())
-}
-
-/// Whether an existing directory holds only what a bundle writer may replace.
-fn is_replaceable(dir: &Path) -> bool {
-    if dir.join(META_FILE).is_file() {
-        return true;
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return false;
+    let refuse = |reason: String| DataError::NotReplaceable {
+        reason,
+        wanted: kind.describe(),
+        path: out.to_path_buf(),
     };
-    entries.filter_map(|e| e.ok()).all(|e| {
-        let name = e.file_name();
-        let name = name.to_string_lossy();
-        GROUPS.contains(&name.as_ref()) || name == WARDROBE_FILE
-    })
+    if meta.file_type().is_symlink() {
+        return Err(refuse("it is a symlink".to_string()));
+    }
+    if !meta.is_dir() {
+        return Err(refuse("it is a file".to_string()));
+    }
+    match identify(out) {
+        Ok(None) => Ok(()),
+        Ok(Some(found)) if found == kind => Ok(()),
+        Ok(Some(found)) => Err(refuse(format!("it is {}", found.describe()))),
+        Err(reason) => Err(refuse(reason)),
+    }
 }

@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use burn::optim::ModuleOptimizer;
-use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::store::{ApplyResult, BurnpackStore, ModuleSnapshot};
 use serde::{Deserialize, Serialize};
 
 use crate::model::GarmNet;
@@ -36,6 +36,15 @@ pub enum CheckpointError {
     Io {
         /// The cause.
         source: std::io::Error,
+        /// The file.
+        path: PathBuf,
+    },
+    /// The weights of a file are not those of the run's architecture: tensors the model
+    /// does not have, tensors it lacks, or tensors of another shape or type.
+    #[error("weights of another architecture ({reason}): {}", path.display())]
+    Architecture {
+        /// Every kind of mismatch, with the first tensors of each named.
+        reason: String,
         /// The file.
         path: PathBuf,
     },
@@ -86,17 +95,63 @@ pub fn save_model(model: &GarmNet, path: &Path) -> Result<(), CheckpointError> {
 pub fn load_model(model: &mut GarmNet, path: &Path) -> Result<(), CheckpointError> {
     let mut store = BurnpackStore::from_file(path).auto_extension(false);
     let result = model.load_from(&mut store).map_err(|e| record(path, e))?;
-    if !result.missing.is_empty() || !result.errors.is_empty() {
-        return Err(record(
-            path,
-            format!(
-                "{} tensors missing, {} errors",
-                result.missing.len(),
-                result.errors.len()
-            ),
+    match architecture_mismatch(&result) {
+        Some(reason) => Err(CheckpointError::Architecture {
+            reason,
+            path: path.to_path_buf(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// What the load found that the model does not match, tensor by tensor: extras (in the
+/// file, not in the model), missing ones, and shape or type mismatches; `None` when every
+/// tensor of the file went into the model and every one of the model came from the file.
+fn architecture_mismatch(result: &ApplyResult) -> Option<String> {
+    let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
+    let unused: Vec<&str> = result.unused.iter().map(String::as_str).collect();
+    let errors: Vec<String> = result.errors.iter().map(|e| e.to_string()).collect();
+    let mut parts = Vec::new();
+    if !unused.is_empty() {
+        parts.push(format!(
+            "{} the model does not have: {}",
+            tensors(unused.len()),
+            first_names(&unused)
         ));
     }
-    Ok(())
+    if !missing.is_empty() {
+        parts.push(format!(
+            "{} missing: {}",
+            tensors(missing.len()),
+            first_names(&missing)
+        ));
+    }
+    if !errors.is_empty() {
+        let errors: Vec<&str> = errors.iter().map(String::as_str).collect();
+        parts.push(format!(
+            "{} that do not fit: {}",
+            tensors(errors.len()),
+            first_names(&errors)
+        ));
+    }
+    (!parts.is_empty()).then(|| parts.join("; "))
+}
+
+fn tensors(n: usize) -> String {
+    if n == 1 {
+        "1 tensor".to_string()
+    } else {
+        format!("{n} tensors")
+    }
+}
+
+/// The first three names, then how many more.
+fn first_names(names: &[&str]) -> String {
+    let shown = names.iter().take(3).copied().collect::<Vec<_>>().join(", ");
+    match names.len().saturating_sub(3) {
+        0 => shown,
+        more => format!("{shown} and {more} more"),
+    }
 }
 
 /// Writes a whole checkpoint into a fresh folder, then swaps it in.
@@ -158,4 +213,92 @@ pub fn restore(
     optim
         .load(&optim_path)
         .map_err(|e| record(&optim_path, format!("{e:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::prelude::Device;
+
+    use super::*;
+    use crate::{BlockKind, GarmNetConfig, TrunkConfig};
+
+    fn tiny(width: usize, bridge: bool) -> GarmNetConfig {
+        GarmNetConfig::new(TrunkConfig::new(BlockKind::Basic, [1, 1, 1, 1]).with_base_width(width))
+            .with_image_size(64)
+            .with_detector_filters(8)
+            .with_localizer_hidden(16)
+            .with_bridge(bridge)
+    }
+
+    fn saved(config: &GarmNetConfig, dir: &Path, name: &str) -> PathBuf {
+        let path = dir.join(name);
+        save_model(&config.init(&Device::default()), &path).unwrap();
+        path
+    }
+
+    fn load_into(config: &GarmNetConfig, path: &Path) -> Result<(), CheckpointError> {
+        load_model(&mut config.init(&Device::default()), path)
+    }
+
+    #[test]
+    fn weights_of_the_same_architecture_load() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = saved(&tiny(4, false), tmp.path(), "same.bpk");
+        load_into(&tiny(4, false), &path).unwrap();
+    }
+
+    /// The bridge adds the localizer inputs from the detector, so a GarmNet-B file holds
+    /// tensors a GarmNet lacks, and the other way round; a wider trunk has the same names
+    /// with other shapes. Each is refused by name, never loaded in part.
+    #[test]
+    fn weights_of_another_architecture_are_refused_by_name() {
+        let tmp = tempfile::tempdir().unwrap();
+        let plain = saved(&tiny(4, false), tmp.path(), "plain.bpk");
+        let bridged = saved(&tiny(4, true), tmp.path(), "bridged.bpk");
+        let wide = saved(&tiny(8, false), tmp.path(), "wide.bpk");
+
+        let into_plain = load_into(&tiny(4, false), &bridged).unwrap_err().to_string();
+        let into_bridged = load_into(&tiny(4, true), &plain).unwrap_err().to_string();
+        let into_narrow = load_into(&tiny(4, false), &wide).unwrap_err().to_string();
+        for (err, file) in [
+            (&into_plain, "bridged.bpk"),
+            (&into_bridged, "plain.bpk"),
+            (&into_narrow, "wide.bpk"),
+        ] {
+            assert!(err.starts_with("weights of another architecture ("), "{err}");
+            assert!(err.ends_with(file), "{err}");
+        }
+        assert!(
+            into_plain.contains("the model does not have") || into_plain.contains("do not fit"),
+            "{into_plain}"
+        );
+        assert!(
+            into_bridged.contains("missing") || into_bridged.contains("do not fit"),
+            "{into_bridged}"
+        );
+        assert!(into_narrow.contains("do not fit"), "{into_narrow}");
+        assert!(!into_narrow.contains("missing"), "{into_narrow}");
+    }
+
+    #[test]
+    fn mismatch_lists_name_three_tensors_then_count_the_rest() {
+        assert_eq!(first_names(&["a", "b"]), "a, b");
+        assert_eq!(first_names(&["a", "b", "c", "d", "e"]), "a, b, c and 2 more");
+        assert_eq!(tensors(1), "1 tensor");
+        assert_eq!(tensors(4), "4 tensors");
+        let mut result = ApplyResult {
+            applied: vec!["kept".into()],
+            skipped: Vec::new(),
+            missing: Vec::new(),
+            unused: Vec::new(),
+            errors: Vec::new(),
+        };
+        assert_eq!(architecture_mismatch(&result), None);
+        result.unused = vec!["head.extra.weight".into()];
+        result.missing = vec![("trunk.a".into(), "Struct:GarmNet".into())];
+        assert_eq!(
+            architecture_mismatch(&result).unwrap(),
+            "1 tensor the model does not have: head.extra.weight; 1 tensor missing: trunk.a"
+        );
+    }
 }
