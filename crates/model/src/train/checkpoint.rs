@@ -93,7 +93,12 @@ pub fn save_model(model: &GarmNet, path: &Path) -> Result<(), CheckpointError> {
 
 /// Loads weights saved by [`save_model`] into `model`.
 pub fn load_model(model: &mut GarmNet, path: &Path) -> Result<(), CheckpointError> {
-    let mut store = BurnpackStore::from_file(path).auto_extension(false);
+    // burn's own checks stop at the first kind of mismatch with a debug dump; the whole
+    // result is judged below, every kind named.
+    let mut store = BurnpackStore::from_file(path)
+        .auto_extension(false)
+        .validate(false)
+        .allow_partial(true);
     let result = model.load_from(&mut store).map_err(|e| record(path, e))?;
     match architecture_mismatch(&result) {
         Some(reason) => Err(CheckpointError::Architecture {
@@ -128,8 +133,9 @@ fn architecture_mismatch(result: &ApplyResult) -> Option<String> {
     }
     if !errors.is_empty() {
         let errors: Vec<&str> = errors.iter().map(String::as_str).collect();
+        let verb = if errors.len() == 1 { "does" } else { "do" };
         parts.push(format!(
-            "{} that do not fit: {}",
+            "{} that {verb} not fit: {}",
             tensors(errors.len()),
             first_names(&errors)
         ));
@@ -274,14 +280,14 @@ mod tests {
             assert!(err.ends_with(file), "{err}");
         }
         assert!(
-            into_plain.contains("the model does not have") || into_plain.contains("do not fit"),
+            into_plain.contains("the model does not have") || into_plain.contains("not fit"),
             "{into_plain}"
         );
         assert!(
-            into_bridged.contains("missing") || into_bridged.contains("do not fit"),
+            into_bridged.contains("missing") || into_bridged.contains("not fit"),
             "{into_bridged}"
         );
-        assert!(into_narrow.contains("do not fit"), "{into_narrow}");
+        assert!(into_narrow.contains("not fit"), "{into_narrow}");
         assert!(!into_narrow.contains("missing"), "{into_narrow}");
     }
 
