@@ -333,6 +333,21 @@ fn a_symlink_output_needs_force_and_is_never_replaced() {
     let err = BundleWriter::create(&dangling, true, &[], OutputKind::ImportedBundle).unwrap_err();
     assert!(matches!(err, DataError::NotReplaceable { .. }), "{err}");
 
+    // A symlink into the input: the output resolves inside it, refused even with --force.
+    let input = tmp.path().join("input");
+    std::fs::create_dir_all(&input).unwrap();
+    let into_input = tmp.path().join("into-input");
+    std::os::unix::fs::symlink(&input, &into_input).unwrap();
+    for out in [into_input.join("out"), into_input.clone()] {
+        let err =
+            BundleWriter::create(&out, true, &[&input], OutputKind::ImportedBundle).unwrap_err();
+        assert!(
+            matches!(err, DataError::OutputOverlapsInput { .. }),
+            "{err}"
+        );
+    }
+    assert_eq!(std::fs::read_dir(&input).unwrap().count(), 0);
+
     // A link to a real bundle: replacing through it would delete the linked bundle.
     let target = tmp.path().join("bundle");
     write_bundle(&target, &[record("a", 2)], BundleKind::Imported);
@@ -349,7 +364,7 @@ fn a_symlink_output_needs_force_and_is_never_replaced() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names, ["bundle", "dangling", "link"]);
+    assert_eq!(names, ["bundle", "dangling", "input", "into-input", "link"]);
 }
 
 #[test]
