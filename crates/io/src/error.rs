@@ -41,6 +41,17 @@ pub enum IoError {
         #[source]
         source: std::io::Error,
     },
+    /// Another process is writing the same output ([`crate::OutputLock`]).
+    #[error(
+        "{holder} is writing this output (lock {}); wait for it to finish, or remove the lock if that process is gone: {}",
+        lock.display(),
+        path.display()
+    )]
+    Locked {
+        holder: String,
+        lock: PathBuf,
+        path: PathBuf,
+    },
     /// An image file whose bytes are not a format we decode.
     #[error("not a PNG or JPEG image ({found}) {}", path.display())]
     UnsupportedImage { found: String, path: PathBuf },

@@ -16,11 +16,13 @@
 pub mod binary;
 pub mod error;
 pub mod interrupt;
+pub mod lock;
 pub mod sniff;
 pub mod space;
 pub mod staged;
 
 pub use binary::run_main;
 pub use error::IoError;
+pub use lock::OutputLock;
 pub use sniff::ImageFormat;
 pub use staged::{Staged, check_distinct, check_output};

@@ -4,6 +4,7 @@ use std::path::{Component, Path, PathBuf};
 
 use crate::error::IoError;
 use crate::interrupt;
+use crate::lock::{OutputLock, remove_dead_siblings};
 
 /// Refuses `out` if it exists and `force` is false, or if it overlaps any of
 /// `inputs` (the same path, or one inside the other; even with `force`).
@@ -112,6 +113,8 @@ pub struct Staged {
     /// The parent folders this output created, deepest first: removed again, if still
     /// empty, when it is dropped uncommitted (a failed command leaves no empty folders).
     created_parents: Vec<PathBuf>,
+    /// This process's claim on `target`, held until the output is committed or dropped.
+    lock: Option<OutputLock>,
 }
 
 impl Staged {
@@ -150,18 +153,29 @@ impl Staged {
             created_parents.push(dir.to_path_buf());
             missing = dir.parent();
         }
-        let staged = Staged {
+        let mut staged = Staged {
             target: target.to_path_buf(),
             temp: temp.clone(),
             kind,
             committed: false,
             created_parents,
+            lock: None,
         };
         // From here on, an error drops `staged`, which removes the folders it created (also
         // those a failing `create_dir_all` made before it failed).
         if let Some(parent) = parent {
             std::fs::create_dir_all(parent)
                 .map_err(|e| IoError::io("create directory", parent, e))?;
+        }
+        // The claim, then the checks again: a writer that finished while this one started
+        // has made the output exist, and without `force` it must not be replaced.
+        staged.lock = Some(OutputLock::acquire(target)?);
+        check_output(target, force, inputs)?;
+        for path in remove_dead_siblings(target) {
+            eprintln!(
+                "warning: removed {}, left by a process that no longer exists",
+                path.display()
+            );
         }
         remove_path(&staged.temp).map_err(|e| IoError::io("remove stale", &staged.temp, e))?;
         interrupt::register(&staged.temp);
@@ -209,9 +223,16 @@ impl Staged {
 
 impl Drop for Staged {
     fn drop(&mut self) {
+        let claim = self.lock.take();
         if !self.committed {
-            let _ = remove_path(&self.temp);
-            interrupt::unregister(&self.temp);
+            // The temporary path is this writer's only once it holds the claim: a writer
+            // refused by another's claim removes nothing of it.
+            if claim.is_some() {
+                let _ = remove_path(&self.temp);
+                interrupt::unregister(&self.temp);
+            }
+            // The claim goes before the parents: its lock file sits in the parent folder.
+            drop(claim);
             // Deepest first; `remove_dir` refuses a folder that something else wrote into.
             for dir in &self.created_parents {
                 if std::fs::remove_dir(dir).is_err() {
@@ -306,6 +327,30 @@ mod tests {
             1,
             "temp left"
         );
+    }
+
+    /// Issue 29: two writers of one output. The second is refused while the first holds
+    /// the claim, and once the first has committed, a writer without `force` finds the
+    /// output; a dead writer's leftover is removed by the next one.
+    #[test]
+    fn a_second_writer_is_refused_and_a_dead_ones_leftovers_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("bundle");
+        let leftover = dir.path().join("bundle.tmp-99999999");
+        std::fs::create_dir_all(leftover.join("images")).unwrap();
+        let first = Staged::dir(&target, false, &[]).unwrap();
+        assert!(!leftover.exists(), "the dead writer's temporary is gone");
+        let err = Staged::dir(&target, false, &[]).unwrap_err();
+        assert!(matches!(err, IoError::Locked { .. }), "{err}");
+        std::fs::write(first.path().join("a"), "x").unwrap();
+        first.commit().unwrap();
+        let err = Staged::dir(&target, false, &[]).unwrap_err();
+        assert!(matches!(err, IoError::Exists { .. }), "{err}");
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["bundle"], "no lock or temporary is left");
     }
 
     #[test]

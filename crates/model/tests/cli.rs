@@ -108,6 +108,32 @@ fn out_of_range(allowed: Allowed) -> Vec<serde_json::Value> {
     bad
 }
 
+/// Two writers of one run folder (issue 29): while another process holds the folder's
+/// claim (`OUT.lock`, here this test process), `garm train` is refused naming the holder
+/// and makes no folder; the claim released, nothing of it is left.
+#[test]
+fn a_run_folder_claimed_by_another_process_is_refused_and_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 12);
+    let config = dir.path().join("tiny.json");
+    std::fs::write(&config, tiny_text()).unwrap();
+    let run = dir.path().join("run");
+    let claim = garm_io::OutputLock::acquire(&run).unwrap();
+    let result = train_base(s(&bundle), s(&config), s(&run));
+    assert!(!result.status.success());
+    let err = stderr(&result);
+    assert!(
+        err.contains(&format!(
+            "process {} is writing this output",
+            std::process::id()
+        )),
+        "{err}"
+    );
+    assert!(!run.exists(), "no run folder was made");
+    drop(claim);
+    assert!(!dir.path().join("run.lock").exists());
+}
+
 #[test]
 fn every_out_of_range_config_field_is_refused_before_the_run_folder_exists() {
     let dir = tempfile::tempdir().unwrap();

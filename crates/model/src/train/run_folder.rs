@@ -124,10 +124,21 @@ impl RunFolder {
                 Ok((run, optim))
             }
             None => {
-                std::fs::create_dir_all(out).map_err(|source| TrainError::Io {
-                    source,
-                    path: out.clone(),
-                })?;
+                // `create_dir`, not `create_dir_all`: if another process made the folder
+                // since the checks, this run stops here and deletes nothing of it.
+                match std::fs::create_dir(out) {
+                    Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                        return Err(super::preflight::refused(
+                            "run folder was created by another process meanwhile; choose \
+                             another --out",
+                            out,
+                        ));
+                    }
+                    result => result.map_err(|source| TrainError::Io {
+                        source,
+                        path: out.clone(),
+                    })?,
+                }
                 let fresh = FreshRun::new(out);
                 let path = out.join("config.json");
                 std::fs::write(&path, &config_json)

@@ -60,6 +60,9 @@ pub enum TrainError {
     /// Validation scoring failed.
     #[error(transparent)]
     Eval(#[from] garm_eval::EvalError),
+    /// Another process is writing the same run folder.
+    #[error(transparent)]
+    Claim(#[from] garm_io::IoError),
     /// A request that cannot be carried out.
     #[error("{message}: {}", path.display())]
     Refused {
@@ -124,6 +127,9 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     let started = Instant::now();
     let config = effective_config(&options.config, options.ablation);
     let (bundle, resume_state) = check_run(options, &config)?;
+    // Held until this invocation ends: a second `train` (or `--resume`) of the same folder
+    // is refused by name instead of writing into this one's log and checkpoint.
+    let _claim = claim_run_folder(&options.out)?;
     let (train_samples, val_samples) = load_samples(&bundle, &config, &options.data)?;
     let grid = config
         .model
@@ -191,6 +197,19 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         elapsed_secs: started.elapsed().as_secs_f64(),
         train_images_per_sec: throughput.images_per_sec(),
     })
+}
+
+/// Claims the run folder `out` for this process (`OUT.lock` beside it; the parent folder
+/// is created for it). A fresh run's folder is then made with `create_dir`, which fails
+/// if another process made it since the checks ([`RunFolder::open`]).
+fn claim_run_folder(out: &std::path::Path) -> Result<garm_io::OutputLock, TrainError> {
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|source| TrainError::Io {
+            source,
+            path: parent.to_path_buf(),
+        })?;
+    }
+    Ok(garm_io::OutputLock::acquire(out)?)
 }
 
 /// The targets' layout of the training batches.
