@@ -166,7 +166,8 @@ pub fn remove_dead_siblings(target: &Path) -> Vec<PathBuf> {
             continue;
         };
         if pid != own && !alive(pid) {
-            let path = entry.path();
+            // Spelled as the target is (no `./` for a relative one).
+            let path = target.with_file_name(&name);
             if crate::staged::remove_path(&path).is_ok() {
                 removed.push(path);
             }
