@@ -39,6 +39,83 @@ fn weights_of(run: &Path) -> Vec<(String, Vec<u8>)> {
     tensors
 }
 
+/// Resume checks what it resumes (issue 29): a damaged checkpoint file, a state past the
+/// config's epochs or ahead of the log, a missing state, and a bundle re-split under the
+/// same path are each refused by name; the run as it was then resumes.
+#[test]
+fn resume_refuses_a_checkpoint_or_data_that_is_not_the_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 20);
+    let run = dir.path().join("run");
+    let mut first = options(&bundle, &run, Ablation::Base, 2);
+    first.stop_after_epochs = Some(1);
+    assert_eq!(train(&first).unwrap().epochs_done, 1);
+    let mut again = options(&bundle, &run, Ablation::Base, 2);
+    again.resume = true;
+    let refusal = |options: &TrainOptions| train(options).unwrap_err().to_string();
+
+    let checkpoint = run.join("checkpoint");
+    let optimizer = checkpoint.join("optimizer.bpk");
+    let original = std::fs::read(&optimizer).unwrap();
+    let mut flipped = original.clone();
+    let at = flipped.len() / 2;
+    flipped[at] ^= 0x10;
+    std::fs::write(&optimizer, &flipped).unwrap();
+    let err = refusal(&again);
+    assert!(err.contains("the checkpoint is damaged"), "{err}");
+    assert!(err.ends_with("optimizer.bpk"), "{err}");
+    std::fs::write(&optimizer, &original).unwrap();
+
+    // state.json is in checks.json too; these are refused before that check, by what they say.
+    let state = checkpoint.join("state.json");
+    let saved_state = std::fs::read_to_string(&state).unwrap();
+    let saved_checks = std::fs::read_to_string(checkpoint.join("checks.json")).unwrap();
+    for (epochs_done, expected) in [
+        (
+            5,
+            "the checkpoint says 5 epochs done, more than the config's 2",
+        ),
+        (
+            2,
+            "the run log ends at epoch 1 but the checkpoint is at epoch 2",
+        ),
+    ] {
+        let edited = saved_state.replace(
+            "\"epochs_done\": 1",
+            &format!("\"epochs_done\": {epochs_done}"),
+        );
+        assert_ne!(edited, saved_state);
+        std::fs::write(&state, edited).unwrap();
+        let err = refusal(&again);
+        assert!(err.contains(expected), "{err}");
+    }
+    std::fs::remove_file(&state).unwrap();
+    let err = refusal(&again);
+    assert!(
+        err.contains("the checkpoint has weights but no state.json"),
+        "{err}"
+    );
+    std::fs::write(&state, &saved_state).unwrap();
+    std::fs::write(checkpoint.join("checks.json"), &saved_checks).unwrap();
+
+    // The same path, another split.
+    let split = bundle.join("split.parquet");
+    let (split_bytes, info) = (
+        std::fs::read(&split).unwrap(),
+        std::fs::read(bundle.join("split.json")).unwrap(),
+    );
+    garm_data::split::split_bundle(&bundle, 5, 99, false, true).unwrap();
+    let err = refusal(&again);
+    assert!(
+        err.contains("the bundle's tables are not those the run trained on"),
+        "{err}"
+    );
+    std::fs::write(&split, split_bytes).unwrap();
+    std::fs::write(bundle.join("split.json"), info).unwrap();
+
+    assert_eq!(train(&again).unwrap().epochs_done, 2);
+}
+
 #[test]
 fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
     let dir = tempfile::tempdir().unwrap();

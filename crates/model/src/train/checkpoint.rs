@@ -5,6 +5,7 @@
 //! RUN/checkpoint/model.bpk       burnpack: every parameter and batch-norm statistic
 //! RUN/checkpoint/optimizer.bpk   burnpack: Adadelta's running averages
 //! RUN/checkpoint/state.json      {"epochs_done": E, "global_step": N}
+//! RUN/checkpoint/checks.json     size and FNV-1a hash of the three, checked on resume
 //! ```
 //!
 //! No generator state needs saving: shuffling and background draws are pure functions of
@@ -44,6 +45,14 @@ pub enum CheckpointError {
     #[error("weights of another architecture ({reason}): {}", path.display())]
     Architecture {
         /// Every kind of mismatch, with the first tensors of each named.
+        reason: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A checkpoint file differs from what the checkpoint recorded (a cut or flipped copy).
+    #[error("the checkpoint is damaged ({reason}); resume is refused: {}", path.display())]
+    Damaged {
+        /// What differs.
         reason: String,
         /// The file.
         path: PathBuf,
@@ -160,6 +169,48 @@ fn first_names(names: &[&str]) -> String {
     }
 }
 
+/// The checkpoint's file checks (`{"model.bpk": {"bytes", "fnv1a64"}, ...}`), written
+/// since resume verifies them; a checkpoint without it is restored unchecked.
+pub const CHECKS_FILE: &str = "checks.json";
+
+/// The files [`CHECKS_FILE`] covers.
+const CHECKED_FILES: [&str; 3] = ["model.bpk", "optimizer.bpk", "state.json"];
+
+/// Compares the checkpoint's files with its [`CHECKS_FILE`], if it has one.
+fn verify_checkpoint(d: &Path) -> Result<(), CheckpointError> {
+    let checks_path = d.join(CHECKS_FILE);
+    if !checks_path.exists() {
+        return Ok(());
+    }
+    let text = std::fs::read_to_string(&checks_path).map_err(io(&checks_path))?;
+    let checks: std::collections::BTreeMap<String, garm_data::bundle::FileCheck> =
+        serde_json::from_str(&text).map_err(|e| record(&checks_path, e))?;
+    for name in CHECKED_FILES {
+        let path = d.join(name);
+        let want = checks
+            .get(name)
+            .ok_or_else(|| damaged(&path, "checks.json does not cover it".into()))?;
+        let found = garm_data::bundle::file_check(&path).map_err(|e| record(&path, e))?;
+        if &found != want {
+            return Err(damaged(
+                &path,
+                format!(
+                    "{} bytes with hash {}, the checkpoint recorded {} bytes with hash {}",
+                    found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn damaged(path: &Path, reason: String) -> CheckpointError {
+    CheckpointError::Damaged {
+        reason,
+        path: path.to_path_buf(),
+    }
+}
+
 /// Writes a whole checkpoint into a fresh folder, then swaps it in.
 pub fn save(
     run: &Path,
@@ -181,6 +232,16 @@ pub fn save(
     let state_path = tmp.join("state.json");
     let json = serde_json::to_string_pretty(&state).expect("loop state serialises");
     std::fs::write(&state_path, json).map_err(io(&state_path))?;
+    // Size and hash of each file, so that a damaged checkpoint is refused on resume.
+    let mut checks = std::collections::BTreeMap::new();
+    for name in CHECKED_FILES {
+        let path = tmp.join(name);
+        let check = garm_data::bundle::file_check(&path).map_err(|e| record(&path, e))?;
+        checks.insert(name.to_string(), check);
+    }
+    let checks_path = tmp.join(CHECKS_FILE);
+    let json = serde_json::to_string_pretty(&checks).expect("checks serialise");
+    std::fs::write(&checks_path, json).map_err(io(&checks_path))?;
     let old = run.join("checkpoint.old");
     if final_dir.exists() {
         if old.exists() {
@@ -214,6 +275,7 @@ pub fn restore(
     optim: ModuleOptimizer,
 ) -> Result<ModuleOptimizer, CheckpointError> {
     let d = dir(run);
+    verify_checkpoint(&d)?;
     load_model(model, &d.join("model.bpk"))?;
     let optim_path = d.join("optimizer.bpk");
     optim

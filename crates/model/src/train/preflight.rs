@@ -54,13 +54,22 @@ pub(super) fn check_run(
     }
     let resume_state = if options.resume {
         let state = checkpoint::read_state(out)?.ok_or_else(|| {
-            refused(
-                "nothing to resume: the run has no checkpoint (it stopped before its first \
-                 epoch ended; remove the folder and start it again)",
-                out,
-            )
+            let checkpoint = checkpoint::dir(out);
+            if checkpoint.join("model.bpk").exists() {
+                refused(
+                    "cannot resume: the checkpoint has weights but no state.json (it is \
+                     damaged; remove the run folder and start it again)",
+                    &checkpoint,
+                )
+            } else {
+                refused(
+                    "nothing to resume: the run has no checkpoint (it stopped before its \
+                     first epoch ended; remove the folder and start it again)",
+                    out,
+                )
+            }
         })?;
-        check_resume(out, config, options)?;
+        check_resume(out, config, options, &bundle, state)?;
         Some(state)
     } else {
         if out.exists() {
@@ -129,7 +138,18 @@ fn check_resume(
     out: &Path,
     config: &TrainConfig,
     options: &TrainOptions,
+    bundle: &Bundle,
+    state: LoopState,
 ) -> Result<(), TrainError> {
+    if state.epochs_done > config.epochs {
+        return Err(refused(
+            format!(
+                "cannot resume: the checkpoint says {} epochs done, more than the config's {}",
+                state.epochs_done, config.epochs
+            ),
+            &checkpoint::dir(out).join("state.json"),
+        ));
+    }
     let saved_path = out.join("config.json");
     let saved = TrainConfig::from_file(&saved_path).map_err(|e| {
         refused(
@@ -162,6 +182,34 @@ fn check_resume(
     let log_path = out.join("run.mcap");
     let log = garm_runlog::RunLog::read(&log_path)?;
     let meta = log.run_meta()?;
+    let logged = log
+        .val_metrics
+        .iter()
+        .map(|m| m.epoch as usize)
+        .max()
+        .unwrap_or(0);
+    if logged < state.epochs_done {
+        return Err(refused(
+            format!(
+                "cannot resume: the run log ends at epoch {logged} but the checkpoint is at \
+                 epoch {}, so the log lost epochs (a cut copy?); start the run again",
+                state.epochs_done
+            ),
+            &log_path,
+        ));
+    }
+    if let Some(recorded) = meta.extra.get(DATA_TABLES_KEY) {
+        let now = data_tables(bundle)?;
+        if recorded != &now {
+            return Err(refused(
+                format!(
+                    "cannot resume: the bundle's tables are not those the run trained on \
+                     (re-imported or re-split since?); run: {recorded}; now: {now}"
+                ),
+                &options.data,
+            ));
+        }
+    }
     if meta.ablation != options.ablation.id() {
         return Err(refused(
             format!(
@@ -188,4 +236,19 @@ fn check_resume(
         }
     }
     Ok(())
+}
+
+/// The run meta key of [`data_tables`].
+pub(super) const DATA_TABLES_KEY: &str = "data_tables";
+
+/// The bundle's tables as a run records them: `NAME:BYTES:FNV1A64` of the manifest, the
+/// landmarks and the split, `,`-separated.
+pub(super) fn data_tables(bundle: &Bundle) -> Result<String, TrainError> {
+    use garm_data::bundle::{LANDMARKS_FILE, MANIFEST_FILE, SPLIT_FILE, file_check};
+    let mut parts = Vec::new();
+    for name in [MANIFEST_FILE, LANDMARKS_FILE, SPLIT_FILE] {
+        let check = file_check(&bundle.dir.join(name))?;
+        parts.push(format!("{name}:{}:{}", check.bytes, check.fnv1a64));
+    }
+    Ok(parts.join(","))
 }

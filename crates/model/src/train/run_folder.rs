@@ -32,8 +32,13 @@ pub(super) struct RunFolder {
 }
 
 /// The run's metadata record.
-fn run_meta(options: &TrainOptions, config: &TrainConfig, bundle: &Bundle) -> RunMeta {
-    RunMeta {
+fn run_meta(
+    options: &TrainOptions,
+    config: &TrainConfig,
+    bundle: &Bundle,
+) -> Result<RunMeta, TrainError> {
+    let data_tables = super::preflight::data_tables(bundle)?;
+    Ok(RunMeta {
         ablation: options.ablation.id().to_string(),
         seed: config.seed,
         git_commit: git_commit(),
@@ -48,9 +53,12 @@ fn run_meta(options: &TrainOptions, config: &TrainConfig, bundle: &Bundle) -> Ru
             if let Some(kind) = bundle.split_kind() {
                 extra.insert("split".to_string(), kind.as_str().to_string());
             }
+            // What the data was, not only where: resume refuses a bundle re-imported or
+            // re-split under the same path.
+            extra.insert(super::preflight::DATA_TABLES_KEY.to_string(), data_tables);
             extra
         },
-    }
+    })
 }
 
 /// The class counts of a fresh run's log: training and validation samples, and for an
@@ -104,7 +112,7 @@ impl RunFolder {
         let out = &options.out;
         let log_path = out.join("run.mcap");
         let config_json = serde_json::to_string_pretty(config).expect("config serialises");
-        let meta = run_meta(options, config, bundle);
+        let meta = run_meta(options, config, bundle)?;
         match resume_state {
             Some(state) => {
                 let optim = checkpoint::restore(out, model, optim)?;
