@@ -18,6 +18,14 @@ pub enum EvalError {
         #[source]
         source: std::io::Error,
     },
+    /// The file is larger than any input of its kind can be ([`crate::read::MAX_INPUT_BYTES`]).
+    #[error("refusing to read more than {limit_bytes} bytes (an endless or wrong input?) {}", path.display())]
+    TooLarge {
+        /// The limit.
+        limit_bytes: u64,
+        /// The file.
+        path: PathBuf,
+    },
     /// The file is not valid JSON of the expected shape.
     #[error("malformed json in {file}")]
     Json {

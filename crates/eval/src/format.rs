@@ -63,10 +63,7 @@ impl EvalSet {
     /// Reads and [validates](Self::validate) a JSON file; errors name `path`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<EvalSet, EvalError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::read::read_bounded(path, crate::read::MAX_INPUT_BYTES)?;
         Self::from_json_str(&text, &path.display().to_string())
     }
 

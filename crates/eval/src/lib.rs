@@ -112,6 +112,7 @@ pub mod matching;
 mod metrics;
 pub mod original;
 pub mod pck;
+pub mod read;
 pub mod table;
 
 pub use error::EvalError;

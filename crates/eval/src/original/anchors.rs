@@ -113,10 +113,7 @@ impl AnchorSet {
     /// ground truth); errors name `path`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<AnchorSet, EvalError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::read::read_bounded(path, crate::read::MAX_INPUT_BYTES)?;
         let file = path.display().to_string();
         let set: AnchorSet = serde_json::from_str(&text).map_err(|source| EvalError::Json {
             file: file.clone(),
