@@ -112,6 +112,32 @@ pub enum McapPredictError {
     },
 }
 
+/// The most bytes of decoded RGB a batch holds: a batch is predicted as soon as its
+/// frames would exceed it, so eight 8000 x 8000 frames never sit in memory at once (a
+/// single frame larger than the budget is a batch of its own).
+pub const DECODED_BATCH_BUDGET_BYTES: u64 = 256 << 20;
+
+/// The RGB bytes a frame decodes to: from its header for raw and PNG/JPEG frames; the
+/// encoded size times 10 when the header cannot be read (decoding will then say why).
+pub fn decoded_bytes(frame: &Frame) -> u64 {
+    let (w, h) = match &frame.pixels {
+        Pixels::Raw { width, height, .. } => (*width, *height),
+        Pixels::Encoded { format, data } => {
+            let format = match format {
+                EncodedFormat::Png => image::ImageFormat::Png,
+                EncodedFormat::Jpeg => image::ImageFormat::Jpeg,
+            };
+            match image::ImageReader::with_format(std::io::Cursor::new(data), format)
+                .into_dimensions()
+            {
+                Ok(dims) => dims,
+                Err(_) => return data.len() as u64 * 10,
+            }
+        }
+    };
+    u64::from(w) * u64::from(h) * 3
+}
+
 /// A frame waiting for its batch.
 struct Pending {
     message: RobotMessage,
@@ -150,6 +176,7 @@ pub fn predict_mcap(
     };
     let mut image_topics_seen = BTreeSet::new();
     let mut pending: Vec<Pending> = Vec::with_capacity(options.batch);
+    let mut pending_bytes = 0u64;
     while let Some(message) = reader.next_message()? {
         let topic = message.channel.topic.clone();
         if ImageSchema::looks_like_image(&message.channel) {
@@ -181,9 +208,16 @@ pub fn predict_mcap(
         };
         match parsed {
             Ok(frame) => {
+                let bytes = decoded_bytes(&frame);
+                if !pending.is_empty() && pending_bytes + bytes > DECODED_BATCH_BUDGET_BYTES {
+                    flush(predictor, &mut pending, &mut writer, &mut summary, path)?;
+                    pending_bytes = 0;
+                }
                 pending.push(Pending { message, frame });
+                pending_bytes += bytes;
                 if pending.len() == options.batch {
                     flush(predictor, &mut pending, &mut writer, &mut summary, path)?;
+                    pending_bytes = 0;
                     bar.set_position(reader.end().bytes_read);
                     bar.set_message(format!("{} frames", summary.total_frames()));
                 }
@@ -314,5 +348,50 @@ pub fn to_rgb(frame: &Frame) -> Result<RgbImage, String> {
                 .map(|i| i.to_rgb8())
                 .map_err(|e| e.to_string())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use garm_runlog::robot::RawEncoding;
+
+    fn frame(pixels: Pixels) -> Frame {
+        Frame {
+            stamp: garm_runlog::Time { sec: 0, nsec: 0 },
+            frame_id: "camera".into(),
+            pixels,
+        }
+    }
+
+    /// The batch budget counts decoded RGB bytes, read from each frame's header: a raw
+    /// 8000 x 8000 frame is 8000 * 8000 * 3 = 192 000 000 bytes, a 10 x 7 PNG 210, and a
+    /// header that cannot be read counts as 10 times its encoded size.
+    #[test]
+    fn decoded_bytes_come_from_the_frame_headers() {
+        let raw = frame(Pixels::Raw {
+            width: 8000,
+            height: 8000,
+            encoding: RawEncoding::Rgb8,
+            step: 24000,
+            data: Vec::new(),
+        });
+        assert_eq!(decoded_bytes(&raw), 192_000_000);
+        let mut png = Vec::new();
+        RgbImage::new(10, 7)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        let png = frame(Pixels::Encoded {
+            format: EncodedFormat::Png,
+            data: png,
+        });
+        assert_eq!(decoded_bytes(&png), 210);
+        let broken = frame(Pixels::Encoded {
+            format: EncodedFormat::Jpeg,
+            data: vec![1, 2, 3],
+        });
+        assert_eq!(decoded_bytes(&broken), 30);
+        // Two such raw frames exceed the budget: the second starts a new batch.
+        assert!(2 * decoded_bytes(&raw) > DECODED_BATCH_BUDGET_BYTES);
     }
 }
