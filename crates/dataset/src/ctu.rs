@@ -186,6 +186,24 @@ pub fn load_annotation(file: &AnnotationFile) -> Result<Annotation, DataError> {
     let text = std::fs::read_to_string(path).map_err(|e| DataError::io("read", path, e))?;
     let parsed = parse_annotation(&text, path)?;
     let folder = path.parent().unwrap_or(Path::new("."));
+    // The images belong beside their annotation: a path that leaves its folder (`..`, an
+    // absolute path) is refused before anything is read from it.
+    for (field, value) in [("path_c", &parsed.path_c), ("path_d", &parsed.path_d)] {
+        let relative = Path::new(value.trim());
+        let inside = relative.components().all(|c| {
+            matches!(
+                c,
+                std::path::Component::Normal(_) | std::path::Component::CurDir
+            )
+        });
+        if !inside {
+            return Err(DataError::InvalidValue {
+                field,
+                value: value.clone(),
+                path: path.clone(),
+            });
+        }
+    }
     let color_image = folder.join(parsed.path_c.trim());
     let depth_image = folder.join(parsed.path_d.trim());
     if !color_image.is_file() {
@@ -442,6 +460,49 @@ mod tests {
         let a = load_annotation(&files[0]).unwrap();
         assert_eq!(a.group, "Folded");
         assert_eq!((a.width_px, a.height_px), (320, 256));
+    }
+
+    /// Issue 29: `path_c` or `path_d` leaving the annotation's folder is refused by name,
+    /// even when the file it names exists (it is never opened).
+    #[test]
+    fn image_paths_outside_the_annotations_folder_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let tree = dir.path().join("tree");
+        std::fs::create_dir_all(&tree).unwrap();
+        std::fs::copy(
+            Path::new(TREE).join("FlatAndWrinkled/cloC00023.png"),
+            dir.path().join("secret.png"),
+        )
+        .unwrap();
+        let good = std::fs::read_to_string(Path::new(ORIGINAL).join("cloA00023.yaml")).unwrap();
+        let outside = dir.path().join("secret.png").display().to_string();
+        for (field, bad) in [
+            ("path_c", "../secret.png".to_string()),
+            ("path_c", outside),
+            ("path_d", "../../etc/passwd".to_string()),
+        ] {
+            let key = format!("{field}: ");
+            let text: String = good
+                .lines()
+                .map(|l| {
+                    if l.trim_start().starts_with(&key) {
+                        format!("{key}{bad}")
+                    } else {
+                        l.to_string()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("\n");
+            assert_ne!(text, good, "{field} is in the fixture");
+            let yaml = tree.join("cloA00023.yaml");
+            std::fs::write(&yaml, text).unwrap();
+            let err = load_annotation(&annotation_file(yaml, None)).unwrap_err();
+            assert!(
+                matches!(&err, DataError::InvalidValue { field: f, .. } if *f == field),
+                "{bad}: {err}"
+            );
+            assert!(err.to_string().ends_with("cloA00023.yaml"), "{err}");
+        }
     }
 
     #[test]
