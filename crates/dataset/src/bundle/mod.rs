@@ -235,9 +235,23 @@ impl Bundle {
         self.dir.join(&sample.image)
     }
 
-    /// Decodes a sample's bundle image as 8-bit RGB.
+    /// Decodes a sample's bundle image as 8-bit RGB; an image that is not the
+    /// `image_size_px` square `bundle.json` promises is an error naming it.
     pub fn load_image(&self, sample: &SampleRecord) -> Result<RgbImage, DataError> {
-        load_rgb(&self.image_path(sample))
+        let path = self.image_path(sample);
+        let image = load_rgb(&path)?;
+        let side = self.meta.image_size_px;
+        if image.dimensions() != (side, side) {
+            return Err(DataError::InvalidBundle {
+                reason: format!(
+                    "the image is {} x {} px, bundle.json says {side} x {side}",
+                    image.width(),
+                    image.height()
+                ),
+                path,
+            });
+        }
+        Ok(image)
     }
 }
 

@@ -501,3 +501,23 @@ fn damaged_tables_give_clean_errors_never_panics() {
         "only {refused} of 48 damaged bundles were refused"
     );
 }
+
+/// Issue 29: `bundle.json`'s `image_size_px` is checked against each image read, so a
+/// size that contradicts the images is an error naming the image, not a silent resize.
+#[test]
+fn an_image_of_another_size_than_bundle_json_says_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_bundle(tmp.path(), &[record("a", 2)], BundleKind::Imported);
+    std::fs::create_dir_all(tmp.path().join(IMAGES_DIR)).unwrap();
+    let b = Bundle::open(tmp.path()).unwrap();
+    let sample = b.sample("a").unwrap();
+    save_png(&RgbImage::new(64, 64), &b.image_path(sample)).unwrap();
+    assert_eq!(b.load_image(sample).unwrap().dimensions(), (64, 64));
+    save_png(&RgbImage::new(64, 32), &b.image_path(sample)).unwrap();
+    let err = b.load_image(sample).unwrap_err().to_string();
+    assert!(
+        err.contains("the image is 64 x 32 px, bundle.json says 64 x 64"),
+        "{err}"
+    );
+    assert!(err.ends_with("a.png"), "{err}");
+}
