@@ -169,6 +169,7 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
         });
     }
     samples.sort_by(|a, b| a.id.cmp(&b.id));
+    check_instances(&samples, &config.ctu_dir.join(WARDROBE_FILE))?;
     skipped.sort_by(|a: &SkippedFile, b| a.file.cmp(&b.file));
 
     bundle::write_samples(writer.dir(), &samples, BundleKind::Imported, config.size_px)?;
@@ -210,6 +211,31 @@ pub fn read_wardrobe(
         }
     }
     Ok(Some(file.samples))
+}
+
+/// Checks the wardrobe against what it describes: a garment instance is one physical
+/// garment, so all its photos must be of one class (`path` names `wardrobe.json`).
+fn check_instances(samples: &[SampleRecord], path: &Path) -> Result<(), DataError> {
+    let mut first: BTreeMap<&str, &SampleRecord> = BTreeMap::new();
+    for s in samples {
+        let Some(instance) = s.garment_instance.as_deref() else {
+            continue;
+        };
+        let seen = *first.entry(instance).or_insert(s);
+        if seen.garment_id != s.garment_id {
+            return Err(DataError::InvalidWardrobe {
+                reason: format!(
+                    "garment instance {instance} is a {} in {} and a {} in {}",
+                    seen.garment_name(),
+                    seen.id,
+                    s.garment_name(),
+                    s.id
+                ),
+                path: path.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A progress bar on stderr (hidden when `visible` is false or stderr is not a terminal).
@@ -487,6 +513,10 @@ mod tests {
             (
                 r#"{"samples": {"cloA00023": " "}}"#,
                 "sample cloA00023 has an empty garment instance",
+            ),
+            (
+                r#"{"samples": {"cloA00023": "pants-01", "cloA01158": "pants-01"}}"#,
+                "garment instance pants-01 is a pants in cloA00023 and a polo in cloA01158",
             ),
             (r#"{"samples": {"cloA00023": "#, "cannot parse json"),
             (r#"{"garments_per_class": 4}"#, "missing field `samples`"),
