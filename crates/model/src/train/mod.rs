@@ -6,6 +6,7 @@ pub mod config;
 pub mod data;
 pub mod json_leaves;
 pub mod limits;
+pub mod memory;
 pub mod messages;
 mod preflight;
 mod run_folder;
