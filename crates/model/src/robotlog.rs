@@ -123,10 +123,7 @@ pub fn decoded_bytes(frame: &Frame) -> u64 {
     let (w, h) = match &frame.pixels {
         Pixels::Raw { width, height, .. } => (*width, *height),
         Pixels::Encoded { format, data } => {
-            let format = match format {
-                EncodedFormat::Png => image::ImageFormat::Png,
-                EncodedFormat::Jpeg => image::ImageFormat::Jpeg,
-            };
+            let format = image_format(*format);
             match image::ImageReader::with_format(std::io::Cursor::new(data), format)
                 .into_dimensions()
             {
@@ -136,6 +133,14 @@ pub fn decoded_bytes(frame: &Frame) -> u64 {
         }
     };
     u64::from(w) * u64::from(h) * 3
+}
+
+/// The `image` crate's name of an encoded frame's format.
+fn image_format(format: EncodedFormat) -> image::ImageFormat {
+    match format {
+        EncodedFormat::Png => image::ImageFormat::Png,
+        EncodedFormat::Jpeg => image::ImageFormat::Jpeg,
+    }
 }
 
 /// A frame waiting for its batch.
@@ -340,10 +345,7 @@ pub fn to_rgb(frame: &Frame) -> Result<RgbImage, String> {
             RgbImage::from_raw(w, h, rgb).ok_or_else(|| "raw image size mismatch".to_string())
         }
         Pixels::Encoded { format, data } => {
-            let format = match format {
-                EncodedFormat::Png => image::ImageFormat::Png,
-                EncodedFormat::Jpeg => image::ImageFormat::Jpeg,
-            };
+            let format = image_format(*format);
             image::load_from_memory_with_format(data, format)
                 .map(|i| i.to_rgb8())
                 .map_err(|e| e.to_string())

@@ -123,6 +123,17 @@ pub struct FileCheck {
 }
 
 impl FileCheck {
+    /// How `found` differs from this check as `recorder` recorded it (`B bytes with hash
+    /// H, the bundle records B' bytes with hash H'`); `None` when they agree.
+    pub fn mismatch(&self, found: &FileCheck, recorder: &str) -> Option<String> {
+        (found != self).then(|| {
+            format!(
+                "{} bytes with hash {}, {recorder} {} bytes with hash {}",
+                found.bytes, found.fnv1a64, self.bytes, self.fnv1a64
+            )
+        })
+    }
+
     /// The check of `bytes`.
     pub fn of(bytes: &[u8]) -> FileCheck {
         FileCheck {
@@ -153,13 +164,9 @@ pub fn file_check(path: &Path) -> Result<FileCheck, DataError> {
 
 /// Compares a file with its recorded check.
 pub(super) fn verify_file(path: &Path, want: &FileCheck) -> Result<(), DataError> {
-    let found = file_check(path)?;
-    if &found != want {
+    if let Some(mismatch) = want.mismatch(&file_check(path)?, "the bundle records") {
         return Err(DataError::InvalidBundle {
-            reason: format!(
-                "the table is damaged: {} bytes with hash {}, the bundle records {} bytes with hash {}",
-                found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
-            ),
+            reason: format!("the table is damaged: {mismatch}"),
             path: path.to_path_buf(),
         });
     }

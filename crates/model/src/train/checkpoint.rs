@@ -191,14 +191,8 @@ fn verify_checkpoint(d: &Path) -> Result<(), CheckpointError> {
             .get(name)
             .ok_or_else(|| damaged(&path, "checks.json does not cover it".into()))?;
         let found = garm_data::bundle::file_check(&path).map_err(|e| record(&path, e))?;
-        if &found != want {
-            return Err(damaged(
-                &path,
-                format!(
-                    "{} bytes with hash {}, the checkpoint recorded {} bytes with hash {}",
-                    found.bytes, found.fnv1a64, want.bytes, want.fnv1a64
-                ),
-            ));
+        if let Some(mismatch) = want.mismatch(&found, "the checkpoint recorded") {
+            return Err(damaged(&path, mismatch));
         }
     }
     Ok(())
