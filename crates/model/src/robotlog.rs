@@ -102,6 +102,22 @@ pub enum McapPredictError {
         /// The input.
         path: PathBuf,
     },
+    /// Reading stopped at a damaged record (not at a cut: that is tolerated).
+    #[error(
+        "the input is damaged {position}: {damage}; the {frames_before} frames before it \
+         are sound, but no annotated copy is written from a damaged log in {}",
+        path.display()
+    )]
+    Damaged {
+        /// What is wrong ([`garm_runlog::robot::InputEnd::damage`]).
+        damage: String,
+        /// Where ([`garm_runlog::robot::InputEnd::position`]).
+        position: String,
+        /// Frames of the chosen topics read before the damage.
+        frames_before: u64,
+        /// The input.
+        path: PathBuf,
+    },
     /// No topic to annotate.
     #[error("{message} in {}", path.display())]
     NoTopics {
@@ -196,9 +212,9 @@ pub fn predict_mcap(
             continue;
         }
         let what = garm_runlog::robot::frame::describe_channel(&message.channel);
-        let parsed = match ImageSchema::of(&message.channel) {
-            None => Err(format!("unsupported schema ({what})")),
-            Some(schema) => match Frame::parse(schema, &message.data) {
+        let parsed = match ImageSchema::classify(&message.channel) {
+            Err(reason) => Err(format!("{reason} ({what})")),
+            Ok(schema) => match Frame::parse(schema, &message.data) {
                 Ok(frame) => Ok(frame),
                 Err(FrameError::Encoding(encoding)) => Err(format!("encoding {encoding}")),
                 Err(source) => {
@@ -245,6 +261,15 @@ pub fn predict_mcap(
             }
         }
     }
+    if let Some(damage) = &reader.end().damage {
+        bar.finish_and_clear();
+        return Err(McapPredictError::Damaged {
+            damage: damage.clone(),
+            position: reader.end().position(),
+            frames_before: summary.total_frames() + pending.len() as u64,
+            path: path.clone(),
+        });
+    }
     flush(predictor, &mut pending, &mut writer, &mut summary, path)?;
     bar.finish_and_clear();
     let missing: Vec<&str> = chosen
@@ -260,9 +285,18 @@ pub fn predict_mcap(
         .collect();
     if !missing.is_empty() || (chosen.is_empty() && image_topics_seen.is_empty()) {
         let found: Vec<&str> = image_topics_seen.iter().map(String::as_str).collect();
+        let end = reader.end();
+        let cut = if end.truncated {
+            format!(
+                ", before the file ends {}: a recording cut short",
+                end.position()
+            )
+        } else {
+            String::new()
+        };
         return Err(McapPredictError::NoTopics {
             message: format!(
-                "{} (image topics found: {})",
+                "{} (image topics found: {}){cut}",
                 if missing.is_empty() {
                     "no image topic".to_string()
                 } else {

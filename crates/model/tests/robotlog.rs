@@ -545,4 +545,66 @@ fn unsupported_encodings_are_named_or_skipped_and_a_cut_file_is_read_to_the_cut(
     let input = log.metadata("garmnet.input").unwrap();
     assert_eq!(input["truncated"], "true");
     assert_eq!(input["frames"], "4", "the four frames before the cut");
+
+    // Damage is not a cut: a byte flipped inside the chunked recording's only chunk (its
+    // records end with the last frame's payload, so the chunk still decompresses into
+    // records, or fails to; either way it is damage) is refused by name, and no output is
+    // written from it.
+    let chunked = std::fs::read(&rec.path).unwrap();
+    // Top-level records after the 8 magic bytes: opcode u8, length u64 le, data; the
+    // first chunk is opcode 0x06.
+    let mut chunk_at = 8;
+    let chunk_len = loop {
+        let len = u64::from_le_bytes(chunked[chunk_at + 1..chunk_at + 9].try_into().unwrap());
+        if chunked[chunk_at] == 0x06 {
+            break len as usize;
+        }
+        chunk_at += 9 + len as usize;
+    };
+    let mut damaged = chunked.clone();
+    damaged[chunk_at + 9 + chunk_len / 2] ^= 0x5A;
+    let bad = dir.path().join("damaged.mcap");
+    std::fs::write(&bad, &damaged).unwrap();
+    let bad_out = dir.path().join("damaged-out.mcap");
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--mcap",
+        s(&bad),
+        "--out",
+        s(&bad_out),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the input is damaged in the first")
+            && err.contains("the 0 frames before it are sound")
+            && err.contains("damaged.mcap"),
+        "{err}"
+    );
+    assert!(!bad_out.exists(), "an annotated copy of a damaged log");
+
+    // Cut inside its only chunk, a chunked recording has no complete message: the error
+    // says the file is cut short, not only that no image topic was found.
+    std::fs::write(&bad, &chunked[..chunk_at + 100]).unwrap();
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&run),
+        "--mcap",
+        s(&bad),
+        "--out",
+        s(&bad_out),
+        "--quiet",
+    ]);
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(
+            "no image topic (image topics found: none), before the file ends in the first"
+        ) && err.contains("a recording cut short"),
+        "{err}"
+    );
 }

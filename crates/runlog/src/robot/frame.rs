@@ -37,13 +37,40 @@ pub fn describe_channel(channel: &ChannelInfo) -> String {
 impl ImageSchema {
     /// The kind of `channel`, if this crate parses it.
     pub fn of(channel: &ChannelInfo) -> Option<ImageSchema> {
-        let name = channel.schema.as_ref()?.name.as_str();
-        match (name, channel.message_encoding.as_str()) {
-            ("sensor_msgs/msg/Image", "cdr") => Some(ImageSchema::RosImage),
-            ("sensor_msgs/msg/CompressedImage", "cdr") => Some(ImageSchema::RosCompressedImage),
-            ("foxglove.CompressedImage", "json") => Some(ImageSchema::FoxgloveCompressedImage),
-            _ => None,
+        Self::classify(channel).ok()
+    }
+
+    /// The kind of `channel`, or why this crate does not parse it (a short reason, without
+    /// [`describe_channel`]'s text): an unknown schema or
+    /// message encoding, or a schema encoding that contradicts the message encoding (a
+    /// `ros2msg` schema for `json` messages, a `jsonschema` one for `cdr`).
+    pub fn classify(channel: &ChannelInfo) -> Result<ImageSchema, String> {
+        let Some(schema) = channel.schema.as_ref() else {
+            return Err("no schema".to_string());
+        };
+        let kind = match (schema.name.as_str(), channel.message_encoding.as_str()) {
+            ("sensor_msgs/msg/Image", "cdr") => ImageSchema::RosImage,
+            ("sensor_msgs/msg/CompressedImage", "cdr") => ImageSchema::RosCompressedImage,
+            ("foxglove.CompressedImage", "json") => ImageSchema::FoxgloveCompressedImage,
+            _ => return Err("unsupported schema".to_string()),
+        };
+        // What each message encoding's schemas are written in (the MCAP well-known
+        // encodings); an empty schema encoding is the writer's omission, not a contradiction.
+        let fits = match kind {
+            ImageSchema::RosImage | ImageSchema::RosCompressedImage => {
+                matches!(schema.encoding.as_str(), "ros2msg" | "ros2idl" | "")
+            }
+            ImageSchema::FoxgloveCompressedImage => {
+                matches!(schema.encoding.as_str(), "jsonschema" | "")
+            }
+        };
+        if !fits {
+            return Err(format!(
+                "schema encoding {} contradicts message encoding {}",
+                schema.encoding, channel.message_encoding
+            ));
         }
+        Ok(kind)
     }
 
     /// Whether `channel`'s schema is an image of any kind (what `--topic` defaults to),
@@ -344,6 +371,46 @@ mod tests {
         u32(&mut b, data.len() as u32);
         b.extend_from_slice(data);
         b
+    }
+
+    fn channel(schema: &str, schema_encoding: &str, message_encoding: &str) -> ChannelInfo {
+        ChannelInfo {
+            topic: "/camera".into(),
+            message_encoding: message_encoding.into(),
+            metadata: Default::default(),
+            schema: Some(crate::reader::SchemaInfo {
+                name: schema.into(),
+                encoding: schema_encoding.into(),
+                data: Vec::new(),
+            }),
+        }
+    }
+
+    #[test]
+    fn a_schema_encoding_that_contradicts_the_messages_is_named() {
+        let ros = "sensor_msgs/msg/CompressedImage";
+        assert_eq!(
+            ImageSchema::classify(&channel(ros, "ros2msg", "cdr")),
+            Ok(ImageSchema::RosCompressedImage)
+        );
+        assert_eq!(
+            ImageSchema::classify(&channel(ros, "ros2idl", "cdr")),
+            Ok(ImageSchema::RosCompressedImage)
+        );
+        assert_eq!(
+            ImageSchema::classify(&channel(ros, "jsonschema", "cdr")),
+            Err("schema encoding jsonschema contradicts message encoding cdr".into())
+        );
+        let fox = "foxglove.CompressedImage";
+        assert_eq!(
+            ImageSchema::classify(&channel(fox, "ros2msg", "json")),
+            Err("schema encoding ros2msg contradicts message encoding json".into())
+        );
+        assert_eq!(ImageSchema::of(&channel(fox, "ros2msg", "json")), None);
+        assert_eq!(
+            ImageSchema::classify(&channel(fox, "jsonschema", "cdr")),
+            Err("unsupported schema".into())
+        );
     }
 
     #[test]

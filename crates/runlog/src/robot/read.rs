@@ -1,5 +1,11 @@
 //! A streaming reader of any MCAP file (a ROS 2 bag, a Foxglove recording, a run log):
 //! one message at a time with its channel, in file order, tolerating a file cut short.
+//!
+//! A chunk's CRC is verified before any of its messages is returned, so a message never
+//! comes from a damaged chunk. Reading stops at the first damaged record; [`InputEnd`]
+//! then says whether the file was cut short (a recording that was killed: what came
+//! before is sound) or damaged (a CRC mismatch, an unsupported compression, a record
+//! longer than the limit, an unparsable record), what is wrong and where.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -37,6 +43,9 @@ pub struct InputEnd {
     pub truncated: bool,
     /// Why reading stopped early, when `truncated`.
     pub stop_reason: Option<String>,
+    /// What is damaged, when reading stopped at a damaged record rather than at the end of
+    /// the bytes (then `truncated` is set too and `stop_reason` says the same).
+    pub damage: Option<String>,
     /// Bytes of the input consumed when reading stopped.
     pub bytes_read: u64,
     /// Messages read (all topics).
@@ -84,7 +93,7 @@ impl RobotLogReader {
         }
         std::io::Seek::rewind(&mut file).map_err(|e| RobotLogError::io("rewind", path, e))?;
         let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
             .with_record_length_limit(MAX_RECORD_BYTES);
         Ok(Self {
             file,
@@ -117,7 +126,7 @@ impl RobotLogReader {
                 break;
             };
             match event {
-                Err(e) => self.stop(e.to_string()),
+                Err(e) => self.damaged(describe_damage(&e)),
                 Ok(LinearReadEvent::ReadRequest(n)) => {
                     let n = n.min(READ_BYTES);
                     let buf = self.reader.insert(n);
@@ -134,7 +143,9 @@ impl RobotLogReader {
                     let record = match mcap::parse_record(opcode, data) {
                         Ok(record) => record,
                         Err(e) => {
-                            self.stop(e.to_string());
+                            self.damaged(format!(
+                                "a record of opcode {opcode:#04x} cannot be parsed ({e})"
+                            ));
                             continue;
                         }
                     };
@@ -159,6 +170,56 @@ impl RobotLogReader {
         self.end.truncated = true;
         self.end.stop_reason = Some(reason);
         self.done = true;
+    }
+
+    fn damaged(&mut self, what: String) {
+        self.end.damage = Some(what.clone());
+        self.stop(what);
+    }
+}
+
+impl InputEnd {
+    /// Where reading stopped, for messages: `in the first B bytes, after M messages (the
+    /// last at log time T ns)`.
+    pub fn position(&self) -> String {
+        format!(
+            "in the first {} bytes, after {} messages{}",
+            self.bytes_read,
+            self.messages,
+            self.last_log_time_ns
+                .map_or(String::new(), |t| format!(" (the last at log time {t} ns)"))
+        )
+    }
+}
+
+/// What a reader error says about the file, in this crate's words.
+fn describe_damage(e: &mcap::McapError) -> String {
+    use mcap::McapError as E;
+    match e {
+        E::BadChunkCrc { saved, calculated } => format!(
+            "a chunk's crc does not match its records (stored {saved:08x}, computed \
+             {calculated:08x}): none of its messages is used"
+        ),
+        E::BadDataCrc { saved, calculated } => format!(
+            "the data section's crc does not match (stored {saved:08x}, computed {calculated:08x})"
+        ),
+        E::BadSummaryCrc { saved, calculated } => format!(
+            "the summary section's crc does not match (stored {saved:08x}, computed \
+             {calculated:08x})"
+        ),
+        E::UnsupportedCompression(name) => {
+            format!(
+                "a chunk is compressed with `{name}`, which this build cannot read (zstd or none)"
+            )
+        }
+        E::RecordTooLarge { opcode, len } => format!(
+            "a record of opcode {opcode:#04x} declares {len} bytes, over the limit of \
+             {MAX_RECORD_BYTES} bytes"
+        ),
+        E::ChunkTooLarge(len) => {
+            format!("a chunk declares {len} bytes, over the limit of {MAX_RECORD_BYTES} bytes")
+        }
+        other => format!("a damaged record ({other})"),
     }
 }
 

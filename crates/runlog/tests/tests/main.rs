@@ -2,5 +2,6 @@
 
 mod common;
 mod resume;
+mod robot_damage;
 mod round_trip;
 mod truncation;

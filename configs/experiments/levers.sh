@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Levers at equal cost (issue 26): the quick profile with one training choice changed,
+# each trained as GarmNet (`base`, seed 0, one thread) for the profile's epochs on the
+# development bundle of model-size.sh (2730 training images, 300 development images; the
+# 300 validation images Table 1 scores are not in it). None of these changes the cost of
+# a step by more than the batch layout does, so each competes inside the same budget.
+#
+#   configs/experiments/model-size.sh                 # first: the data (its step 1)
+#   configs/experiments/levers.sh                     # every variant below
+#   VARIANTS="bg40 b8" configs/experiments/levers.sh  # some of them
+#
+# Results and the decision: configs/README.md, "Levers at equal cost". Needs
+# target/release and python3; writes under $WORK. JOBS runs at a time (default 1).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+B=${B:-target/release}
+WORK=${WORK:-/tmp/model-size}
+JOBS=${JOBS:-1}
+ABLATION=${ABLATION:-base}
+DATA="$WORK/dev128"
+VARIANTS=${VARIANTS:-"bg40 b8 lr1e-3 lr4e-3 cls2"}
+[ -d "$DATA" ] || { echo "error: no development bundle: run model-size.sh first: $DATA" >&2; exit 1; }
+
+# One config per variant: configs/quick.json with one change.
+python3 - "$WORK" $VARIANTS <<'PY'
+import json, sys
+work, names = sys.argv[1], sys.argv[2:]
+def patch(c, name):
+    if name == "bg40":      # 40 background anchors per image in the class loss (paper: 10)
+        c["background_per_image"] = 40
+    elif name == "bg196":   # every anchor of the 14 x 14 grid
+        c["background_per_image"] = 196
+    elif name == "b8":      # batch 8: twice the steps for the same images
+        c["batch_size"] = 8
+    elif name.startswith("lr"):
+        c["optimizer"]["learning_rate"] = float(name[2:])
+    elif name == "cls2":    # landmark class loss weighted 2x
+        c["loss"]["landmark_cls"] = 2.0
+    elif name == "off2":    # landmark offset loss weighted 2x
+        c["loss"]["landmark_offset"] = 2.0
+    else:
+        sys.exit(f"error: unknown variant {name}")
+for name in names:
+    c = json.load(open("configs/quick.json"))
+    patch(c, name)
+    json.dump(c, open(f"{work}/lever-{name}.json", "w"), indent=2)
+PY
+
+train() { # VARIANT
+    local out="$WORK/$ABLATION-$1"
+    [ -f "$out/model.bpk" ] && return 0
+    rm -rf "$out"
+    $B/garm --threads 1 train --data "$DATA" --ablation "$ABLATION" \
+        --config "$WORK/lever-$1.json" --out "$out" --seed 0 --quiet > "$out.log" 2>&1
+}
+export -f train; export B WORK DATA ABLATION
+printf '%s\n' $VARIANTS | xargs -P "$JOBS" -I{} bash -c 'train {}'
+for v in $VARIANTS; do
+    echo "$ABLATION $v: $(grep -E "epoch [0-9]+/[0-9]+:" "$WORK/$ABLATION-$v.log" | tail -1)"
+    echo "  $(grep -E " in [0-9.]+ s " "$WORK/$ABLATION-$v.log" | tail -1)"
+done
