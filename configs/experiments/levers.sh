@@ -26,10 +26,8 @@ python3 - "$WORK" $VARIANTS <<'PY'
 import json, sys
 work, names = sys.argv[1], sys.argv[2:]
 def patch(c, name):
-    if name == "bg40":      # 40 background anchors per image in the class loss (paper: 10)
-        c["background_per_image"] = 40
-    elif name == "bg196":   # every anchor of the 14 x 14 grid
-        c["background_per_image"] = 196
+    if name.startswith("bg"):  # N background anchors per image in the class loss (paper: 10)
+        c["background_per_image"] = int(name[2:])
     elif name == "b8":      # batch 8: twice the steps for the same images
         c["batch_size"] = 8
     elif name.startswith("lr"):

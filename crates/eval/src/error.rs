@@ -91,6 +91,65 @@ pub enum EvalError {
         /// The file.
         file: String,
     },
+    /// An image's frame (`width_px`, `height_px`) is implausible or half given.
+    #[error("image frame {frame} in image \"{id}\" in {file}")]
+    BadFrame {
+        /// What is wrong with it.
+        frame: String,
+        /// The image id.
+        id: String,
+        /// The file.
+        file: String,
+    },
+    /// A coordinate or score outside its plausible range.
+    #[error(
+        "{what} is {value}, outside the plausible range [{}, {}] in image \"{id}\" in {file}",
+        allowed.0,
+        allowed.1
+    )]
+    Implausible {
+        /// Which value.
+        what: String,
+        /// The value.
+        value: f64,
+        /// The accepted `(min, max)`.
+        allowed: (f64, f64),
+        /// The image id.
+        id: String,
+        /// The file.
+        file: String,
+    },
+    /// A ground-truth landmark written twice.
+    #[error(
+        "ground-truth landmark {class} at ({x}, {y}) is written twice in image \"{id}\" in {file}"
+    )]
+    DuplicateLandmark {
+        /// Its class.
+        class: String,
+        /// Its x, pixels.
+        x: f64,
+        /// Its y, pixels.
+        y: f64,
+        /// The image id.
+        id: String,
+        /// The file.
+        file: String,
+    },
+    /// A prediction in another frame than its ground truth.
+    #[error(
+        "predictions are in a {} x {} px frame but the ground truth is in {} x {} px in image \"{id}\" in {file}",
+        prediction.0, prediction.1, ground_truth.0, ground_truth.1
+    )]
+    FrameMismatch {
+        /// The prediction's `(width_px, height_px)`.
+        prediction: (f64, f64),
+        /// The ground truth's.
+        ground_truth: (f64, f64),
+        /// The image id.
+        id: String,
+        /// The file.
+        file: String,
+    },
     /// A ground-truth image without a garment.
     #[error("ground-truth image \"{id}\" has no garment in {file}")]
     MissingGtGarment {

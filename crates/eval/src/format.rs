@@ -16,12 +16,21 @@ pub struct EvalSet {
     pub images: Vec<ImageRecord>,
 }
 
-/// One image: `{"id": ..., "garment": {...}, "landmarks": [...]}`.
+/// One image: `{"id": ..., "width_px": 224, "height_px": 224, "garment": {...},
+/// "landmarks": [...]}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImageRecord {
     /// Image id, unique within the file (e.g. `cloA00023`).
     pub id: String,
+    /// Width of the frame the coordinates are in, pixels; optional. When given (with
+    /// `height_px`), every coordinate is checked against it and a prediction must be in
+    /// the same frame as its ground truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub width_px: Option<f64>,
+    /// Height of that frame, pixels; optional, with `width_px`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_px: Option<f64>,
     /// The garment; required in ground truth, may be absent in predictions (counts as wrong).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub garment: Option<GarmentRecord>,
@@ -59,6 +68,66 @@ pub struct LandmarkRecord {
     pub score: Option<f64>,
 }
 
+/// The largest coordinate magnitude accepted from an image that does not give its frame,
+/// pixels: ten times the side of a 100-megapixel photo.
+pub const MAX_ABS_COORD_PX: f64 = 100_000.0;
+
+impl ImageRecord {
+    /// `(width_px, height_px)` when the image gives its frame.
+    pub fn frame(&self) -> Option<(f64, f64)> {
+        Some((self.width_px?, self.height_px?))
+    }
+
+    /// `Err` describes a frame that is implausible: one side only, not finite, not
+    /// positive, over [`MAX_ABS_COORD_PX`].
+    fn check_frame(&self) -> Result<(), String> {
+        match (self.width_px, self.height_px) {
+            (None, None) => Ok(()),
+            (Some(w), Some(h)) => {
+                let ok = |v: f64| v.is_finite() && v > 0.0 && v <= MAX_ABS_COORD_PX;
+                if !ok(w) || !ok(h) {
+                    return Err(format!(
+                        "{w} x {h} px (each side must be in (0, {MAX_ABS_COORD_PX}])"
+                    ));
+                }
+                Ok(())
+            }
+            (w, h) => Err(format!(
+                "width_px {} and height_px {} (give both or neither)",
+                w.map_or("absent".into(), |v| v.to_string()),
+                h.map_or("absent".into(), |v| v.to_string())
+            )),
+        }
+    }
+
+    /// Every box corner and landmark within `range` (`[(min, max) of x, of y]`).
+    fn check_coordinates(&self, range: [(f64, f64); 2], file: &str) -> Result<(), EvalError> {
+        let values = self
+            .garment
+            .iter()
+            .flat_map(|g| {
+                (0..4).map(|k| (format!("garment box coordinate {k}"), g.r#box[k], k % 2))
+            })
+            .chain(self.landmarks.iter().enumerate().flat_map(|(i, lm)| {
+                [("x", lm.x, 0), ("y", lm.y, 1)]
+                    .map(|(n, v, axis)| (format!("landmark {i} ({}) {n}", lm.class), v, axis))
+            }));
+        for (what, value, axis) in values {
+            let allowed = range[axis];
+            if value < allowed.0 || value > allowed.1 {
+                return Err(EvalError::Implausible {
+                    what,
+                    value,
+                    allowed,
+                    id: self.id.clone(),
+                    file: file.to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl EvalSet {
     /// Reads and [validates](Self::validate) a JSON file; errors name `path`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<EvalSet, EvalError> {
@@ -78,8 +147,9 @@ impl EvalSet {
     }
 
     /// Checks what holds for both ground truth and predictions: non-empty unique ids,
-    /// canonical class names, finite coordinates and scores, `x1 <= x2` and `y1 <= y2`.
-    /// `source` (a path or label) is named in the error.
+    /// canonical class names, finite coordinates and scores, `x1 <= x2` and `y1 <= y2`,
+    /// scores in `[0, 1]`, coordinates within [`MAX_ABS_COORD_PX`] and a plausible frame
+    /// where one is given. `source` (a path or label) is named in the error.
     pub fn validate(&self, source: &str) -> Result<(), EvalError> {
         let file = || source.to_string();
         let mut seen = HashSet::new();
@@ -101,6 +171,23 @@ impl EvalSet {
                 what,
                 id: id(),
                 file: file(),
+            };
+            image.check_frame().map_err(|frame| EvalError::BadFrame {
+                frame,
+                id: id(),
+                file: file(),
+            })?;
+            let implausible =
+                |what: String, value: f64, allowed: (f64, f64)| EvalError::Implausible {
+                    what,
+                    value,
+                    allowed,
+                    id: id(),
+                    file: file(),
+                };
+            let check_score = |what: &dyn Fn() -> String, score: Option<f64>| match score {
+                Some(v) if !(0.0..=1.0).contains(&v) => Err(implausible(what(), v, (0.0, 1.0))),
+                _ => Ok(()),
             };
             if let Some(garment) = &image.garment {
                 if garm_taxonomy::garment_id(&garment.class).is_none() {
@@ -124,6 +211,7 @@ impl EvalSet {
                         file: file(),
                     });
                 }
+                check_score(&|| "garment score".into(), garment.score)?;
             }
             for (i, lm) in image.landmarks.iter().enumerate() {
                 if garm_taxonomy::landmark_id(&lm.class).is_none() {
@@ -138,19 +226,44 @@ impl EvalSet {
                         return Err(non_finite(format!("landmark {i} ({}) {name}", lm.class)));
                     }
                 }
+                check_score(&|| format!("landmark {i} ({}) score", lm.class), lm.score)?;
             }
+            let wide = (-MAX_ABS_COORD_PX, MAX_ABS_COORD_PX);
+            image.check_coordinates([wide, wide], source)?;
         }
         Ok(())
     }
 
     /// Checks what ground truth needs beyond [`validate`](Self::validate): at least one
-    /// image, and a garment in every image.
+    /// image, a garment in every image, no landmark written twice (the same class at the
+    /// same point, which would be counted twice), and, where an image gives its frame,
+    /// every coordinate within that frame widened by one side on every side (a label a
+    /// little outside is a garment over the border; one a whole frame away is in another
+    /// frame). Predictions are not held to the frame: an untrained model's box may lie
+    /// far outside, and it is what the model said.
     pub fn validate_ground_truth(&self, source: &str) -> Result<(), EvalError> {
         self.validate(source)?;
         if self.images.is_empty() {
             return Err(EvalError::EmptyGroundTruth {
                 file: source.to_string(),
             });
+        }
+        for image in &self.images {
+            if let Some((w, h)) = image.frame() {
+                image.check_coordinates([(-w, 2.0 * w), (-h, 2.0 * h)], source)?;
+            }
+            let mut seen = HashSet::new();
+            for lm in &image.landmarks {
+                if !seen.insert((lm.class.as_str(), lm.x.to_bits(), lm.y.to_bits())) {
+                    return Err(EvalError::DuplicateLandmark {
+                        class: lm.class.clone(),
+                        x: lm.x,
+                        y: lm.y,
+                        id: image.id.clone(),
+                        file: source.to_string(),
+                    });
+                }
+            }
         }
         match self.images.iter().find(|im| im.garment.is_none()) {
             Some(im) => Err(EvalError::MissingGtGarment {
@@ -162,16 +275,27 @@ impl EvalSet {
     }
 
     /// Checks what predictions need beyond [`validate`](Self::validate) against the ground
-    /// truth `gt`: every image id exists in `gt`, every landmark has a score.
+    /// truth `gt`: every image id exists in `gt`, every landmark has a score, and where both
+    /// files give an image's frame, it is the same frame.
     pub fn validate_predictions(&self, gt: &EvalSet, source: &str) -> Result<(), EvalError> {
         self.validate(source)?;
-        let gt_ids: HashSet<&str> = gt.images.iter().map(|im| im.id.as_str()).collect();
+        let gt_images = gt.by_id();
         for image in &self.images {
-            if !gt_ids.contains(image.id.as_str()) {
+            let Some(truth) = gt_images.get(image.id.as_str()) else {
                 return Err(EvalError::ImageNotInGt {
                     id: image.id.clone(),
                     file: source.to_string(),
                 });
+            };
+            if let (Some(pred), Some(truth)) = (image.frame(), truth.frame()) {
+                if pred != truth {
+                    return Err(EvalError::FrameMismatch {
+                        prediction: pred,
+                        ground_truth: truth,
+                        id: image.id.clone(),
+                        file: source.to_string(),
+                    });
+                }
             }
             if let Some((index, lm)) = image
                 .landmarks
@@ -231,6 +355,8 @@ mod tests {
         let set = EvalSet {
             images: vec![ImageRecord {
                 id: "a".into(),
+                width_px: None,
+                height_px: None,
                 garment: Some(GarmentRecord {
                     class: "towel".into(),
                     r#box: [0.0, 0.0, 1.0, 1.0],
@@ -365,6 +491,121 @@ mod tests {
                 .to_string(),
             r#"predicted landmark 0 (crotch) has no score in image "a" in /x/pred.json"#
         );
+    }
+
+    /// One 224 x 224 px ground-truth image `a` with a landmark at (`x`, 10).
+    fn gt_at(x: f64) -> Result<(), String> {
+        let text = format!(
+            r#"{{"images":[{{"id":"a","width_px":224,"height_px":224,
+                "garment":{{"class":"polo","box":[0,0,100,100]}},
+                "landmarks":[{{"class":"crotch","x":{x},"y":10}}]}}]}}"#
+        );
+        let set = EvalSet::from_json_str(&text, "gt.json").map_err(|e| e.to_string())?;
+        set.validate_ground_truth("gt.json")
+            .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn ground_truth_lies_in_its_frame_widened_by_one_side() {
+        // A 224-px frame accepts x in [-224, 2 * 224 = 448]: a label 10 px over the border
+        // is a garment over it; 450 px is in another frame.
+        assert_eq!(gt_at(-10.0), Ok(()));
+        assert_eq!(gt_at(448.0), Ok(()));
+        assert_eq!(
+            gt_at(450.0).unwrap_err(),
+            r#"landmark 0 (crotch) x is 450, outside the plausible range [-224, 448] in image "a" in gt.json"#
+        );
+        assert!(gt_at(-225.0).unwrap_err().contains("x is -225"));
+    }
+
+    #[test]
+    fn frames_must_be_whole_and_plausible() {
+        assert_eq!(
+            err(r#"{"images":[{"id":"a","width_px":224}]}"#),
+            r#"image frame width_px 224 and height_px absent (give both or neither) in image "a" in /x/pred.json"#
+        );
+        assert!(
+            err(r#"{"images":[{"id":"a","width_px":0,"height_px":224}]}"#)
+                .contains("image frame 0 x 224 px (each side must be in (0, 100000])")
+        );
+    }
+
+    #[test]
+    fn scores_are_probabilities_and_coordinates_are_bounded() {
+        let scored = |score: f64| {
+            format!(
+                r#"{{"images":[{{"id":"a","landmarks":[{{"class":"crotch","x":1,"y":2,"score":{score}}}]}}]}}"#
+            )
+        };
+        assert!(EvalSet::from_json_str(&scored(1.0), FILE).is_ok());
+        assert_eq!(
+            err(&scored(1.5)),
+            r#"landmark 0 (crotch) score is 1.5, outside the plausible range [0, 1] in image "a" in /x/pred.json"#
+        );
+        assert!(err(&scored(-0.1)).contains("score is -0.1"));
+        // A prediction far outside its frame is what an untrained model says: accepted up
+        // to MAX_ABS_COORD_PX; a million pixels is no image's coordinate.
+        let far = |x: f64| {
+            format!(
+                r#"{{"images":[{{"id":"a","width_px":224,"height_px":224,
+                "garment":{{"class":"polo","box":[0,0,{x},10],"score":0.5}}}}]}}"#
+            )
+        };
+        assert!(EvalSet::from_json_str(&far(5000.0), FILE).is_ok());
+        assert!(err(&far(1e6)).contains("garment box coordinate 2 is 1000000"));
+    }
+
+    #[test]
+    fn a_ground_truth_landmark_written_twice_is_refused() {
+        let set = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","garment":{"class":"polo","box":[0,0,1,1]},
+                "landmarks":[{"class":"crotch","x":1,"y":2},{"class":"crotch","x":1,"y":2}]}]}"#,
+            "gt.json",
+        )
+        .unwrap();
+        assert_eq!(
+            set.validate_ground_truth("gt.json")
+                .unwrap_err()
+                .to_string(),
+            r#"ground-truth landmark crotch at (1, 2) is written twice in image "a" in gt.json"#
+        );
+        // The same point of two classes (or the same class at two points) is fine.
+        let set = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","garment":{"class":"polo","box":[0,0,1,1]},
+                "landmarks":[{"class":"crotch","x":1,"y":2},{"class":"crotch","x":1,"y":3}]}]}"#,
+            "gt.json",
+        )
+        .unwrap();
+        assert!(set.validate_ground_truth("gt.json").is_ok());
+    }
+
+    #[test]
+    fn predictions_in_another_frame_than_the_ground_truth_are_refused() {
+        let gt = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","width_px":224,"height_px":224,
+                "garment":{"class":"polo","box":[0,0,1,1]}}]}"#,
+            "gt.json",
+        )
+        .unwrap();
+        // Predictions of `garm predict` on the source photo are in its pixels, not in the
+        // 224 frame of `garm export --gt`.
+        let pred = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","width_px":1280,"height_px":1024}]}"#,
+            FILE,
+        )
+        .unwrap();
+        assert_eq!(
+            pred.validate_predictions(&gt, FILE)
+                .unwrap_err()
+                .to_string(),
+            r#"predictions are in a 1280 x 1024 px frame but the ground truth is in 224 x 224 px in image "a" in /x/pred.json"#
+        );
+        let same = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","width_px":224,"height_px":224}]}"#,
+            FILE,
+        )
+        .unwrap();
+        assert!(same.validate_predictions(&gt, FILE).is_ok());
     }
 
     /// Seeded truncations and byte flips of a valid prediction file: each one parses (a

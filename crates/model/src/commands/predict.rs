@@ -121,7 +121,8 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
                 .save_with_format(&file, image::ImageFormat::Png)
                 .with_context(|| format!("cannot write {}", file.display()))?;
         }
-        set.images.push(prediction_record(&id, &p, 1.0));
+        let frame_px = (f64::from(image.width()), f64::from(image.height()));
+        set.images.push(prediction_record(&id, &p, 1.0, frame_px));
     }
     let json = serde_json::to_string_pretty(&set)?;
     let staged_out = match &out {

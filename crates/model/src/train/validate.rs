@@ -55,6 +55,8 @@ pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
             .iter()
             .map(|s| ImageRecord {
                 id: s.id.clone(),
+                width_px: Some(PAPER_FRAME_PX as f64),
+                height_px: Some(PAPER_FRAME_PX as f64),
                 garment: Some(GarmentRecord {
                     class: GARMENT_NAMES[s.garment_id].to_string(),
                     r#box: s.box_px.map(|v| to_paper_frame(v, size_px)),
@@ -85,16 +87,27 @@ pub fn prediction_set(
         images: samples
             .iter()
             .zip(predictions)
-            .map(|(s, p)| prediction_record(&s.id, p, PAPER_FRAME_PX / size_px))
+            .map(|(s, p)| {
+                let frame = (PAPER_FRAME_PX as f64, PAPER_FRAME_PX as f64);
+                prediction_record(&s.id, p, PAPER_FRAME_PX / size_px, frame)
+            })
             .collect(),
     }
 }
 
-/// One prediction as an eval record, coordinates multiplied by `scale`.
-pub fn prediction_record(id: &str, p: &Prediction, scale: f32) -> ImageRecord {
+/// One prediction as an eval record, coordinates multiplied by `scale`, in the frame
+/// `frame_px` (`(width, height)`, pixels) that scaling puts them in.
+pub fn prediction_record(
+    id: &str,
+    p: &Prediction,
+    scale: f32,
+    frame_px: (f64, f64),
+) -> ImageRecord {
     let s = |v: f32| (v * scale) as f64;
     ImageRecord {
         id: id.to_string(),
+        width_px: Some(frame_px.0),
+        height_px: Some(frame_px.1),
         garment: Some(GarmentRecord {
             class: GARMENT_NAMES[p.garment_id].to_string(),
             r#box: p.box_px.map(s),
