@@ -2,10 +2,13 @@
 //! tensor exists, so that a config this machine cannot hold is refused with the estimate
 //! instead of being killed by the kernel midway (issue 29).
 //!
-//! The bound counts the parameters only: each one's weight, gradient and the optimizer's
-//! two running averages (Adam's moments, Adadelta's squared averages), four `f32`s. The
-//! activations of a batch come on top, so a config that passes may still not fit; one
-//! that fails cannot.
+//! The bound counts each parameter's weight, gradient and the optimizer's two running
+//! averages (Adam's moments, Adadelta's squared averages), four `f32`s, and the
+//! activations a batch keeps for the backward pass: at least two `f32`s per element of
+//! every layer's output (the layer's result, which its batch norm's backward reads, and
+//! the normalised, activated one the next layer's backward reads). burn's autodiff keeps
+//! more than that (BENCHMARKS.md, "Training memory"), so a config that passes may still
+//! not fit; one that fails cannot.
 
 use crate::config::{BlockKind, GarmNetConfig};
 
@@ -61,12 +64,63 @@ pub fn parameter_count(model: &GarmNetConfig) -> u64 {
     count
 }
 
-/// The bytes training `model` holds at the least ([`FLOATS_PER_PARAMETER`] `f32`s per
-/// parameter).
-pub fn min_training_bytes(model: &GarmNetConfig) -> u64 {
-    parameter_count(model)
-        .saturating_mul(FLOATS_PER_PARAMETER)
-        .saturating_mul(4)
+/// `f32`s kept per element of a layer's output while training, at the least.
+pub const FLOATS_PER_ACTIVATION: u64 = 2;
+
+/// The elements of every layer's output for one image, counted from the shape: the stem
+/// convolution and its max pool, every convolution of the trunk's blocks (shortcut
+/// projections included) up to the last stage, the detector's intermediate, class and
+/// offset maps, and the localizer's hidden, class and box outputs. The bridge's inputs are
+/// left out (it reuses maps counted here).
+pub fn activation_count(model: &GarmNetConfig) -> u64 {
+    let trunk = &model.trunk;
+    let w = trunk.base_width as u64;
+    let e = trunk.block.expansion() as u64;
+    // A padded convolution or pool of stride 2 gives ceil(n / 2) rows.
+    let half = |n: u64| n.div_ceil(2);
+    let mut side = half(model.image_size as u64);
+    let mut count = side * side * w; // the stem's 7x7 convolution, stride 2
+    side = half(side);
+    count += side * side * w; // its 3x3 max pool, stride 2
+    let mut c_in = w;
+    for (stage, &blocks) in trunk.blocks.iter().enumerate() {
+        let width = w << stage;
+        let c_out = width * e;
+        for i in 0..blocks {
+            let stride = if i == 0 && stage > 0 { 2 } else { 1 };
+            let side_in = side;
+            if stride == 2 {
+                side = half(side);
+            }
+            let cells = side * side;
+            if stride != 1 || c_in != c_out {
+                count += cells * c_out; // the shortcut's 1x1 projection
+            }
+            count += match trunk.block {
+                // 3x3 then 3x3; the first at the block's stride.
+                BlockKind::Basic => 2 * cells * width,
+                // 1x1 (at the input's size), 3x3 at the stride, 1x1 expanding.
+                BlockKind::Bottleneck => side_in * side_in * width + cells * width + cells * c_out,
+            };
+            c_in = c_out;
+        }
+    }
+    let grid = model.grid_size() as u64;
+    let classes = model.n_landmarks as u64 + 1;
+    count += grid * grid * (model.detector_filters as u64 + classes + 2);
+    count += model.localizer_hidden as u64 + model.n_garments as u64 + 4;
+    count
+}
+
+/// The bytes training `model` at `batch` images a step holds at the least:
+/// [`FLOATS_PER_PARAMETER`] `f32`s per parameter and [`FLOATS_PER_ACTIVATION`] per
+/// activation of each image of the batch.
+pub fn min_training_bytes(model: &GarmNetConfig, batch: usize) -> u64 {
+    let parameters = parameter_count(model).saturating_mul(FLOATS_PER_PARAMETER);
+    let activations = activation_count(model)
+        .saturating_mul(FLOATS_PER_ACTIVATION)
+        .saturating_mul(batch as u64);
+    parameters.saturating_add(activations).saturating_mul(4)
 }
 
 /// The memory the system can still give (Linux's `MemAvailable`); `None` where it cannot
@@ -78,21 +132,31 @@ pub fn available_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Refuses a model whose [`min_training_bytes`] exceed `available`, with both figures.
-pub fn check_fits(model: &GarmNetConfig, available: Option<u64>) -> Result<(), String> {
+/// Refuses a model and batch whose [`min_training_bytes`] exceed `available`, with the
+/// estimate split into parameters and activations.
+pub fn check_fits(
+    model: &GarmNetConfig,
+    batch: usize,
+    available: Option<u64>,
+) -> Result<(), String> {
     let Some(available) = available else {
         return Ok(());
     };
-    let needed = min_training_bytes(model);
+    let needed = min_training_bytes(model, batch);
     if needed > available {
+        let human = garm_io::error::human_bytes;
+        let parameters = parameter_count(model);
         return Err(format!(
-            "the model has {} parameters, and training them needs at least {} (weights, \
-             gradients and optimizer state, before any activation), more than the {} this \
-             machine has available; lower model.trunk.base_width, detector_filters or \
-             localizer_hidden",
-            parameter_count(model),
-            garm_io::error::human_bytes(needed),
-            garm_io::error::human_bytes(available)
+            "training needs at least {} ({} parameters: {} for weights, gradients and \
+             optimizer state; {} activations an image: {} for a batch of {batch}), more \
+             than the {} this machine has available; lower batch_size, model.image_size, \
+             model.trunk.base_width, detector_filters or localizer_hidden",
+            human(needed),
+            parameters,
+            human(parameters * FLOATS_PER_PARAMETER * 4),
+            activation_count(model),
+            human(activation_count(model) * FLOATS_PER_ACTIVATION * 4 * batch as u64),
+            human(available)
         ));
     }
     Ok(())
@@ -144,16 +208,50 @@ mod tests {
         wide.trunk.base_width = 8;
         let ratio = parameter_count(&wide) as f64 / parameter_count(&narrow) as f64;
         assert!(ratio > 3.0 && ratio < 4.1, "{ratio}");
-        assert_eq!(min_training_bytes(&narrow), parameter_count(&narrow) * 16);
+        assert_eq!(
+            min_training_bytes(&narrow, 0),
+            parameter_count(&narrow) * 16,
+            "no batch, parameters only"
+        );
         let mut huge = narrow.clone();
         huge.trunk.base_width = 1024;
         huge.trunk.blocks = [2, 2, 2, 2];
-        let err = check_fits(&huge, Some(24 << 30)).unwrap_err();
+        let err = check_fits(&huge, 1, Some(24 << 30)).unwrap_err();
         assert!(
             err.contains("more than the 24.0 GiB this machine has available"),
             "{err}"
         );
-        check_fits(&narrow, Some(24 << 30)).unwrap();
-        check_fits(&huge, None).unwrap();
+        check_fits(&narrow, 16, Some(24 << 30)).unwrap();
+        check_fits(&huge, 16, None).unwrap();
+    }
+
+    /// By hand, for the tiny config (64 px, width 4, blocks [1, 2, 1, 1], basic, detector
+    /// on stride 8 with 8 filters, 27 + 1 landmark classes, 9 garments, 16 hidden):
+    /// stem 32 x 32 x 4 = 4096; pool 16 x 16 x 4 = 1024; stage 1 (16 x 16, 4 channels, no
+    /// projection) 2 x 1024 = 2048; stage 2 (8 x 8, 8 channels) block 1 with its
+    /// projection 3 x 512, block 2 2 x 512: 2560; stage 3 (4 x 4, 16) 3 x 256 = 768;
+    /// stage 4 (2 x 2, 32) 3 x 128 = 384; detector on the 6 x 6 grid (8 / 8 - 2)
+    /// 36 x (8 + 28 + 2) = 1368; localizer 16 + 9 + 4 = 29. Sum 12277.
+    #[test]
+    fn activations_are_counted_layer_by_layer() {
+        let config = tiny(BlockKind::Basic, 8, false);
+        assert_eq!(activation_count(&config), 12277);
+        // Bytes: 4 B an f32; 4 f32s a parameter, 2 an activation of each image.
+        let p = parameter_count(&config);
+        assert_eq!(min_training_bytes(&config, 3), 4 * (4 * p + 2 * 12277 * 3));
+    }
+
+    /// A batch that cannot fit is refused with the activations named, though the
+    /// parameters alone would fit: batch 4096 of 1024-px images at width 16 needs about
+    /// 4096 x 2 x 4 B x (512 x 512 x 16 ...) > 1 TiB.
+    #[test]
+    fn a_batch_too_large_for_the_machine_is_refused() {
+        let mut config = tiny(BlockKind::Basic, 8, false);
+        config.image_size = 1024;
+        config.trunk.base_width = 16;
+        assert!(check_fits(&config, 1, Some(24 << 30)).is_ok());
+        let err = check_fits(&config, 4096, Some(24 << 30)).unwrap_err();
+        assert!(err.contains("for a batch of 4096"), "{err}");
+        assert!(err.contains("lower batch_size"), "{err}");
     }
 }

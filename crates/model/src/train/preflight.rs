@@ -30,8 +30,12 @@ pub(super) fn check_run(
     config
         .check()
         .map_err(|m| refused(format!("invalid config: {m}"), &options.out))?;
-    super::memory::check_fits(&config.model, super::memory::available_bytes())
-        .map_err(|m| refused(format!("refusing to train: {m}"), &options.out))?;
+    super::memory::check_fits(
+        &config.model,
+        config.batch_size,
+        super::memory::available_bytes(),
+    )
+    .map_err(|m| refused(format!("refusing to train: {m}"), &options.out))?;
     let bundle = Bundle::open(&options.data)?;
     if options.ablation.needs_augmented_data() && !bundle.is_augmented() {
         return Err(refused(
