@@ -32,6 +32,14 @@ pub enum PredictError {
     /// An image could not be read or decoded.
     #[error(transparent)]
     Image(#[from] garm_data::DataError),
+    /// The run's model cannot be held in this machine's memory.
+    #[error("refusing to load the run: {message}: {}", run.display())]
+    TooLarge {
+        /// The estimate and what is available.
+        message: String,
+        /// The run folder.
+        run: PathBuf,
+    },
 }
 
 /// A trained model ready for inference.
@@ -60,6 +68,14 @@ impl Predictor {
         .into_iter()
         .find(|p| p.exists())
         .ok_or_else(|| PredictError::NoWeights {
+            run: run.to_path_buf(),
+        })?;
+        crate::train::memory::check_inference_fits(
+            &config.model,
+            crate::train::memory::available_bytes(),
+        )
+        .map_err(|message| PredictError::TooLarge {
+            message,
             run: run.to_path_buf(),
         })?;
         let mut model = config.model.init(device);

@@ -656,6 +656,29 @@ fn a_cut_or_flipped_model_file_is_a_clean_error() {
             "case {k}: {err}"
         );
     }
+
+    // A hand-made run whose config is too large for any machine this runs on (the largest
+    // the limits allow: bottleneck blocks, 64 per stage, base width 1024; stage 4 alone
+    // has 64 x (32768 x 8192 + 9 x 8192^2 + 8192 x 32768) = 73 G parameters, over 0.8 TB
+    // at three copies of the weights) is refused with the estimate before anything is
+    // allocated, not aborted by an allocation failure.
+    let huge = dir.path().join("huge");
+    std::fs::create_dir(&huge).unwrap();
+    let mut config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    config["model"]["trunk"]["base_width"] = serde_json::json!(1024);
+    config["model"]["trunk"]["block"] = serde_json::json!("bottleneck");
+    config["model"]["trunk"]["blocks"] = serde_json::json!([64, 64, 64, 64]);
+    std::fs::write(huge.join("config.json"), config.to_string()).unwrap();
+    std::fs::write(huge.join("model.bpk"), &bytes).unwrap();
+    let result = garm(&["predict", "--run", s(&huge), s(&image)]);
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("refusing to load the run: the model has")
+            && err.contains("this machine has available"),
+        "{err}"
+    );
 }
 
 /// The limits read from the environment are checked before anything runs: a memory

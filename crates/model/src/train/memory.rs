@@ -162,6 +162,37 @@ pub fn check_fits(
     Ok(())
 }
 
+/// Copies of the weights a [`crate::predict::Predictor`] holds while loading: the built
+/// network, the record read from the file, and the network with its batch norms folded.
+pub const WEIGHT_COPIES_AT_LOAD: u64 = 3;
+
+/// The bytes loading `model` for inference and predicting one image holds at the least:
+/// [`WEIGHT_COPIES_AT_LOAD`] `f32`s a parameter and one a layer-output element.
+pub fn min_inference_bytes(model: &GarmNetConfig) -> u64 {
+    parameter_count(model)
+        .saturating_mul(WEIGHT_COPIES_AT_LOAD)
+        .saturating_add(activation_count(model))
+        .saturating_mul(4)
+}
+
+/// Refuses a model whose [`min_inference_bytes`] exceed `available`, with both figures.
+pub fn check_inference_fits(model: &GarmNetConfig, available: Option<u64>) -> Result<(), String> {
+    let Some(available) = available else {
+        return Ok(());
+    };
+    let needed = min_inference_bytes(model);
+    if needed > available {
+        return Err(format!(
+            "the model has {} parameters, and loading them for inference needs at least {}, \
+             more than the {} this machine has available",
+            parameter_count(model),
+            garm_io::error::human_bytes(needed),
+            garm_io::error::human_bytes(available)
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use burn::module::Module;
@@ -239,6 +270,22 @@ mod tests {
         // Bytes: 4 B an f32; 4 f32s a parameter, 2 an activation of each image.
         let p = parameter_count(&config);
         assert_eq!(min_training_bytes(&config, 3), 4 * (4 * p + 2 * 12277 * 3));
+    }
+
+    /// Inference holds three copies of the weights and one image's activations: for the
+    /// tiny config, 4 B x (3 p + 12277) (the activation count of the test above).
+    #[test]
+    fn inference_needs_three_copies_of_the_weights() {
+        let config = tiny(BlockKind::Basic, 8, false);
+        let p = parameter_count(&config);
+        assert_eq!(min_inference_bytes(&config), 4 * (3 * p + 12277));
+        let needed = min_inference_bytes(&config);
+        assert!(check_inference_fits(&config, Some(needed)).is_ok());
+        let err = check_inference_fits(&config, Some(needed - 1)).unwrap_err();
+        assert!(
+            err.contains(&format!("the model has {p} parameters")),
+            "{err}"
+        );
     }
 
     /// A batch that cannot fit is refused with the activations named, though the
