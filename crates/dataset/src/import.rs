@@ -210,7 +210,40 @@ pub fn read_wardrobe(
             });
         }
     }
+    check_photo_counts(&file, &path)?;
     Ok(Some(file.samples))
+}
+
+/// `photos` (when the file has it, as synth writes it) must count, for every garment
+/// instance, exactly the samples the file maps to it: a count that disagrees means the
+/// tree and its wardrobe were edited apart.
+fn check_photo_counts(file: &WardrobeFile, path: &Path) -> Result<(), DataError> {
+    if file.photos.is_empty() {
+        return Ok(());
+    }
+    let mut counted: BTreeMap<&str, usize> = BTreeMap::new();
+    for instance in file.samples.values() {
+        *counted.entry(instance.as_str()).or_insert(0) += 1;
+    }
+    let instances: std::collections::BTreeSet<&str> = counted
+        .keys()
+        .copied()
+        .chain(file.photos.keys().map(String::as_str))
+        .collect();
+    for instance in instances {
+        let listed = counted.get(instance).copied().unwrap_or(0);
+        let promised = file.photos.get(instance).copied().unwrap_or(0);
+        if listed != promised {
+            return Err(DataError::InvalidWardrobe {
+                reason: format!(
+                    "garment instance {instance} has {promised} photos in `photos` but \
+                     {listed} samples in `samples`"
+                ),
+                path: path.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Checks the wardrobe against what it describes: a garment instance is one physical
@@ -488,7 +521,8 @@ mod tests {
         let ctu_dir = tmp.path().join("ctu");
         std::fs::write(
             ctu_dir.join(WARDROBE_FILE),
-            r#"{"samples": {"cloA00023": "pants-02", "cloA02321": "pants-01"}}"#,
+            r#"{"photos": {"pants-01": 1, "pants-02": 1},
+                "samples": {"cloA00023": "pants-02", "cloA02321": "pants-01"}}"#,
         )
         .unwrap();
         let out = tmp.path().join("bundle");
@@ -517,6 +551,15 @@ mod tests {
             (
                 r#"{"samples": {"cloA00023": "pants-01", "cloA01158": "pants-01"}}"#,
                 "garment instance pants-01 is a pants in cloA00023 and a polo in cloA01158",
+            ),
+            (
+                // Counts that disagree with the samples, either way.
+                r#"{"photos": {"pants-01": 2}, "samples": {"cloA00023": "pants-01"}}"#,
+                "garment instance pants-01 has 2 photos in `photos` but 1 samples in `samples`",
+            ),
+            (
+                r#"{"photos": {"pants-01": 1, "pants-02": 1}, "samples": {"cloA00023": "pants-01"}}"#,
+                "garment instance pants-02 has 1 photos in `photos` but 0 samples in `samples`",
             ),
             (r#"{"samples": {"cloA00023": "#, "cannot parse json"),
             (r#"{"garments_per_class": 4}"#, "missing field `samples`"),
