@@ -183,7 +183,7 @@ pub fn parse_annotation(text: &str, path: &Path) -> Result<ParsedAnnotation, Dat
 /// points against the colour image's size (read from the image header only).
 pub fn load_annotation(file: &AnnotationFile) -> Result<Annotation, DataError> {
     let path = &file.path;
-    let text = std::fs::read_to_string(path).map_err(|e| DataError::io("read", path, e))?;
+    let text = garm_io::read::read_metadata(path).map_err(|e| DataError::io("read", path, e))?;
     let parsed = parse_annotation(&text, path)?;
     let folder = path.parent().unwrap_or(Path::new("."));
     // The images belong beside their annotation: a path that leaves its folder (`..`, an

@@ -287,15 +287,15 @@ impl EvalSet {
                     file: source.to_string(),
                 });
             };
-            if let (Some(pred), Some(truth)) = (image.frame(), truth.frame()) {
-                if pred != truth {
-                    return Err(EvalError::FrameMismatch {
-                        prediction: pred,
-                        ground_truth: truth,
-                        id: image.id.clone(),
-                        file: source.to_string(),
-                    });
-                }
+            if let (Some(pred), Some(truth)) = (image.frame(), truth.frame())
+                && pred != truth
+            {
+                return Err(EvalError::FrameMismatch {
+                    prediction: pred,
+                    ground_truth: truth,
+                    id: image.id.clone(),
+                    file: source.to_string(),
+                });
             }
             if let Some((index, lm)) = image
                 .landmarks

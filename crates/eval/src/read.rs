@@ -1,7 +1,6 @@
 //! Reading an input file with a size limit, so that an endless or absurd input (`/dev/zero`,
 //! a wrong path to a disk image) is refused instead of filling the memory.
 
-use std::io::Read;
 use std::path::Path;
 
 use crate::error::EvalError;
@@ -13,23 +12,19 @@ pub const MAX_INPUT_BYTES: u64 = 1 << 30;
 /// The text of `path`, refused beyond `limit` bytes (read, not trusted from metadata, so
 /// that pipes and devices are bounded too).
 pub fn read_bounded(path: &Path, limit: u64) -> Result<String, EvalError> {
-    let read_error = |source| EvalError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(read_error)?;
-    let mut bytes = Vec::new();
-    file.take(limit + 1)
-        .read_to_end(&mut bytes)
-        .map_err(read_error)?;
-    if bytes.len() as u64 > limit {
-        return Err(EvalError::TooLarge {
-            limit_bytes: limit,
-            path: path.to_path_buf(),
-        });
-    }
-    String::from_utf8(bytes)
-        .map_err(|e| read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))
+    garm_io::read::read_text_bounded(path, limit).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::FileTooLarge {
+            EvalError::TooLarge {
+                limit_bytes: limit,
+                path: path.to_path_buf(),
+            }
+        } else {
+            EvalError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
+        }
+    })
 }
 
 #[cfg(test)]

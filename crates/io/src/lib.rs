@@ -10,6 +10,7 @@
 //! - **Disk space checked first** where the output size follows from the
 //!   arguments ([`space::ensure_free`]).
 //! - **Images by content, not by extension** ([`sniff::ImageFormat::sniff`]).
+//! - **Untrusted files read with a size limit** ([`read::read_bounded`]).
 //! - **One `main`**: the Ctrl-C handler, SIGPIPE and the error line of every binary
 //!   ([`run_main`]).
 
@@ -17,6 +18,7 @@ pub mod binary;
 pub mod error;
 pub mod interrupt;
 pub mod lock;
+pub mod read;
 pub mod sniff;
 pub mod space;
 pub mod staged;

@@ -99,7 +99,8 @@ enum Holder {
 }
 
 fn holder(lock: &Path) -> Holder {
-    std::fs::read_to_string(lock)
+    // A pid is a few bytes; anything longer is not one of our locks.
+    crate::read::read_text_bounded(lock, 64)
         .ok()
         .and_then(|t| t.trim().parse().ok())
         .map_or(Holder::Unknown, Holder::Process)

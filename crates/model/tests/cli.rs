@@ -730,3 +730,21 @@ fn limits_in_the_environment_are_checked() {
         assert!(out.status.success(), "{name}={value}: {out:?}");
     }
 }
+
+/// An endless config (a device, a wrong path to a disk image) is read up to the metadata
+/// limit and refused with it, naming the file, instead of filling the memory.
+#[cfg(unix)]
+#[test]
+fn an_endless_config_is_refused_at_the_metadata_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let result = train_base(s(dir.path()), "/dev/zero", s(&out));
+    let err = stderr(&result);
+    assert_eq!(result.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("larger than 64.0 MiB, the most read from a file of this kind")
+            && err.contains("/dev/zero"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

@@ -73,7 +73,7 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<(), Dat
 
 /// Reads a JSON file.
 pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, DataError> {
-    let text = std::fs::read_to_string(path).map_err(|e| DataError::io("read", path, e))?;
+    let text = garm_io::read::read_metadata(path).map_err(|e| DataError::io("read", path, e))?;
     serde_json::from_str(&text).map_err(|source| DataError::Json {
         action: "parse",
         path: path.to_path_buf(),

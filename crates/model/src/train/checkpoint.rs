@@ -182,7 +182,7 @@ fn verify_checkpoint(d: &Path) -> Result<(), CheckpointError> {
     if !checks_path.exists() {
         return Ok(());
     }
-    let text = std::fs::read_to_string(&checks_path).map_err(io(&checks_path))?;
+    let text = garm_io::read::read_metadata(&checks_path).map_err(io(&checks_path))?;
     let checks: std::collections::BTreeMap<String, garm_data::bundle::FileCheck> =
         serde_json::from_str(&text).map_err(|e| record(&checks_path, e))?;
     for name in CHECKED_FILES {
@@ -256,7 +256,7 @@ pub fn read_state(run: &Path) -> Result<Option<LoopState>, CheckpointError> {
     if !path.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
+    let text = garm_io::read::read_metadata(&path).map_err(io(&path))?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| record(&path, e))

@@ -193,7 +193,7 @@ pub enum ConfigError {
 impl TrainConfig {
     /// Reads and checks a JSON config file.
     pub fn from_file(path: &std::path::Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = garm_io::read::read_metadata(path).map_err(|source| ConfigError::Read {
             path: path.to_path_buf(),
             source,
         })?;

@@ -75,8 +75,8 @@ fn log_data_header(
     writer.log_class_counts(&class_counts(val_samples, CountStage::Val))?;
     if bundle.is_augmented() {
         let path = bundle.dir.join(garm_data::bundle::AUGMENT_FILE);
-        let augment_json =
-            std::fs::read(&path).map_err(|source| TrainError::Io { source, path })?;
+        let augment_json = garm_io::read::read_bounded(&path, garm_io::read::METADATA_LIMIT_BYTES)
+            .map_err(|source| TrainError::Io { source, path })?;
         writer.attach_json(garm_runlog::schema::ATTACHMENT_AUGMENT, &augment_json)?;
         let mut before: BTreeMap<String, u32> =
             GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();

@@ -165,7 +165,7 @@ fn each_kind_of_damage_is_named() {
         (
             "a chunk declaring 1 TiB uncompressed",
             Box::new(move |b: &mut Vec<u8>| put_u64(b, data + 16, tib)),
-            &"a chunk declares 1099511627776 bytes",
+            "a chunk declares 1099511627776 bytes",
         ),
         (
             "an absurd record length",
