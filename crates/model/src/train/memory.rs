@@ -1,19 +1,20 @@
-//! The memory a training run needs at the least, computed from its config before any
-//! tensor exists, so that a config this machine cannot hold is refused with the estimate
-//! instead of being killed by the kernel midway (issue 29).
+//! The memory a training run needs, estimated from its config before any tensor exists,
+//! so that a config this machine cannot hold is refused with the estimate instead of
+//! being killed by the kernel midway (issue 29).
 //!
-//! The bound counts each parameter's weight, gradient and the optimizer's two running
-//! averages (Adam's moments, Adadelta's squared averages), four `f32`s, and the
-//! activations a batch keeps for the backward pass: at least two `f32`s per element of
-//! every layer's output (the layer's result, which its batch norm's backward reads, and
-//! the normalised, activated one the next layer's backward reads). burn's autodiff keeps
-//! more than that (BENCHMARKS.md, "Training memory"), so a config that passes may still
-//! not fit; one that fails cannot.
+//! The estimate counts [`FLOATS_PER_PARAMETER`] `f32`s a parameter (its weight, gradient
+//! and the optimizer's two running averages, and the further copies burn's autodiff and
+//! the convolution kernels' packed weights hold) and [`FLOATS_PER_ACTIVATION`] a
+//! layer-output element of each image of the batch. Both factors are measured against
+//! the peak resident memory of training steps and rounded down (BENCHMARKS.md,
+//! "Training memory"), so the estimate stays under what a run takes: a config it refuses
+//! would be killed, and one it passes by a small margin may still be.
 
 use crate::config::{BlockKind, GarmNetConfig};
 
-/// `f32`s kept per parameter while training: weight, gradient, two optimizer averages.
-pub const FLOATS_PER_PARAMETER: u64 = 4;
+/// `f32`s held per parameter while training: weight, gradient, two optimizer averages,
+/// and four more copies (measured: 8.2-8.4).
+pub const FLOATS_PER_PARAMETER: u64 = 8;
 
 /// The parameters of `model`, counted from its shape: the number burn's `num_params`
 /// gives for the built network (batch norms count their running mean and variance too).
@@ -64,8 +65,10 @@ pub fn parameter_count(model: &GarmNetConfig) -> u64 {
     count
 }
 
-/// `f32`s kept per element of a layer's output while training, at the least.
-pub const FLOATS_PER_ACTIVATION: u64 = 2;
+/// `f32`s held per element of a layer's output of each image while training: the layer's
+/// result, the normalised and activated one, and what the backward pass keeps besides
+/// (measured: 3.6).
+pub const FLOATS_PER_ACTIVATION: u64 = 3;
 
 /// The elements of every layer's output for one image, counted from the shape: the stem
 /// convolution and its max pool, every convolution of the trunk's blocks (shortcut
@@ -112,10 +115,10 @@ pub fn activation_count(model: &GarmNetConfig) -> u64 {
     count
 }
 
-/// The bytes training `model` at `batch` images a step holds at the least:
+/// The bytes training `model` at `batch` images a step is estimated to hold:
 /// [`FLOATS_PER_PARAMETER`] `f32`s per parameter and [`FLOATS_PER_ACTIVATION`] per
 /// activation of each image of the batch.
-pub fn min_training_bytes(model: &GarmNetConfig, batch: usize) -> u64 {
+pub fn training_bytes(model: &GarmNetConfig, batch: usize) -> u64 {
     let parameters = parameter_count(model).saturating_mul(FLOATS_PER_PARAMETER);
     let activations = activation_count(model)
         .saturating_mul(FLOATS_PER_ACTIVATION)
@@ -132,7 +135,7 @@ pub fn available_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Refuses a model and batch whose [`min_training_bytes`] exceed `available`, with the
+/// Refuses a model and batch whose [`training_bytes`] exceed `available`, with the
 /// estimate split into parameters and activations.
 pub fn check_fits(
     model: &GarmNetConfig,
@@ -142,12 +145,12 @@ pub fn check_fits(
     let Some(available) = available else {
         return Ok(());
     };
-    let needed = min_training_bytes(model, batch);
+    let needed = training_bytes(model, batch);
     if needed > available {
         let human = garm_io::error::human_bytes;
         let parameters = parameter_count(model);
         return Err(format!(
-            "training needs at least {} ({} parameters: {} for weights, gradients and \
+            "training needs about {} ({} parameters: {} for weights, gradients and \
              optimizer state; {} activations an image: {} for a batch of {batch}), more \
              than the {} this machine has available; lower batch_size, model.image_size, \
              model.trunk.base_width, detector_filters or localizer_hidden",
@@ -240,8 +243,8 @@ mod tests {
         let ratio = parameter_count(&wide) as f64 / parameter_count(&narrow) as f64;
         assert!(ratio > 3.0 && ratio < 4.1, "{ratio}");
         assert_eq!(
-            min_training_bytes(&narrow, 0),
-            parameter_count(&narrow) * 16,
+            training_bytes(&narrow, 0),
+            parameter_count(&narrow) * 32,
             "no batch, parameters only"
         );
         let mut huge = narrow.clone();
@@ -267,9 +270,9 @@ mod tests {
     fn activations_are_counted_layer_by_layer() {
         let config = tiny(BlockKind::Basic, 8, false);
         assert_eq!(activation_count(&config), 12277);
-        // Bytes: 4 B an f32; 4 f32s a parameter, 2 an activation of each image.
+        // Bytes: 4 B an f32; 8 f32s a parameter, 3 an activation of each image.
         let p = parameter_count(&config);
-        assert_eq!(min_training_bytes(&config, 3), 4 * (4 * p + 2 * 12277 * 3));
+        assert_eq!(training_bytes(&config, 3), 4 * (8 * p + 3 * 12277 * 3));
     }
 
     /// Inference holds three copies of the weights and one image's activations: for the
@@ -290,7 +293,7 @@ mod tests {
 
     /// A batch that cannot fit is refused with the activations named, though the
     /// parameters alone would fit: batch 4096 of 1024-px images at width 16 needs about
-    /// 4096 x 2 x 4 B x (512 x 512 x 16 ...) > 1 TiB.
+    /// 4096 x 3 x 4 B x (512 x 512 x 16 ...) > 1 TiB.
     #[test]
     fn a_batch_too_large_for_the_machine_is_refused() {
         let mut config = tiny(BlockKind::Basic, 8, false);
