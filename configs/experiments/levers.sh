@@ -26,7 +26,9 @@ python3 - "$WORK" $VARIANTS <<'PY'
 import json, sys
 work, names = sys.argv[1], sys.argv[2:]
 def patch(c, name):
-    if name.startswith("bg"):  # N background anchors per image in the class loss (paper: 10)
+    if name == "none":         # the profile as committed: the baseline on this machine
+        pass
+    elif name.startswith("bg"):  # N background anchors per image in the class loss (paper: 10)
         c["background_per_image"] = int(name[2:])
     elif name == "b8":      # batch 8: twice the steps for the same images
         c["batch_size"] = 8

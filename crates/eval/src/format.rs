@@ -148,8 +148,8 @@ impl EvalSet {
 
     /// Checks what holds for both ground truth and predictions: non-empty unique ids,
     /// canonical class names, finite coordinates and scores, `x1 <= x2` and `y1 <= y2`,
-    /// scores in `[0, 1]`, coordinates within [`MAX_ABS_COORD_PX`] and a plausible frame
-    /// where one is given. `source` (a path or label) is named in the error.
+    /// scores in `[0, 1]`, and a plausible frame where one is given. `source` (a path or
+    /// label) is named in the error.
     pub fn validate(&self, source: &str) -> Result<(), EvalError> {
         let file = || source.to_string();
         let mut seen = HashSet::new();
@@ -228,19 +228,19 @@ impl EvalSet {
                 }
                 check_score(&|| format!("landmark {i} ({}) score", lm.class), lm.score)?;
             }
-            let wide = (-MAX_ABS_COORD_PX, MAX_ABS_COORD_PX);
-            image.check_coordinates([wide, wide], source)?;
         }
         Ok(())
     }
 
     /// Checks what ground truth needs beyond [`validate`](Self::validate): at least one
     /// image, a garment in every image, no landmark written twice (the same class at the
-    /// same point, which would be counted twice), and, where an image gives its frame,
-    /// every coordinate within that frame widened by one side on every side (a label a
+    /// same point, which would be counted twice), and every coordinate within the image's
+    /// frame widened by one side on every side where the image gives its frame (a label a
     /// little outside is a garment over the border; one a whole frame away is in another
-    /// frame). Predictions are not held to the frame: an untrained model's box may lie
-    /// far outside, and it is what the model said.
+    /// frame), within [`MAX_ABS_COORD_PX`] where it does not. Predicted coordinates are
+    /// only required to be finite: an untrained or diverging model's box may lie far
+    /// outside, and it is what the model said (training validates its predictions with
+    /// these checks every epoch).
     pub fn validate_ground_truth(&self, source: &str) -> Result<(), EvalError> {
         self.validate(source)?;
         if self.images.is_empty() {
@@ -249,9 +249,11 @@ impl EvalSet {
             });
         }
         for image in &self.images {
-            if let Some((w, h)) = image.frame() {
-                image.check_coordinates([(-w, 2.0 * w), (-h, 2.0 * h)], source)?;
-            }
+            let range = match image.frame() {
+                Some((w, h)) => [(-w, 2.0 * w), (-h, 2.0 * h)],
+                None => [(-MAX_ABS_COORD_PX, MAX_ABS_COORD_PX); 2],
+            };
+            image.check_coordinates(range, source)?;
             let mut seen = HashSet::new();
             for lm in &image.landmarks {
                 if !seen.insert((lm.class.as_str(), lm.x.to_bits(), lm.y.to_bits())) {
@@ -543,16 +545,27 @@ mod tests {
             r#"landmark 0 (crotch) score is 1.5, outside the plausible range [0, 1] in image "a" in /x/pred.json"#
         );
         assert!(err(&scored(-0.1)).contains("score is -0.1"));
-        // A prediction far outside its frame is what an untrained model says: accepted up
-        // to MAX_ABS_COORD_PX; a million pixels is no image's coordinate.
+        // A prediction far outside its frame is what an untrained model says: accepted.
         let far = |x: f64| {
             format!(
                 r#"{{"images":[{{"id":"a","width_px":224,"height_px":224,
                 "garment":{{"class":"polo","box":[0,0,{x},10],"score":0.5}}}}]}}"#
             )
         };
-        assert!(EvalSet::from_json_str(&far(5000.0), FILE).is_ok());
-        assert!(err(&far(1e6)).contains("garment box coordinate 2 is 1000000"));
+        assert!(EvalSet::from_json_str(&far(1e6), FILE).is_ok());
+        // Ground truth without a frame is held to MAX_ABS_COORD_PX: a million pixels is no
+        // image's coordinate.
+        let gt = EvalSet::from_json_str(
+            r#"{"images":[{"id":"a","garment":{"class":"polo","box":[0,0,1000000,10]}}]}"#,
+            "gt.json",
+        )
+        .unwrap();
+        assert!(
+            gt.validate_ground_truth("gt.json")
+                .unwrap_err()
+                .to_string()
+                .contains("garment box coordinate 2 is 1000000")
+        );
     }
 
     #[test]

@@ -163,7 +163,8 @@ mod tests {
                 })
                 .collect(),
             garment_id: 0,
-            box_px: [10.0, 10.0, 200.0, 200.0],
+            // Inside the smallest grid's 64-px frame, as a real garment box is.
+            box_px: [10.0, 10.0, 60.0, 60.0],
         }
     }
 

@@ -590,6 +590,27 @@ mod tests {
             !html.contains('`'),
             "a Markdown backtick reached index.html"
         );
+        // Nor any other Markdown markup outside code: the Claims verdicts are bold, and
+        // what a browser shows must not be asterisks. The Markdown has them.
+        assert!(
+            index.contains("**"),
+            "the test needs emphasis in the Markdown"
+        );
+        assert!(html.contains("<strong>"));
+        let mut outside_code = String::new();
+        for (i, piece) in html.split("<code>").enumerate() {
+            outside_code.push_str(if i == 0 {
+                piece
+            } else {
+                piece.split_once("</code>").map_or("", |(_, after)| after)
+            });
+        }
+        for markup in ["**", "*", "](", "`", "![", "\n## ", "\n| "] {
+            assert!(
+                !outside_code.contains(markup),
+                "Markdown markup {markup:?} reached index.html outside <code>"
+            );
+        }
         let b = build_report(&runs, None, vec![], &ReportOptions::default()).unwrap();
         assert_eq!(a.files, b.files);
         // No unseen runs, no ceiling, no departures: none of their sections.

@@ -80,29 +80,78 @@ impl TextTable {
     }
 }
 
-/// HTML of one line of text with Markdown `code` spans: the text between a pair of
-/// backticks becomes a `<code>` element, everything is escaped ([`escape_html`]), and a
-/// backtick without a partner is kept as a literal backtick (as Markdown does).
+/// HTML of one line of the report's inline Markdown, everything escaped
+/// ([`escape_html`]): `code` spans (their text literal), `**strong**`, `*emphasis*`
+/// and `[links](url)`. A marker without a partner is kept as the literal character, as
+/// Markdown keeps it; `*` and `**` open only before a non-space and close only after
+/// one, so `2 * 3` stays arithmetic.
 pub fn inline_html(text: &str) -> String {
-    let parts: Vec<&str> = text.split('`').collect();
-    // An odd number of backticks leaves the last one unpaired: its part is plain text.
-    let paired = if parts.len().is_multiple_of(2) {
-        parts.len() - 2
-    } else {
-        parts.len() - 1
-    };
     let mut out = String::new();
-    for (i, part) in parts.iter().enumerate() {
-        if i > paired {
-            out.push('`');
-            out.push_str(&escape_html(part));
-        } else if i % 2 == 1 {
-            out.push_str(&format!("<code>{}</code>", escape_html(part)));
-        } else {
-            out.push_str(&escape_html(part));
-        }
-    }
+    render_inline(text, &mut out);
     out
+}
+
+fn render_inline(text: &str, out: &mut String) {
+    let mut rest = text;
+    while let Some(c) = rest.chars().next() {
+        let taken = match c {
+            '`' => code_span(rest, out),
+            '*' if rest.starts_with("**") => delimited(rest, "**", "strong", out),
+            '*' => delimited(rest, "*", "em", out),
+            '[' => link(rest, out),
+            _ => None,
+        };
+        let used = taken.unwrap_or_else(|| {
+            out.push_str(&escape_html(&rest[..c.len_utf8()]));
+            c.len_utf8()
+        });
+        rest = &rest[used..];
+    }
+}
+
+/// `` `code` `` at the start of `text`: renders it and returns the bytes used.
+fn code_span(text: &str, out: &mut String) -> Option<usize> {
+    let end = text[1..].find('`')? + 1;
+    out.push_str(&format!("<code>{}</code>", escape_html(&text[1..end])));
+    Some(end + 1)
+}
+
+/// `marker inner marker` at the start of `text` as `<tag>`, the inner text rendered in
+/// turn; the inner text starts and ends with a non-space.
+fn delimited(text: &str, marker: &str, tag: &str, out: &mut String) -> Option<usize> {
+    let body = &text[marker.len()..];
+    if body.starts_with(char::is_whitespace) || body.starts_with('*') {
+        return None;
+    }
+    let mut from = 0;
+    let end = loop {
+        let at = from + body[from..].find(marker)?;
+        let before = body[..at].chars().last()?;
+        // A single `*` next to another is part of a `**`, not a closer of emphasis.
+        let doubled = marker == "*" && body[at + 1..].starts_with('*');
+        if !before.is_whitespace() && !doubled {
+            break at;
+        }
+        from = at + marker.len() + usize::from(doubled);
+    };
+    out.push_str(&format!("<{tag}>"));
+    render_inline(&body[..end], out);
+    out.push_str(&format!("</{tag}>"));
+    Some(marker.len() * 2 + end)
+}
+
+/// `[text](url)` at the start of `text` as a link, the text rendered in turn.
+fn link(text: &str, out: &mut String) -> Option<usize> {
+    let close = text.find("](")?;
+    let url_len = text[close + 2..].find(')')?;
+    let url = &text[close + 2..close + 2 + url_len];
+    if url.is_empty() || url.contains(char::is_whitespace) || text[1..close].contains('[') {
+        return None;
+    }
+    out.push_str(&format!("<a href=\"{}\">", escape_html(url)));
+    render_inline(&text[1..close], out);
+    out.push_str("</a>");
+    Some(close + 2 + url_len + 1)
 }
 
 /// Escapes `&`, `<`, `>` and `"` for HTML text and attribute values.
@@ -194,6 +243,34 @@ mod tests {
         assert_eq!(inline_html("`a` and `b"), "<code>a</code> and `b");
         assert_eq!(inline_html("x`"), "x`");
         assert_eq!(inline_html(""), "");
+    }
+
+    #[test]
+    fn inline_html_renders_emphasis_and_links_and_leaves_lone_markers() {
+        // What the Claims table writes.
+        assert_eq!(
+            inline_html("**within noise**"),
+            "<strong>within noise</strong>"
+        );
+        assert_eq!(
+            inline_html("*a* and **b `c*`**"),
+            "<em>a</em> and <strong>b <code>c*</code></strong>"
+        );
+        // Emphasis around strong text: the `**` inside are not closers of the `*`.
+        assert_eq!(
+            inline_html("*a **b** c*"),
+            "<em>a <strong>b</strong> c</em>"
+        );
+        assert_eq!(
+            inline_html("see [the log](run.mcap) & more"),
+            "see <a href=\"run.mcap\">the log</a> &amp; more"
+        );
+        // Arithmetic and unpaired markers stay literal.
+        assert_eq!(inline_html("2 * 3 * 4"), "2 * 3 * 4");
+        assert_eq!(inline_html("**open"), "**open");
+        assert_eq!(inline_html("[x] (y)"), "[x] (y)");
+        assert_eq!(inline_html("[x](a b)"), "[x](a b)");
+        assert_eq!(inline_html("a*"), "a*");
     }
 
     #[test]
