@@ -18,7 +18,7 @@ WORK=${WORK:-/tmp/model-size}
 JOBS=${JOBS:-1}
 ABLATION=${ABLATION:-base}
 DATA="$WORK/dev128"
-VARIANTS=${VARIANTS:-"bg40 b8 lr1e-3 lr4e-3 cls2"}
+VARIANTS=${VARIANTS:-"none bg40 bg5 b8 lr4e-3 cls2"}
 [ -d "$DATA" ] || { echo "error: no development bundle: run model-size.sh first: $DATA" >&2; exit 1; }
 
 # One config per variant: configs/quick.json with one change.
@@ -26,20 +26,21 @@ python3 - "$WORK" $VARIANTS <<'PY'
 import json, sys
 work, names = sys.argv[1], sys.argv[2:]
 def patch(c, name):
-    if name == "none":         # the profile as committed: the baseline on this machine
-        pass
-    elif name.startswith("bg"):  # N background anchors per image in the class loss (paper: 10)
-        c["background_per_image"] = int(name[2:])
-    elif name == "b8":      # batch 8: twice the steps for the same images
-        c["batch_size"] = 8
-    elif name.startswith("lr"):
-        c["optimizer"]["learning_rate"] = float(name[2:])
-    elif name == "cls2":    # landmark class loss weighted 2x
-        c["loss"]["landmark_cls"] = 2.0
-    elif name == "off2":    # landmark offset loss weighted 2x
-        c["loss"]["landmark_offset"] = 2.0
-    else:
-        sys.exit(f"error: unknown variant {name}")
+    for part in name.split("+"):        # "cls2+bg5": both changes
+        if part == "none":              # the profile as committed: the baseline here
+            pass
+        elif part.startswith("bg"):     # N background anchors per image in the class loss (paper: 10)
+            c["background_per_image"] = int(part[2:])
+        elif part.startswith("b"):      # batch N (b8: twice the steps for the same images)
+            c["batch_size"] = int(part[1:])
+        elif part.startswith("lr"):
+            c["optimizer"]["learning_rate"] = float(part[2:])
+        elif part.startswith("cls"):    # landmark class loss weighted N times
+            c["loss"]["landmark_cls"] = float(part[3:])
+        elif part.startswith("off"):    # landmark offset loss weighted N times
+            c["loss"]["landmark_offset"] = float(part[3:])
+        else:
+            sys.exit(f"error: unknown variant {part}")
 for name in names:
     c = json.load(open("configs/quick.json"))
     patch(c, name)

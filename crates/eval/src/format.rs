@@ -12,8 +12,23 @@ use crate::EvalError;
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvalSet {
+    /// How the predictions were decoded (`garm predict --decode`, `garm export
+    /// --decode`); absent in ground truth and in files of other tools.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decoding: Option<DecodingRecord>,
     /// The images, in file order (the order breaks ties between equal scores).
     pub images: Vec<ImageRecord>,
+}
+
+/// `{"mode": "per-class", "min_distance_px": 13.0}`: which decoded landmarks a
+/// prediction file keeps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DecodingRecord {
+    /// `all` (every cell above the score threshold) or `per-class`.
+    pub mode: String,
+    /// Least distance between two points of one class, in the file's pixels (0: none).
+    pub min_distance_px: f64,
 }
 
 /// One image: `{"id": ..., "width_px": 224, "height_px": 224, "garment": {...},
@@ -355,6 +370,7 @@ mod tests {
     #[test]
     fn serialises_without_absent_fields_and_reads_back() {
         let set = EvalSet {
+            decoding: None,
             images: vec![ImageRecord {
                 id: "a".into(),
                 width_px: None,

@@ -116,7 +116,7 @@ pub mod read;
 pub mod table;
 
 pub use error::EvalError;
-pub use format::{EvalSet, GarmentRecord, ImageRecord, LandmarkRecord};
+pub use format::{DecodingRecord, EvalSet, GarmentRecord, ImageRecord, LandmarkRecord};
 pub use iou::iou;
 pub use matching::ClassAp;
 pub use metrics::{EvalConfig, Metrics, evaluate, pck_key};

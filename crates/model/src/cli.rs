@@ -132,6 +132,8 @@ pub struct PredictArgs {
     /// With --mcap: frames per forward pass, 1 to 256.
     #[arg(long, default_value_t = 8, requires = "mcap", value_parser = clap::value_parser!(u16).range(1..=256))]
     pub batch: u16,
+    #[command(flatten)]
+    pub decoding: DecodeArgs,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -164,6 +166,8 @@ pub struct ExportArgs {
     /// way (format in crates/eval/README.md).
     #[arg(long)]
     pub anchors: Option<PathBuf>,
+    #[command(flatten)]
+    pub decoding: DecodeArgs,
     /// Overwrite existing output files (all are checked before any is written).
     #[arg(long)]
     pub force: bool,
@@ -252,6 +256,61 @@ pub enum RunsCommand {
         #[arg(long)]
         force: bool,
     },
+}
+
+/// Which decoded landmarks `garm predict` and `garm export` keep.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct DecodeArgs {
+    /// `all`: every cell whose landmark class scores above the run's threshold (the
+    /// paper's decoding; duplicates included, what the mAP is measured on). `per-class`:
+    /// per landmark class at most as many points as the predicted garment can have of it
+    /// (one; two for each fold line; none for a landmark it lacks), the best-scoring:
+    /// one point per landmark, for a robot that grasps them.
+    #[arg(long, value_enum, default_value = "all")]
+    pub decode: DecodeArg,
+    /// Keep no two points of one class closer than this many pixels (the better
+    /// scoring wins): of the image given (`garm predict`) or of the 224-px paper frame
+    /// (`garm export`); 0 keeps them all.
+    #[arg(long, default_value_t = 0.0, value_name = "PX", value_parser = min_distance)]
+    pub min_distance: f32,
+}
+
+fn min_distance(text: &str) -> Result<f32, String> {
+    let v: f32 = text
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number"))?;
+    if !(0.0..=100_000.0).contains(&v) {
+        return Err(format!("{v} is outside [0, 100000] px"));
+    }
+    Ok(v)
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum DecodeArg {
+    All,
+    PerClass,
+}
+
+impl DecodeArgs {
+    /// The selection, with the least distance multiplied by `scale` (into the frame the
+    /// predictions are decoded in).
+    pub fn selection(&self, scale: f32) -> garm_model::decode::Selection {
+        garm_model::decode::Selection {
+            mode: match self.decode {
+                DecodeArg::All => garm_model::decode::DecodeMode::All,
+                DecodeArg::PerClass => garm_model::decode::DecodeMode::PerClass,
+            },
+            min_distance_px: self.min_distance * scale,
+        }
+    }
+
+    /// What a prediction file records of it.
+    pub fn record(&self) -> garm_eval::DecodingRecord {
+        garm_eval::DecodingRecord {
+            mode: self.selection(1.0).mode.as_str().to_string(),
+            min_distance_px: f64::from(self.min_distance),
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

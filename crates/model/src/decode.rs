@@ -60,6 +60,85 @@ pub struct DecodeOptions {
     pub score_threshold: f32,
 }
 
+/// Which of the decoded landmarks a prediction keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DecodeMode {
+    /// Every cell above the threshold (the paper's decoding; what evaluation uses).
+    #[default]
+    All,
+    /// Per landmark class at most as many points as the predicted garment can have of it
+    /// (`garm_taxonomy::max_landmark_instances`: one for most, two for each fold line,
+    /// none for a landmark the garment does not have), the best-scoring ones.
+    PerClass,
+}
+
+impl DecodeMode {
+    /// The name used on the command line and in prediction files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DecodeMode::All => "all",
+            DecodeMode::PerClass => "per-class",
+        }
+    }
+}
+
+/// What a prediction keeps of its decoded landmarks: [`DecodeMode`], and a least
+/// distance between two kept points of one class (0: none), in the prediction's pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Selection {
+    /// All cells, or per class.
+    pub mode: DecodeMode,
+    /// Two points of one class closer than this are one: the better-scoring is kept.
+    pub min_distance_px: f32,
+}
+
+impl Selection {
+    /// Keeps what `self` keeps of `p.landmarks`, in their cell order: per class, the
+    /// points by descending score (ties: cell order), each kept unless it lies within
+    /// `min_distance_px` of a kept point of its class or, with [`DecodeMode::PerClass`],
+    /// its class has as many points as the garment can have.
+    pub fn apply(&self, p: &mut Prediction) {
+        if self.mode == DecodeMode::All && self.min_distance_px <= 0.0 {
+            return;
+        }
+        let mut order: Vec<usize> = (0..p.landmarks.len()).collect();
+        order.sort_by(|&a, &b| {
+            let (la, lb) = (&p.landmarks[a], &p.landmarks[b]);
+            la.class_id
+                .cmp(&lb.class_id)
+                .then(lb.score.total_cmp(&la.score))
+                .then(a.cmp(&b))
+        });
+        let mut kept = vec![false; p.landmarks.len()];
+        let mut class_points: Vec<usize> = Vec::new();
+        for (k, &i) in order.iter().enumerate() {
+            let l = p.landmarks[i];
+            if k == 0 || p.landmarks[order[k - 1]].class_id != l.class_id {
+                class_points.clear();
+            }
+            if self.mode == DecodeMode::PerClass
+                && class_points.len()
+                    >= garm_taxonomy::max_landmark_instances(p.garment_id, l.class_id)
+            {
+                continue;
+            }
+            let near = class_points.iter().any(|&j| {
+                let o = p.landmarks[j];
+                (o.x_px - l.x_px).hypot(o.y_px - l.y_px) < self.min_distance_px
+            });
+            if !near {
+                kept[i] = true;
+                class_points.push(i);
+            }
+        }
+        let mut i = 0;
+        p.landmarks.retain(|_| {
+            i += 1;
+            kept[i - 1]
+        });
+    }
+}
+
 /// Landmark class probabilities `[batch, L + 1, G, G]` as the decoder uses them.
 pub fn landmark_probabilities(logits: Tensor<4>, spatial_constraint: bool) -> Tensor<4> {
     let channel = softmax(logits.clone(), 1);
@@ -170,6 +249,68 @@ pub fn decode(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn point(name: &str, x_px: f32, score: f32) -> LandmarkPrediction {
+        LandmarkPrediction {
+            class_id: garm_taxonomy::landmark_id(name).unwrap(),
+            x_px,
+            y_px: 0.0,
+            score,
+        }
+    }
+
+    fn pants_with(landmarks: Vec<LandmarkPrediction>) -> Prediction {
+        Prediction {
+            garment_id: garm_taxonomy::garment_id("pants").unwrap(),
+            garment_score: 0.9,
+            box_px: [0.0; 4],
+            landmarks,
+            anchors: Vec::new(),
+        }
+    }
+
+    /// Pants have one crotch, no hood, and two ends of each fold line: per class, the
+    /// best crotch (0.9), no hood-top, the two best fold_1 ends (0.8, 0.6); cell order is
+    /// kept. All mode with a 10-px least distance keeps every class but drops the crotch
+    /// 4 px from a better one (0.5 at x 24 near 0.9 at x 20).
+    #[test]
+    fn per_class_keeps_what_the_garment_can_have_and_min_distance_merges_neighbours() {
+        let points = vec![
+            point("crotch", 20.0, 0.9),
+            point("fold_1", 0.0, 0.3),
+            point("hood-top", 50.0, 0.95),
+            point("crotch", 24.0, 0.5),
+            point("fold_1", 40.0, 0.8),
+            point("crotch", 60.0, 0.7),
+            point("fold_1", 80.0, 0.6),
+        ];
+        let mut per_class = pants_with(points.clone());
+        Selection {
+            mode: DecodeMode::PerClass,
+            min_distance_px: 0.0,
+        }
+        .apply(&mut per_class);
+        let kept: Vec<(usize, f32)> = per_class
+            .landmarks
+            .iter()
+            .map(|l| (l.class_id, l.score))
+            .collect();
+        let (crotch, fold) = (points[0].class_id, points[1].class_id);
+        assert_eq!(kept, vec![(crotch, 0.9), (fold, 0.8), (fold, 0.6)]);
+
+        let mut spaced = pants_with(points.clone());
+        Selection {
+            mode: DecodeMode::All,
+            min_distance_px: 10.0,
+        }
+        .apply(&mut spaced);
+        let scores: Vec<f32> = spaced.landmarks.iter().map(|l| l.score).collect();
+        assert_eq!(scores, vec![0.9, 0.3, 0.95, 0.8, 0.7, 0.6]);
+
+        let mut all = pants_with(points.clone());
+        Selection::default().apply(&mut all);
+        assert_eq!(all.landmarks, points, "the default keeps everything");
+    }
 
     fn output(landmark_logits: Tensor<4>, offsets: Tensor<4>, device: &Device) -> GarmNetOutput {
         GarmNetOutput {

@@ -7,7 +7,7 @@ use burn::prelude::*;
 use image::RgbImage;
 
 use crate::anchors::AnchorGrid;
-use crate::decode::{DecodeOptions, Prediction, decode};
+use crate::decode::{DecodeOptions, Prediction, Selection, decode};
 use crate::fuse::FusedGarmNet;
 use crate::input::images_to_tensor;
 use crate::model::GarmNet;
@@ -55,6 +55,9 @@ pub struct Predictor {
     pub grid: AnchorGrid,
     /// The device.
     pub device: Device,
+    /// Which decoded landmarks [`Predictor::predict`] keeps (in each image's pixels);
+    /// every one by default.
+    pub selection: Selection,
 }
 
 impl Predictor {
@@ -90,6 +93,7 @@ impl Predictor {
             config,
             grid,
             device: device.clone(),
+            selection: Selection::default(),
         })
     }
 
@@ -121,6 +125,7 @@ impl Predictor {
                 l.x_px *= sx;
                 l.y_px *= sy;
             }
+            self.selection.apply(p);
         }
         predictions
     }

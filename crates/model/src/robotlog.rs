@@ -319,6 +319,14 @@ pub fn predict_mcap(
             "skipped".to_string(),
             summary.skipped.values().sum::<u64>().to_string(),
         ),
+        (
+            "decode".to_string(),
+            predictor.selection.mode.as_str().to_string(),
+        ),
+        (
+            "min_distance_px".to_string(),
+            predictor.selection.min_distance_px.to_string(),
+        ),
     ]);
     writer.finish(path, &summary.end, extra)?;
     Ok(summary)

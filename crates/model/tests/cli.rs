@@ -748,3 +748,113 @@ fn an_endless_config_is_refused_at_the_metadata_limit() {
     );
     assert!(!out.exists());
 }
+
+/// `--decode per-class` keeps per image and landmark class at most what the predicted
+/// garment can have (`garm_taxonomy::max_landmark_instances`), records its mode in the
+/// file, and its files score with garm-eval; `all` keeps the duplicates it removes.
+#[test]
+fn per_class_decoding_keeps_what_the_garment_can_have_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+    // A copy of the run decoding at threshold 0: every cell whose argmax is a landmark,
+    // so a one-epoch model has duplicates to remove.
+    let low = dir.path().join("low");
+    std::fs::create_dir(&low).unwrap();
+    std::fs::copy(run.join("model.bpk"), low.join("model.bpk")).unwrap();
+    let mut config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    config["score_threshold"] = serde_json::json!(0.0);
+    std::fs::write(low.join("config.json"), config.to_string()).unwrap();
+    let export = |mode: &str| {
+        let (gt, pred) = (
+            dir.path().join("gt.json"),
+            dir.path().join(format!("{mode}.json")),
+        );
+        let result = garm(&[
+            "export",
+            "--run",
+            s(&low),
+            "--data",
+            s(&bundle),
+            "--gt",
+            s(&gt),
+            "--pred",
+            s(&pred),
+            "--decode",
+            mode,
+            "--force",
+        ]);
+        assert!(result.status.success(), "{}", stderr(&result));
+        (
+            garm_eval::EvalSet::from_json_file(&gt).unwrap(),
+            garm_eval::EvalSet::from_json_file(&pred).unwrap(),
+        )
+    };
+    let (gt, all) = export("all");
+    let (_, per_class) = export("per-class");
+    assert_eq!(all.decoding.as_ref().unwrap().mode, "all");
+    assert_eq!(per_class.decoding.as_ref().unwrap().mode, "per-class");
+    let count =
+        |set: &garm_eval::EvalSet| set.images.iter().map(|i| i.landmarks.len()).sum::<usize>();
+    assert!(
+        count(&per_class) < count(&all),
+        "{} {}",
+        count(&per_class),
+        count(&all)
+    );
+    for image in &per_class.images {
+        let garment = garm_taxonomy::garment_id(&image.garment.as_ref().unwrap().class).unwrap();
+        let mut per: std::collections::BTreeMap<&str, usize> = Default::default();
+        for l in &image.landmarks {
+            *per.entry(l.class.as_str()).or_default() += 1;
+        }
+        for (class, n) in per {
+            let most = garm_taxonomy::max_landmark_instances(
+                garment,
+                garm_taxonomy::landmark_id(class).unwrap(),
+            );
+            assert!(
+                n <= most,
+                "{}: {n} x {class} on a garment that has {most}",
+                image.id
+            );
+        }
+    }
+    let metrics = garm_eval::evaluate(&gt, &per_class, &garm_eval::EvalConfig::default()).unwrap();
+    assert!(metrics.map_11pt.is_some());
+
+    // On image files the mode and the least distance are written into the JSON.
+    let image = std::fs::read_dir(bundle.join("images"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let out = dir.path().join("photo.json");
+    let result = garm(&[
+        "predict",
+        "--run",
+        s(&low),
+        s(&image),
+        "--out",
+        s(&out),
+        "--decode",
+        "per-class",
+        "--min-distance",
+        "5",
+    ]);
+    assert!(result.status.success(), "{}", stderr(&result));
+    let set = garm_eval::EvalSet::from_json_file(&out).unwrap();
+    let decoding = set.decoding.unwrap();
+    assert_eq!(
+        (decoding.mode.as_str(), decoding.min_distance_px),
+        ("per-class", 5.0)
+    );
+    let result = garm(&["predict", "--run", s(&low), s(&image), "--min-distance=-1"]);
+    assert_eq!(result.status.code(), Some(2), "{}", stderr(&result));
+    assert!(
+        stderr(&result).contains("-1 is outside [0, 100000] px"),
+        "{}",
+        stderr(&result)
+    );
+}

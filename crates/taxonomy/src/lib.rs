@@ -186,6 +186,18 @@ pub fn garment_landmarks(garment_id: usize) -> &'static [&'static str] {
     }
 }
 
+/// How many points of landmark `landmark_id` a garment of class `garment_id` can show:
+/// 2 for each fold line (`fold_1`, `fold_2`: its two ends, on any garment, since any
+/// garment can be folded), 1 for a landmark of the class's outline
+/// ([`garment_landmarks`]), 0 otherwise (a crotch on a towel; background; unknown ids).
+pub fn max_landmark_instances(garment_id: usize, landmark_id: usize) -> usize {
+    match landmark_name(landmark_id) {
+        Some("fold_1" | "fold_2") => 2,
+        Some(name) if garment_landmarks(garment_id).contains(&name) => 1,
+        _ => 0,
+    }
+}
+
 /// Garment id of a class name (exact, canonical spelling).
 pub fn garment_id(name: &str) -> Option<usize> {
     GARMENT_NAMES.iter().position(|n| *n == name)
@@ -244,6 +256,33 @@ pub fn mirrored_landmark_id(id: usize) -> usize {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn instances_per_garment_come_from_the_outline_and_the_fold_lines() {
+        let pants = garment_id("pants").unwrap();
+        let towel = garment_id("towel").unwrap();
+        let crotch = landmark_id("crotch").unwrap();
+        assert_eq!(max_landmark_instances(pants, crotch), 1);
+        assert_eq!(max_landmark_instances(towel, crotch), 0);
+        assert_eq!(
+            max_landmark_instances(towel, landmark_id("fold_2").unwrap()),
+            2
+        );
+        assert_eq!(max_landmark_instances(towel, 0), 0, "background");
+        assert_eq!(max_landmark_instances(towel, 99), 0, "no such id");
+        // Every garment's outline landmark counts once, and the outline lists each once.
+        for g in 0..N_GARMENTS {
+            let total: usize = (1..=N_LANDMARKS)
+                .map(|l| max_landmark_instances(g, l))
+                .sum();
+            assert_eq!(
+                total,
+                garment_landmarks(g).len() + 4,
+                "{}",
+                GARMENT_NAMES[g]
+            );
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -18,6 +18,7 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
         gt,
         pred,
         anchors,
+        decoding,
         force,
     } = args;
     let mut outputs = vec![gt.as_path(), pred.as_path()];
@@ -33,7 +34,7 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
     let split = split_of(split);
     let size = predictor.config.model.image_size;
     let samples = garm_model::train::data::load_split(&bundle, split, size as u32)?;
-    let predictions = predict_samples(
+    let mut predictions = predict_samples(
         &predictor.model,
         &samples,
         &predictor.grid,
@@ -41,6 +42,13 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
         predictor.config.batch_size,
         &device,
     );
+    // The least distance is given in the paper frame; the predictions are in input pixels.
+    let selection = decoding.selection(size as f32 / garm_model::train::validate::PAPER_FRAME_PX);
+    for p in &mut predictions {
+        selection.apply(p);
+    }
+    let mut pred_set = prediction_set(&samples, &predictions, size as f32);
+    pred_set.decoding = Some(decoding.record());
     let gt_file = stage_text(
         &gt,
         &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?,
@@ -49,7 +57,7 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
     )?;
     let pred_file = stage_text(
         &pred,
-        &serde_json::to_string_pretty(&prediction_set(&samples, &predictions, size as f32))?,
+        &serde_json::to_string_pretty(&pred_set)?,
         force,
         &inputs,
     )?;

@@ -32,6 +32,7 @@ fn predict_mcap(args: PredictArgs, input: PathBuf, device: Device) -> Result<()>
         topics,
         skip_unsupported,
         batch,
+        decoding,
         quiet,
         force,
         ..
@@ -39,8 +40,9 @@ fn predict_mcap(args: PredictArgs, input: PathBuf, device: Device) -> Result<()>
     let out = out.context("--mcap needs --out OUT.mcap")?;
     let staged = Staged::file(&out, force, &[input.as_path(), run.as_path()])?;
     debug_assert!(images.is_empty() && overlay.is_none());
-    let predictor = Predictor::load(&run, &device)
+    let mut predictor = Predictor::load(&run, &device)
         .with_context(|| format!("cannot load run {}", run.display()))?;
+    predictor.selection = decoding.selection(1.0);
     let summary = garm_model::robotlog::predict_mcap(
         &predictor,
         &garm_model::robotlog::McapPredictOptions {
@@ -88,6 +90,7 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         images,
         out,
         overlay,
+        decoding,
         force,
         ..
     } = args;
@@ -108,9 +111,13 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         Some(dir) => Some(Staged::dir(dir, force, &inputs)?),
         None => None,
     };
-    let predictor = Predictor::load(&run, &device)
+    let mut predictor = Predictor::load(&run, &device)
         .with_context(|| format!("cannot load run {}", run.display()))?;
-    let mut set = EvalSet { images: Vec::new() };
+    predictor.selection = decoding.selection(1.0);
+    let mut set = EvalSet {
+        decoding: Some(decoding.record()),
+        images: Vec::new(),
+    };
     for (path, id) in images.iter().zip(image_ids(&images)) {
         let image = read_image(path)?;
         let p = predictor.predict(&[&image]).remove(0);

@@ -51,6 +51,7 @@ fn to_paper_frame(v: f32, size_px: f32) -> f64 {
 /// The ground truth of `samples` in the paper frame.
 pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
     EvalSet {
+        decoding: None,
         images: samples
             .iter()
             .map(|s| ImageRecord {
@@ -84,6 +85,7 @@ pub fn prediction_set(
     size_px: f32,
 ) -> EvalSet {
     EvalSet {
+        decoding: None,
         images: samples
             .iter()
             .zip(predictions)
