@@ -270,16 +270,11 @@ mod tests {
         assert_eq!(max_landmark_instances(towel, 0), 0, "background");
         assert_eq!(max_landmark_instances(towel, 99), 0, "no such id");
         // Every garment's outline landmark counts once, and the outline lists each once.
-        for g in 0..N_GARMENTS {
+        for (g, name) in GARMENT_NAMES.iter().enumerate() {
             let total: usize = (1..=N_LANDMARKS)
                 .map(|l| max_landmark_instances(g, l))
                 .sum();
-            assert_eq!(
-                total,
-                garment_landmarks(g).len() + 4,
-                "{}",
-                GARMENT_NAMES[g]
-            );
+            assert_eq!(total, garment_landmarks(g).len() + 4, "{name}");
         }
     }
 
