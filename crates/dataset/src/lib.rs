@@ -13,6 +13,7 @@ pub mod dev;
 pub mod draw;
 pub mod error;
 pub mod import;
+pub mod overlay;
 pub mod sample;
 pub mod split;
 pub mod stats;

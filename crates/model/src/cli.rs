@@ -113,6 +113,10 @@ pub struct PredictArgs {
     /// when every image has been predicted.
     #[arg(long, conflicts_with = "mcap")]
     pub overlay: Option<PathBuf>,
+    /// What the overlay writes beside each point: `short` its key (the landmark's class
+    /// id, explained in the legend below the image), `full` its name, `none` nothing.
+    #[arg(long, value_enum, default_value = "short", requires = "overlay")]
+    pub labels: LabelsArg,
     /// Predict on the camera frames of a robot log instead of image files: every
     /// `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8, mono8) and
     /// `sensor_msgs/msg/CompressedImage` (jpeg, png) in CDR, and `foxglove.CompressedImage`
@@ -283,6 +287,24 @@ fn min_distance(text: &str) -> Result<f32, String> {
         return Err(format!("{v} is outside [0, 100000] px"));
     }
     Ok(v)
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum LabelsArg {
+    None,
+    Short,
+    Full,
+}
+
+impl LabelsArg {
+    /// The overlay's setting.
+    pub fn labels(self) -> garm_data::overlay::Labels {
+        match self {
+            LabelsArg::None => garm_data::overlay::Labels::None,
+            LabelsArg::Short => garm_data::overlay::Labels::Short,
+            LabelsArg::Full => garm_data::overlay::Labels::Full,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

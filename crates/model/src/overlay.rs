@@ -1,14 +1,17 @@
 //! Overlay pictures of predictions (`garm predict --overlay`), drawn with the dataset
-//! crate's drawing code so that predictions and ground truth look alike.
+//! crate's readable overlay (`garm_data::overlay`): points sized to the image, short
+//! labels that never overlap, a legend and one caption with the garment's class, score
+//! and box.
 
 use garm_data::LandmarkPoint;
+use garm_data::overlay::{Labels, draw_overlay};
 use garm_taxonomy::GARMENT_NAMES;
 use image::RgbImage;
 
 use crate::decode::Prediction;
 
-/// The image with the predicted landmarks (colour per class, names), box and class.
-pub fn draw_prediction(image: &RgbImage, p: &Prediction) -> RgbImage {
+/// The image with the predicted landmarks, box and, below it, the legend and caption.
+pub fn draw_prediction(image: &RgbImage, p: &Prediction, labels: Labels) -> RgbImage {
     let points: Vec<LandmarkPoint> = p
         .landmarks
         .iter()
@@ -18,6 +21,37 @@ pub fn draw_prediction(image: &RgbImage, p: &Prediction) -> RgbImage {
             y_px: l.y_px,
         })
         .collect();
-    let label = format!("{} {:.2}", GARMENT_NAMES[p.garment_id], p.garment_score);
-    garm_data::draw::draw_sample(image, &points, p.box_px, &label)
+    draw_overlay(image, &points, p.box_px, &caption(p), labels)
+}
+
+/// `pants 0.93, box 12,30 - 101,118 px, 9 landmarks`.
+pub fn caption(p: &Prediction) -> String {
+    let [x1, y1, x2, y2] = p.box_px.map(|v| v.round() as i64);
+    let n = p.landmarks.len();
+    format!(
+        "{} {:.2}, box {x1},{y1} - {x2},{y2} px, {n} landmark{}",
+        GARMENT_NAMES[p.garment_id],
+        p.garment_score,
+        if n == 1 { "" } else { "s" }
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_caption_names_class_score_box_and_count() {
+        let p = Prediction {
+            garment_id: garm_taxonomy::garment_id("pants").unwrap(),
+            garment_score: 0.931,
+            box_px: [12.4, 29.6, 101.0, 118.2],
+            landmarks: Vec::new(),
+            anchors: Vec::new(),
+        };
+        assert_eq!(
+            caption(&p),
+            "pants 0.93, box 12,30 - 101,118 px, 0 landmarks"
+        );
+    }
 }

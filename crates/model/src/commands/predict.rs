@@ -90,6 +90,7 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         images,
         out,
         overlay,
+        labels,
         decoding,
         force,
         ..
@@ -122,7 +123,7 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         let image = read_image(path)?;
         let p = predictor.predict(&[&image]).remove(0);
         if let Some(dir) = &overlay_dir {
-            let drawn = garm_model::overlay::draw_prediction(&image, &p);
+            let drawn = garm_model::overlay::draw_prediction(&image, &p, labels.labels());
             let file = dir.path().join(format!("{id}.png"));
             drawn
                 .save_with_format(&file, image::ImageFormat::Png)
