@@ -16,7 +16,7 @@ use serde_json::Value;
 
 /// Workspace packages by layer, lowest first. A package depends only on lower layers.
 pub const LAYERS: &[&[&str]] = &[
-    &["garm-io", "garm-taxonomy"],
+    &["garm-io", "garm-layout", "garm-taxonomy"],
     &["garm-kernels", "garm-data", "garm-eval", "garm-runlog"],
     &["garm-model", "garm-report"],
     &["garm-e2e"],
@@ -33,6 +33,7 @@ pub const FORBIDDEN: &[(&str, &str)] = &[
     ("garm-report", "burn"),
     ("garm-taxonomy", "burn"),
     ("garm-io", "burn"),
+    ("garm-layout", "burn"),
     ("garm-kernels", "garm-model"),
     ("garm-kernels", "garm-data"),
 ];

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand};
+use clap::{Parser, Subcommand, ValueEnum};
 use garm_data::augment::HueMode;
 use garm_data::{import, synth};
 
@@ -181,7 +181,9 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Draw one sample (image, landmarks with names, box, class) into a PNG.
+    /// Draw one sample into a PNG: the image with its box and landmarks (keyed, named or
+    /// bare: --labels), and below it a legend with the class, the box and each landmark
+    /// class shown.
     Show {
         /// The bundle.
         bundle: PathBuf,
@@ -190,14 +192,38 @@ pub enum Command {
         /// The PNG to write.
         #[arg(long)]
         out: PathBuf,
-        /// Side of the drawing in pixels (1..=4096; the bundle image is scaled
-        /// to it).
+        /// Side of the image drawn, pixels (1..=4096; the bundle image is scaled to it);
+        /// the legend is added below it.
         #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=SHOW_MAX_SIZE_PX as i64))]
         size: u32,
+        /// What is written beside each landmark: `short` its key (the initials of its
+        /// name, `LSO` for left-sleeve-outer, explained in the legend below the image),
+        /// `full` its name, `none` nothing.
+        #[arg(long, value_enum, default_value = "short")]
+        labels: LabelsArg,
         /// Replace an existing file (never one inside the bundle).
         #[arg(long)]
         force: bool,
     },
+}
+
+/// `--labels`.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum LabelsArg {
+    None,
+    Short,
+    Full,
+}
+
+impl LabelsArg {
+    /// The overlay's setting.
+    pub fn labels(self) -> garm_layout::Labels {
+        match self {
+            LabelsArg::None => garm_layout::Labels::None,
+            LabelsArg::Short => garm_layout::Labels::Short,
+            LabelsArg::Full => garm_layout::Labels::Full,
+        }
+    }
 }
 
 /// Largest `show --size`.

@@ -4,8 +4,6 @@
 
 use image::{Rgb, RgbImage};
 
-use crate::sample::LandmarkPoint;
-
 /// Glyph width and height of the embedded font, in font pixels.
 pub const GLYPH_W: u32 = 5;
 /// Glyph height of the embedded font, in font pixels.
@@ -77,15 +75,9 @@ fn glyph(c: char) -> [u8; 7] {
     }
 }
 
-/// A distinct, saturated colour per landmark class id (golden-ratio hue steps).
+/// The colour of a landmark class id, the same in every overlay (`garm_layout::landmark_rgb`).
 pub fn landmark_colour(landmark_id: usize) -> Rgb<u8> {
-    let h = (landmark_id as f32 * 0.618_034).fract();
-    let v = if landmark_id.is_multiple_of(2) {
-        1.0
-    } else {
-        0.85
-    };
-    Rgb(crate::synth::look::hsv(h, 0.85, v).map(|u| u.round() as u8))
+    Rgb(garm_layout::landmark_rgb(landmark_id))
 }
 
 fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {
@@ -201,93 +193,9 @@ pub fn scale_for(img: &RgbImage) -> u32 {
     (img.width().min(img.height()) / 300).max(1)
 }
 
-/// Draws a sample: the garment box (yellow) with the class label above it, each
-/// landmark as a disc in its class colour with a black rim, and the landmark names
-/// next to them. Returns a new image of the same size.
-pub fn draw_sample(
-    image: &RgbImage,
-    landmarks: &[LandmarkPoint],
-    box_px: [f32; 4],
-    garment_name: &str,
-) -> RgbImage {
-    let mut img = image.clone();
-    let s = scale_for(&img);
-    let yellow = Rgb([255, 220, 0]);
-    let black = Rgb([0, 0, 0]);
-    draw_rect(&mut img, box_px, yellow, s as f32 + 0.5);
-    let label_h = GLYPH_H * s + 2 * s;
-    let ly = if box_px[1] as i64 > label_h as i64 {
-        box_px[1] as i64 - label_h as i64 + s as i64 - 1
-    } else {
-        box_px[1] as i64 + 2 * s as i64
-    };
-    draw_text(
-        &mut img,
-        box_px[0] as i64 + s as i64,
-        ly,
-        garment_name,
-        s,
-        black,
-        Some(yellow),
-    );
-    let r = 2.0 * s as f32 + 1.0;
-    // Names first, discs on top, so no label hides a point.
-    for p in landmarks {
-        let name = garm_taxonomy::landmark_name(p.landmark_id).unwrap_or("?");
-        let colour = landmark_colour(p.landmark_id);
-        draw_text(
-            &mut img,
-            (p.x_px + r + 2.0 * s as f32) as i64,
-            (p.y_px - (GLYPH_H * s) as f32 / 2.0) as i64,
-            name,
-            s,
-            colour,
-            Some(Rgb([20, 20, 20])),
-        );
-    }
-    for p in landmarks {
-        let c = [p.x_px, p.y_px];
-        fill_disc(&mut img, c, r + s as f32, black);
-        fill_disc(&mut img, c, r, landmark_colour(p.landmark_id));
-    }
-    img
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn landmarks_are_drawn_in_their_class_colour_and_the_size_is_kept() {
-        let img = RgbImage::from_pixel(224, 224, Rgb([128, 128, 128]));
-        let pts = [
-            LandmarkPoint {
-                landmark_id: 1,
-                x_px: 30.5,
-                y_px: 40.5,
-            },
-            LandmarkPoint {
-                landmark_id: 26,
-                x_px: 150.5,
-                y_px: 190.5,
-            },
-        ];
-        let out = draw_sample(&img, &pts, [20.0, 30.0, 200.0, 210.0], "pants");
-        assert_eq!(out.dimensions(), img.dimensions());
-        for p in &pts {
-            let px = out.get_pixel(p.x_px as u32, p.y_px as u32);
-            assert_eq!(*px, landmark_colour(p.landmark_id));
-        }
-        // The box outline is yellow and the class label was written near it.
-        assert_eq!(*out.get_pixel(110, 30), Rgb([255, 220, 0]));
-        assert_ne!(landmark_colour(1), landmark_colour(26));
-        // Text pixels: the name of landmark 1 is drawn to the right of its disc.
-        let changed = (36..100)
-            .flat_map(|x| (35..47).map(move |y| (x, y)))
-            .filter(|&(x, y)| *out.get_pixel(x, y) != Rgb([128, 128, 128]))
-            .count();
-        assert!(changed > 50);
-    }
 
     #[test]
     fn landmark_colours_are_distinct() {

@@ -121,8 +121,9 @@ fn run(cli: Cli) -> Result<()> {
             id,
             out,
             size,
+            labels,
             force,
-        } => run_show(&bundle, &id, &out, size, force),
+        } => run_show(&bundle, &id, &out, size, labels.labels(), force),
     }
 }
 
@@ -286,7 +287,14 @@ fn run_augment(config: &AugmentBundleConfig) -> Result<()> {
     Ok(())
 }
 
-fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<()> {
+fn run_show(
+    dir: &Path,
+    id: &str,
+    out: &Path,
+    size: u32,
+    labels: garm_layout::Labels,
+    force: bool,
+) -> Result<()> {
     if !(1..=SHOW_MAX_SIZE_PX).contains(&size) {
         bail!("--size must be in 1..={SHOW_MAX_SIZE_PX}, got {size}");
     }
@@ -301,7 +309,14 @@ fn run_show(dir: &Path, id: &str, out: &Path, size: u32, force: bool) -> Result<
     let image = b.load_image(sample)?;
     let image = image::imageops::resize(&image, size, size, import::RESIZE_FILTER);
     let (landmarks, box_px) = sample.to_image_frame(size, size);
-    let picture = garm_data::draw::draw_sample(&image, &landmarks, box_px, sample.garment_name());
+    let [x1, y1, x2, y2] = box_px.map(|v| v.round() as i64);
+    let n = landmarks.len();
+    let caption = format!(
+        "{}, box {x1},{y1} - {x2},{y2} px, {n} landmark{}",
+        sample.garment_name(),
+        if n == 1 { "" } else { "s" }
+    );
+    let picture = garm_data::overlay::draw_overlay(&image, &landmarks, box_px, &caption, labels);
     let staged = garm_io::Staged::file(out, force, &[dir])?;
     bundle::save_png(&picture, staged.path())?;
     staged.commit()?;

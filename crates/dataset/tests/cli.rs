@@ -668,7 +668,14 @@ fn show_never_overwrites_without_force_and_never_writes_into_the_bundle() {
         "8",
         "--force",
     ]);
-    assert_eq!(image::open(&picture).unwrap().width(), 8);
+    // The 8-px image above its legend (caption and one entry per landmark class),
+    // which is wider than the image.
+    let drawn = image::open(&picture).unwrap();
+    assert!(
+        drawn.width() > 8 && drawn.height() > 8,
+        "{:?}",
+        (drawn.width(), drawn.height())
+    );
     let inside = bundle_dir.join("images").join("cloA00023.png");
     let err = fails(&[
         "show",

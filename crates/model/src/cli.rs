@@ -96,6 +96,7 @@ pub struct TrainArgs {
 
 // The arguments of `garm predict` (its help text is the variant's doc comment).
 #[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("drawn").args(["overlay", "mcap"]).multiple(true)))]
 pub struct PredictArgs {
     /// Trained run folder.
     #[arg(long)]
@@ -113,9 +114,10 @@ pub struct PredictArgs {
     /// when every image has been predicted.
     #[arg(long, conflicts_with = "mcap")]
     pub overlay: Option<PathBuf>,
-    /// What the overlay writes beside each point: `short` its key (the landmark's class
-    /// id, explained in the legend below the image), `full` its name, `none` nothing.
-    #[arg(long, value_enum, default_value = "short", requires = "overlay")]
+    /// What the overlay (--overlay, or the annotations of --mcap) writes beside each
+    /// point: `short` its key (the initials of its name, `LSO` for left-sleeve-outer,
+    /// explained in the legend), `full` its name, `none` nothing.
+    #[arg(long, value_enum, default_value = "short", requires = "drawn")]
     pub labels: LabelsArg,
     /// Predict on the camera frames of a robot log instead of image files: every
     /// `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8, mono8) and
@@ -298,11 +300,11 @@ pub enum LabelsArg {
 
 impl LabelsArg {
     /// The overlay's setting.
-    pub fn labels(self) -> garm_data::overlay::Labels {
+    pub fn labels(self) -> garm_layout::Labels {
         match self {
-            LabelsArg::None => garm_data::overlay::Labels::None,
-            LabelsArg::Short => garm_data::overlay::Labels::Short,
-            LabelsArg::Full => garm_data::overlay::Labels::Full,
+            LabelsArg::None => garm_layout::Labels::None,
+            LabelsArg::Short => garm_layout::Labels::Short,
+            LabelsArg::Full => garm_layout::Labels::Full,
         }
     }
 }

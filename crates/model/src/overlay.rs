@@ -4,7 +4,8 @@
 //! and box.
 
 use garm_data::LandmarkPoint;
-use garm_data::overlay::{Labels, draw_overlay};
+use garm_data::overlay::draw_overlay;
+use garm_layout::Labels;
 use garm_taxonomy::GARMENT_NAMES;
 use image::RgbImage;
 

@@ -32,6 +32,8 @@ pub struct McapPredictOptions {
     pub skip_unsupported: bool,
     /// Frames per forward pass.
     pub batch: usize,
+    /// What the annotations write beside each landmark.
+    pub labels: garm_layout::Labels,
     /// Show a progress bar (by bytes of the input).
     pub progress: bool,
 }
@@ -173,7 +175,7 @@ pub fn predict_mcap(
     let started = Instant::now();
     let path = &options.input;
     let mut reader = RobotLogReader::open(path)?;
-    let mut writer = AnnotatedLogWriter::create(&options.output)?;
+    let mut writer = AnnotatedLogWriter::create(&options.output)?.with_labels(options.labels);
     let chosen: BTreeSet<&str> = options.topics.iter().map(String::as_str).collect();
     let total_bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let bar = if options.progress {

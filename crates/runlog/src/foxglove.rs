@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use garm_layout::{LabelBox, place_labels, point_radius_px};
+
 use crate::messages::{BoxPx, ValSample};
 
 /// Foxglove `time`: seconds and nanoseconds since the Unix epoch.
@@ -211,7 +213,8 @@ pub struct ImageAnnotations {
     pub texts: Vec<TextAnnotation>,
 }
 
-/// Colours and sizes of the overlay built by [`ImageAnnotations::for_sample`].
+/// Colours of the overlay built by [`ImageAnnotations::for_sample`] (its sizes follow
+/// the image's).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OverlayStyle {
     /// Ground-truth box and landmarks.
@@ -220,12 +223,6 @@ pub struct OverlayStyle {
     pub pred_color: Color,
     /// Predicted landmarks and their names.
     pub landmark_color: Color,
-    /// Box line thickness, pixels.
-    pub line_px: f64,
-    /// Predicted landmark point size, pixels (ground-truth points are drawn at 2/3 of it).
-    pub point_px: f64,
-    /// Font size, pixels.
-    pub font_px: f64,
 }
 
 impl Default for OverlayStyle {
@@ -234,9 +231,6 @@ impl Default for OverlayStyle {
             gt_color: Color::rgb(0.1, 0.85, 0.2),
             pred_color: Color::rgb(0.95, 0.15, 0.15),
             landmark_color: Color::rgb(1.0, 0.85, 0.0),
-            line_px: 2.0,
-            point_px: 6.0,
-            font_px: 10.0,
         }
     }
 }
@@ -307,74 +301,151 @@ impl TextAnnotation {
     }
 }
 
+/// Font size of the annotations on a `width` x `height` image, pixels: 2 % of the shorter
+/// side, at least 4 and at most 28 (a viewer scales the image, and its texts with it, to
+/// its panel: a 128-px image shown 600 px high draws a 4-px font about 19 px high).
+pub fn annotation_font_px(width: u32, height: u32) -> f64 {
+    px16((f64::from(width.min(height)) * 0.02).clamp(4.0, 28.0))
+}
+
+/// `v` rounded to 1/16 px. Sizes and positions the annotations compute are written so:
+/// a multiple of 1/16 has a short exact decimal form, so it reads back from the JSON as
+/// the same `f64` (serde_json's default float parser can miss the last bit of a long one).
+pub(crate) fn px16(v: f64) -> f64 {
+    (v * 16.0).round() / 16.0
+}
+
+/// The box a text of `chars` characters takes at `font_px`, pixels (width, height): a
+/// viewer's sans-serif font is about 0.62 of its size wide a character and its line
+/// 1.25 high, plus 2 px of background on the left and right and 1 px above and below.
+/// An estimate: the viewer draws the text.
+pub(crate) fn text_box(chars: usize, font_px: f64) -> (u32, u32) {
+    (
+        (0.62 * font_px * chars as f64).ceil() as u32 + 4,
+        (1.25 * font_px).ceil() as u32 + 2,
+    )
+}
+
+/// A text whose box is `b`: Foxglove anchors a text at its bottom-left corner.
+pub(crate) fn text_at(
+    timestamp: Time,
+    b: &LabelBox,
+    text: String,
+    color: Color,
+    font_px: f64,
+) -> TextAnnotation {
+    TextAnnotation::label(
+        timestamp,
+        b.x as f64 + 2.0,
+        px16((b.y + i64::from(b.h)) as f64 - 1.0 - 0.25 * font_px),
+        text,
+        color,
+        font_px,
+    )
+}
+
+/// The box of a text made by [`text_at`], recovered from its anchor (for tests).
+#[cfg(test)]
+pub(crate) fn text_box_of(t: &TextAnnotation) -> LabelBox {
+    let (w, h) = text_box(t.text.chars().count(), t.font_size);
+    LabelBox {
+        x: (t.position.x - 2.0).round() as i64,
+        y: (t.position.y + 1.0 + 0.25 * t.font_size).round() as i64 - i64::from(h),
+        w,
+        h,
+    }
+}
+
 impl ImageAnnotations {
-    /// The overlay of one validation sample, every element stamped `timestamp`:
+    /// The overlay of one validation sample, every element stamped `timestamp`, sized to
+    /// the sample's image as `garm predict`'s overlays are (`garm_layout`):
     ///
     /// * `points[0]`: ground-truth box, `LINE_LOOP` in `gt_color`;
     /// * `points[1]`: predicted box, `LINE_LOOP` in `pred_color`;
-    /// * `points[2]`: ground-truth landmarks, `POINTS` in `gt_color`;
-    /// * `points[3]`: predicted landmarks, `POINTS` in `landmark_color`;
-    /// * `texts`: `gt <class>` under the ground-truth box, `pred <class> <score>` above the
-    ///   predicted box, then one text per predicted landmark with its name, next to the point.
+    /// * `points[2]`: ground-truth landmarks, `POINTS` in `gt_color`, 2/3 of the size of
+    ///   the predicted ones;
+    /// * `points[3]`: predicted landmarks, `POINTS` in `landmark_color`, 1.6 % of the
+    ///   image's shorter side;
+    /// * `texts`: `gt <class>` and `pred <class> <score>` stacked in the top-left corner,
+    ///   then each predicted landmark's key (`LSO`: `garm_taxonomy::landmark_key`) beside
+    ///   its point where it overlaps no other text, no point and stays on the image (the
+    ///   best scores first; a key that fits nowhere is left out).
     pub fn for_sample(sample: &ValSample, timestamp: Time, style: &OverlayStyle) -> Self {
         let gt = &sample.gt;
         let pred = &sample.pred;
-        let gt_points = gt
-            .landmarks
-            .iter()
-            .map(|l| Point2 {
-                x: l.x_px,
-                y: l.y_px,
-            })
-            .collect();
+        let canvas = (sample.width_px, sample.height_px);
+        let radius = point_radius_px(canvas.0, canvas.1);
+        let font_px = annotation_font_px(canvas.0, canvas.1);
+        let line_px = px16(f64::from(radius / 2.0).max(1.0));
+        let point_px = px16(f64::from(2.0 * radius));
+        let point = |x: f64, y: f64| Point2 { x, y };
+        let gt_points = gt.landmarks.iter().map(|l| point(l.x_px, l.y_px)).collect();
         let pred_points = pred
             .landmarks
             .iter()
-            .map(|l| Point2 {
-                x: l.x_px,
-                y: l.y_px,
-            })
+            .map(|l| point(l.x_px, l.y_px))
             .collect();
         let points = vec![
-            PointsAnnotation::box_loop(timestamp, &gt.box_px, style.gt_color, style.line_px),
-            PointsAnnotation::box_loop(timestamp, &pred.box_px, style.pred_color, style.line_px),
+            PointsAnnotation::box_loop(timestamp, &gt.box_px, style.gt_color, line_px),
+            PointsAnnotation::box_loop(timestamp, &pred.box_px, style.pred_color, line_px),
             PointsAnnotation::points(
                 timestamp,
                 gt_points,
                 style.gt_color,
-                style.point_px * 2.0 / 3.0,
+                px16(point_px * 2.0 / 3.0),
             ),
-            PointsAnnotation::points(timestamp, pred_points, style.landmark_color, style.point_px),
+            PointsAnnotation::points(timestamp, pred_points, style.landmark_color, point_px),
         ];
-        let mut texts = vec![
-            TextAnnotation::label(
-                timestamp,
-                gt.box_px.x_min,
-                gt.box_px.y_max + style.font_px + 2.0,
-                format!("gt {}", gt.class),
-                style.gt_color,
-                style.font_px,
-            ),
-            TextAnnotation::label(
-                timestamp,
-                pred.box_px.x_min,
-                pred.box_px.y_min - 2.0,
+        let mut texts = Vec::new();
+        let mut occupied = Vec::new();
+        let mut y = 0i64;
+        for (text, color) in [
+            (format!("gt {}", gt.class), style.gt_color),
+            (
                 format!("pred {} {:.2}", pred.class, pred.score),
                 style.pred_color,
-                style.font_px,
             ),
-        ];
-        let offset = style.point_px / 2.0 + 1.0;
-        texts.extend(pred.landmarks.iter().map(|l| {
-            TextAnnotation::label(
-                timestamp,
-                l.x_px + offset,
-                l.y_px - offset,
-                l.class.clone(),
-                style.landmark_color,
-                style.font_px,
-            )
+        ] {
+            let (w, h) = text_box(text.chars().count(), font_px);
+            let b = LabelBox { x: 0, y, w, h };
+            texts.push(text_at(timestamp, &b, text, color, font_px));
+            occupied.push(b);
+            y += i64::from(h);
+        }
+        let mut order: Vec<usize> = (0..pred.landmarks.len()).collect();
+        order.sort_by(|&a, &b| {
+            let (sa, sb) = (pred.landmarks[a].score, pred.landmarks[b].score);
+            sb.total_cmp(&sa).then(a.cmp(&b))
+        });
+        let keys: Vec<String> = order
+            .iter()
+            .map(|&i| garm_taxonomy::landmark_key(&pred.landmarks[i].class))
+            .collect();
+        let sizes: Vec<(u32, u32)> = keys
+            .iter()
+            .map(|k| text_box(k.chars().count(), font_px))
+            .collect();
+        // Ground-truth and predicted points alike are kept clear of the keys.
+        let centres: Vec<[f32; 2]> = order
+            .iter()
+            .map(|&i| [pred.landmarks[i].x_px as f32, pred.landmarks[i].y_px as f32])
+            .collect();
+        let mut avoid = occupied;
+        avoid.extend(gt.landmarks.iter().map(|l| {
+            let c = [l.x_px as f32, l.y_px as f32];
+            LabelBox {
+                x: (c[0] - radius).floor() as i64,
+                y: (c[1] - radius).floor() as i64,
+                w: (2.0 * radius).ceil() as u32 + 1,
+                h: (2.0 * radius).ceil() as u32 + 1,
+            }
         }));
+        let boxes = place_labels(&centres, &sizes, radius, canvas, &avoid);
+        for (b, key) in boxes.iter().zip(keys) {
+            if let Some(b) = b {
+                texts.push(text_at(timestamp, b, key, style.landmark_color, font_px));
+            }
+        }
         Self {
             circles: Vec::new(),
             points,
@@ -457,7 +528,7 @@ mod tests {
     }
 
     #[test]
-    fn overlay_has_two_boxes_in_different_colours_and_named_landmarks() {
+    fn overlay_has_two_boxes_in_different_colours_and_keyed_landmarks() {
         let b = BoxPx {
             x_min: 10.0,
             y_min: 20.0,
@@ -507,11 +578,12 @@ mod tests {
         assert_ne!(a.points[0].outline_color, a.points[1].outline_color);
         assert_eq!(a.points[3].kind, PointsAnnotationType::Points);
         assert_eq!(a.points[3].points.len(), 2);
+        // The keys of top-left (TL) and bottom-right (BR), best score first; the
+        // points sized to the image: 0.8 % of 224 px = 1.792 px radius, 3.584 px across,
+        // written to the 1/16 px: 3.5625.
         let texts: Vec<&str> = a.texts.iter().map(|t| t.text.as_str()).collect();
-        assert_eq!(
-            texts,
-            ["gt towel", "pred skirt 0.75", "top-left", "bottom-right"]
-        );
+        assert_eq!(texts, ["gt towel", "pred skirt 0.75", "TL", "BR"]);
+        assert!(a.points[3].thickness == 3.5625);
         assert!(a.points.iter().all(|p| p.timestamp == t));
         assert!(a.texts.iter().all(|x| x.timestamp == t));
     }

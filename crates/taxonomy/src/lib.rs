@@ -217,6 +217,27 @@ pub fn landmark_name(id: usize) -> Option<&'static str> {
         .and_then(|i| LANDMARK_NAMES.get(i).copied())
 }
 
+/// The short key an overlay writes beside a landmark (`--labels short`): the initials of
+/// the name's words, upper case, with number words kept whole: `left-sleeve-outer` ->
+/// `LSO`, `crotch` -> `C`, `fold_2` -> `F2`. The 27 CTU landmarks get 27 distinct keys
+/// (tested); a legend maps them back to names.
+pub fn landmark_key(name: &str) -> String {
+    name.split(['-', '_', ' '])
+        .filter(|w| !w.is_empty())
+        .map(|w| {
+            if w.bytes().all(|b| b.is_ascii_digit()) {
+                w.to_string()
+            } else {
+                w.chars()
+                    .next()
+                    .map(|c| c.to_ascii_uppercase())
+                    .into_iter()
+                    .collect()
+            }
+        })
+        .collect()
+}
+
 /// Maps a landmark name as spelled in the CTU files onto its canonical name.
 ///
 /// Known typos: `rigth` for `right` (`rigth-leg-outer`, `collar-rigth`), `sleave` for
@@ -256,6 +277,24 @@ pub fn mirrored_landmark_id(id: usize) -> usize {
 
 #[cfg(test)]
 mod tests {
+    /// Every CTU landmark gets its own key, read off by hand for a few.
+    #[test]
+    fn landmark_keys_are_short_and_distinct() {
+        let keys: Vec<String> = super::LANDMARK_NAMES
+            .iter()
+            .map(|n| super::landmark_key(n))
+            .collect();
+        let mut unique = keys.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), keys.len(), "{keys:?}");
+        assert!(keys.iter().all(|k| (1..=3).contains(&k.len())), "{keys:?}");
+        assert_eq!(super::landmark_key("left-sleeve-outer"), "LSO");
+        assert_eq!(super::landmark_key("crotch"), "C");
+        assert_eq!(super::landmark_key("fold_2"), "F2");
+        assert_eq!(super::landmark_key("neckline-right"), "NR");
+    }
+
     #[test]
     fn instances_per_garment_come_from_the_outline_and_the_fold_lines() {
         let pants = garment_id("pants").unwrap();

@@ -10,7 +10,10 @@
 //! colour, ground-truth boxes in black; landmarks are dots coloured by landmark class. Boxes
 //! and dots are clipped to their own image: each cell's shapes are drawn into a buffer the
 //! size of its scaled image, so a predicted box that leaves the image never reaches the
-//! neighbouring cells.
+//! neighbouring cells. Each dot gets its landmark's short key (`LSO`:
+//! `garm_taxonomy::landmark_key`) where `garm_layout::place_labels` finds room that
+//! overlaps no other key and no dot and stays on its image; the footer's legend maps each
+//! key and colour to the landmark's name, for every class the grid shows.
 
 use image::imageops::FilterType;
 use plotters::prelude::*;
@@ -35,6 +38,12 @@ const HEADER_H: u32 = 34;
 const CAPTION_H: u32 = 24;
 const PAD: u32 = 10;
 const FOOTER_H: u32 = 50;
+/// A legend entry's width (a dot and `RSO right-sleeve-outer` at [`TICK_PX`]) and height.
+const LEGEND_W: u32 = 200;
+const LEGEND_H: u32 = 18;
+/// Dot radius and the font of the keys beside the dots, pixels.
+const DOT_R: i32 = 4;
+const KEY_PX: u32 = 11;
 /// The narrowest picture, so that the footer's two lines fit.
 const MIN_W: u32 = 760;
 
@@ -128,11 +137,57 @@ impl<'a> ValGrid<'a> {
     pub fn size(&self) -> (u32, u32) {
         let cols = self.ids.len().max(1) as u32;
         let rows = self.rows.len().max(1) as u32;
+        let w = (LABEL_W + cols * (CELL_PX + PAD) + PAD).max(MIN_W);
         (
-            (LABEL_W + cols * (CELL_PX + PAD) + PAD).max(MIN_W),
-            HEADER_H + rows * (CELL_PX + CAPTION_H + PAD) + FOOTER_H,
+            w,
+            HEADER_H + rows * (CELL_PX + CAPTION_H + PAD) + FOOTER_H + legend_h(self, w),
         )
     }
+
+    /// The landmark ids (1-based) of every predicted and ground-truth landmark the grid
+    /// shows, ascending: the legend's entries.
+    pub fn legend_classes(&self) -> Vec<usize> {
+        let mut ids: Vec<usize> = self
+            .rows
+            .iter()
+            .flat_map(|row| {
+                row.cells.iter().flatten().flat_map(move |vs| {
+                    let landmarks = match row.kind {
+                        RowKind::Prediction(_) => vs
+                            .sample
+                            .pred
+                            .landmarks
+                            .iter()
+                            .map(|l| l.class.as_str())
+                            .collect::<Vec<_>>(),
+                        RowKind::GroundTruth => vs
+                            .sample
+                            .gt
+                            .landmarks
+                            .iter()
+                            .map(|l| l.class.as_str())
+                            .collect(),
+                    };
+                    landmarks.into_iter().filter_map(landmark_id)
+                })
+            })
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+}
+
+/// The legend's height in a `width`-px picture: a gap below the footer's lines, then its
+/// rows; nothing without landmarks.
+fn legend_h(grid: &ValGrid<'_>, width: u32) -> u32 {
+    let rows = grid.legend_classes().len().div_ceil(legend_columns(width)) as u32;
+    if rows == 0 { 0 } else { 8 + rows * LEGEND_H }
+}
+
+/// Legend entries a row of a `width`-px picture holds.
+fn legend_columns(width: u32) -> usize {
+    ((width - 2 * PAD) / LEGEND_W).max(1) as usize
 }
 
 /// Top-left corner of cell (`row`, `col`), pixels.
@@ -268,30 +323,35 @@ fn draw_cell_shapes(
             (clamp(x_px, w), clamp(y_px, h))
         };
         let corners = |b: &BoxPx| [point(b.x_min, b.y_min), point(b.x_max, b.y_max)];
-        let drawn = match kind {
+        // (position, class) of each dot: the prediction's landmarks, best score first, or
+        // the ground truth's in their order.
+        let (box_px, color, dots): (&BoxPx, RGBColor, Vec<((i32, i32), &str)>) = match kind {
             RowKind::Prediction(a) => {
                 let p = &vs.sample.pred;
-                root.draw(&Rectangle::new(
-                    corners(&p.box_px),
-                    ablation_color(a).stroke_width(2),
-                ))
-                .and_then(|()| {
-                    p.landmarks
-                        .iter()
-                        .try_for_each(|l| draw_dot(&root, point(l.x_px, l.y_px), &l.class))
-                })
+                let mut order: Vec<&garm_runlog::PredLandmark> = p.landmarks.iter().collect();
+                order.sort_by(|a, b| b.score.total_cmp(&a.score));
+                let dots = order
+                    .iter()
+                    .map(|l| (point(l.x_px, l.y_px), l.class.as_str()))
+                    .collect();
+                (&p.box_px, ablation_color(a), dots)
             }
             RowKind::GroundTruth => {
                 let g = &vs.sample.gt;
-                root.draw(&Rectangle::new(corners(&g.box_px), BLACK.stroke_width(2)))
-                    .and_then(|()| {
-                        g.landmarks
-                            .iter()
-                            .try_for_each(|l| draw_dot(&root, point(l.x_px, l.y_px), &l.class))
-                    })
+                let dots = g
+                    .landmarks
+                    .iter()
+                    .map(|l| (point(l.x_px, l.y_px), l.class.as_str()))
+                    .collect();
+                (&g.box_px, BLACK, dots)
             }
         };
-        drawn
+        root.draw(&Rectangle::new(corners(box_px), color.stroke_width(2)))
+            .and_then(|()| {
+                dots.iter()
+                    .try_for_each(|&(at, class)| draw_dot(&root, at, class))
+            })
+            .and_then(|()| draw_keys(&root, &dots, (w, h)))
             .and_then(|()| root.present())
             .map_err(|e| ReportError::plot("val_grid", e))?;
     }
@@ -376,25 +436,82 @@ fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
             ))?;
         }
     }
-    let (_, h) = grid.size();
+    let (w, h) = grid.size();
+    let classes = grid.legend_classes();
+    let columns = legend_columns(w);
+    let footer_top = h - FOOTER_H - legend_h(grid, w);
     let lines = [
         "boxes: the prediction in the model's colour, the ground truth in black",
-        "dots: landmarks, coloured by landmark class; captions: class, its score, box IoU",
+        "dots: landmarks, coloured and keyed by landmark class; captions: class, its score, box IoU",
     ];
     for (i, line) in lines.into_iter().enumerate() {
         root.draw(&Text::new(
             line.to_owned(),
-            (PAD as i32, (h - FOOTER_H + 14 + 20 * i as u32) as i32),
+            (PAD as i32, (footer_top + 14 + 20 * i as u32) as i32),
+            anchored(TICK_PX, HPos::Left, VPos::Center),
+        ))?;
+    }
+    for (k, &id) in classes.iter().enumerate() {
+        let name = garm_taxonomy::landmark_name(id).unwrap_or("?");
+        let x = (PAD + (k % columns) as u32 * LEGEND_W) as i32;
+        let y = (footer_top + FOOTER_H + 8 + (k / columns) as u32 * LEGEND_H) as i32 - 4;
+        draw_dot(root, (x + DOT_R + 1, y), name)?;
+        root.draw(&Text::new(
+            format!("{} {name}", garm_taxonomy::landmark_key(name)),
+            (x + 2 * DOT_R + 6, y),
             anchored(TICK_PX, HPos::Left, VPos::Center),
         ))?;
     }
     Ok(())
 }
 
+/// Writes each dot's key beside it where `garm_layout::place_labels` finds room in the
+/// `size` (width, height) image: white on a dark box, in the dot's colour's place order
+/// (`dots` comes best first). A key that fits nowhere is left out; the legend names it.
+fn draw_keys<'b>(
+    root: &Root<'b>,
+    dots: &[((i32, i32), &str)],
+    size: (u32, u32),
+) -> BitmapResult<'b> {
+    let style = anchored(KEY_PX, HPos::Left, VPos::Top);
+    let keys: Vec<String> = dots
+        .iter()
+        .map(|(_, c)| garm_taxonomy::landmark_key(c))
+        .collect();
+    let mut sizes = Vec::with_capacity(keys.len());
+    for k in &keys {
+        let (tw, th) = root.estimate_text_size(k, &style)?;
+        sizes.push((tw + 2, th + 2));
+    }
+    let centres: Vec<[f32; 2]> = dots
+        .iter()
+        .map(|((x, y), _)| [*x as f32, *y as f32])
+        .collect();
+    let boxes = garm_layout::place_labels(&centres, &sizes, (DOT_R + 1) as f32, size, &[]);
+    for (b, key) in boxes.iter().zip(keys) {
+        if let Some(b) = b {
+            let (x, y) = (b.x as i32, b.y as i32);
+            root.draw(&Rectangle::new(
+                [(x, y), (x + b.w as i32, y + b.h as i32)],
+                RGBColor(25, 25, 25).filled(),
+            ))?;
+            root.draw(&Text::new(
+                key,
+                (x + 1, y + 1),
+                TextStyle {
+                    color: WHITE.to_backend_color(),
+                    ..style.clone()
+                },
+            ))?;
+        }
+    }
+    Ok(())
+}
+
 fn draw_dot<'b>(root: &Root<'b>, at: (i32, i32), class: &str) -> BitmapResult<'b> {
     let color = landmark_id(class).map_or(RGBColor(128, 128, 128), |id| landmark_color(id - 1));
-    root.draw(&Circle::new(at, 4, color.filled()))?;
-    root.draw(&Circle::new(at, 4, BLACK.stroke_width(1)))
+    root.draw(&Circle::new(at, DOT_R, color.filled()))?;
+    root.draw(&Circle::new(at, DOT_R, BLACK.stroke_width(1)))
 }
 
 #[cfg(test)]
@@ -436,6 +553,47 @@ mod tests {
             samples: ids.iter().map(|id| sample(id, 3)).collect(),
             ..RunSummary::empty(name, a, 1)
         }
+    }
+
+    /// The legend lists each landmark class the grid shows once, predictions and ground
+    /// truth together, ascending by id; each row of it (3 entries in the narrowest
+    /// picture: (760 - 2 x 10) / 200) adds [`LEGEND_H`] to the height.
+    #[test]
+    fn the_legend_names_every_class_shown_once() {
+        let mut with = sample("a", 3);
+        let pl = |class: &str| garm_runlog::PredLandmark {
+            class: class.into(),
+            x_px: 4.0,
+            y_px: 4.0,
+            score: 0.9,
+        };
+        let gl = |class: &str| garm_runlog::GtLandmark {
+            class: class.into(),
+            x_px: 5.0,
+            y_px: 5.0,
+        };
+        with.sample.pred.landmarks = vec![pl("left-sleeve-outer"), pl("crotch"), pl("crotch")];
+        with.sample.gt.landmarks = vec![gl("crotch"), gl("fold_1"), gl("hood-top")];
+        let runs = [RunSummary {
+            samples: vec![with],
+            ..RunSummary::empty("base", Ablation::Base, 1)
+        }];
+        let grid = ValGrid::choose(&runs, 5);
+        let id = |n| landmark_id(n).unwrap();
+        let mut expected = vec![
+            id("left-sleeve-outer"),
+            id("crotch"),
+            id("fold_1"),
+            id("hood-top"),
+        ];
+        expected.sort();
+        assert_eq!(grid.legend_classes(), expected);
+        let bare_runs = [run("base", Ablation::Base, &["a"])];
+        let bare = ValGrid::choose(&bare_runs, 5);
+        assert!(bare.legend_classes().is_empty());
+        // 4 entries, 3 a row: two rows, below an 8-px gap.
+        assert_eq!(grid.size().1, bare.size().1 + 8 + 2 * LEGEND_H);
+        assert_eq!(grid.size().0, bare.size().0);
     }
 
     #[test]

@@ -53,14 +53,10 @@ pub fn no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, message: &str)
 }
 
 /// The colour of landmark class `index` (0-based, `garm_taxonomy::LANDMARK_NAMES` order):
-/// 27 hues spread round the colour wheel, alternating two lightness levels.
+/// `garm_layout::landmark_rgb`, the colour every overlay of the workspace gives it.
 pub fn landmark_color(index: usize) -> RGBColor {
-    let hue = (index * 360 / 27) as f64;
-    let lightness = if index.is_multiple_of(2) { 0.45 } else { 0.6 };
-    let rgb = HSLColor(hue / 360.0, 0.85, lightness)
-        .to_backend_color()
-        .rgb;
-    RGBColor(rgb.0, rgb.1, rgb.2)
+    let [r, g, b] = garm_layout::landmark_rgb(index + 1);
+    RGBColor(r, g, b)
 }
 
 #[cfg(test)]

@@ -15,7 +15,12 @@ use serde_json::json;
 
 use super::RobotLogError;
 use super::read::{InputEnd, RobotMessage};
-use crate::foxglove::{Color, ImageAnnotations, Point2, PointsAnnotation, TextAnnotation, Time};
+use garm_layout::{LabelBox, Labels, place_labels, point_radius_px};
+
+use crate::foxglove::{
+    Color, ImageAnnotations, Point2, PointsAnnotation, Time, annotation_font_px, px16, text_at,
+    text_box,
+};
 use crate::messages::Prediction;
 use crate::schema::{MESSAGE_ENCODING, SCHEMA_ENCODING, Topic};
 
@@ -68,70 +73,189 @@ fn frame_prediction_schema() -> String {
     serde_json::to_string_pretty(&doc).expect("a json value always serialises")
 }
 
-/// A colour per landmark class name, stable across runs (FNV-1a of the name as the hue).
+/// The colour of a landmark class name: `garm_layout::landmark_rgb` of its id, the colour
+/// every overlay of the workspace gives it; a name outside the taxonomy gets a hue from
+/// an FNV-1a hash of the name, stable across runs.
 pub fn landmark_color(class: &str) -> Color {
-    let mut hash: u32 = 0x811c_9dc5;
-    for b in class.bytes() {
-        hash = (hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
-    }
-    let hue = f64::from(hash % 360) / 60.0;
-    let x = 1.0 - (hue % 2.0 - 1.0).abs();
-    let (r, g, b) = match hue as u32 {
-        0 => (1.0, x, 0.0),
-        1 => (x, 1.0, 0.0),
-        2 => (0.0, 1.0, x),
-        3 => (0.0, x, 1.0),
-        4 => (x, 0.0, 1.0),
-        _ => (1.0, 0.0, x),
+    let [r, g, b] = match garm_taxonomy::landmark_id(class) {
+        Some(id) => garm_layout::landmark_rgb(id),
+        None => {
+            let mut hash: u32 = 0x811c_9dc5;
+            for b in class.bytes() {
+                hash = (hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
+            }
+            // Ids past the taxonomy's 27 continue the golden-ratio sequence.
+            garm_layout::landmark_rgb(28 + (hash % 997) as usize)
+        }
     };
-    Color::rgb(r, g, b)
+    Color::rgb(
+        f64::from(r) / 255.0,
+        f64::from(g) / 255.0,
+        f64::from(b) / 255.0,
+    )
 }
 
-/// The overlay of one prediction, every element stamped `timestamp`: `points[0]` the
-/// garment box (`LINE_LOOP`), then one `POINTS` per landmark in its class colour;
-/// `texts[0]` the garment class and score above the box, then each landmark's name.
-pub fn prediction_annotations(prediction: &Prediction, timestamp: Time) -> ImageAnnotations {
+/// The overlay of one prediction on a `canvas` (width, height) image, every element
+/// stamped `timestamp`, laid out as `garm predict --overlay` lays out its PNG
+/// (`garm_layout`):
+///
+/// * `points[0]`: the garment box (`LINE_LOOP`), then one `POINTS` per landmark in its
+///   class colour ([`landmark_color`]), its size 1.6 % of the image's shorter side;
+/// * `texts[0]`: the caption, `class score, N landmarks`, in the image corner that
+///   covers the fewest landmarks; with `labels` short or none, under it one legend line
+///   per landmark class present (`LSO left-sleeve-outer`, in the class colour);
+/// * then each landmark's label (its key, or its name with [`Labels::Full`]), beside
+///   its point where it overlaps no other label, no point and not the legend, and stays
+///   on the image; the best scores are placed first, and a label that fits nowhere is
+///   left out (the legend still names its class).
+pub fn prediction_annotations(
+    prediction: &Prediction,
+    timestamp: Time,
+    canvas: (u32, u32),
+    labels: Labels,
+) -> ImageAnnotations {
+    let (w, h) = canvas;
     let box_color = Color::rgb(0.95, 0.15, 0.15);
-    let (line_px, point_px, font_px) = (2.0, 6.0, 10.0);
+    let radius = point_radius_px(w, h);
+    let font_px = annotation_font_px(w, h);
     let mut points = vec![PointsAnnotation::box_loop(
         timestamp,
         &prediction.box_px,
         box_color,
-        line_px,
+        px16(f64::from(radius / 2.0).max(1.0)),
     )];
-    let mut texts = vec![TextAnnotation::label(
-        timestamp,
-        prediction.box_px.x_min,
-        prediction.box_px.y_min - 2.0,
-        format!("{} {:.2}", prediction.class, prediction.score),
-        box_color,
-        font_px,
-    )];
+    let centres: Vec<[f32; 2]> = prediction
+        .landmarks
+        .iter()
+        .map(|l| [l.x_px as f32, l.y_px as f32])
+        .collect();
     for l in &prediction.landmarks {
-        let color = landmark_color(&l.class);
         points.push(PointsAnnotation::points(
             timestamp,
             vec![Point2 {
                 x: l.x_px,
                 y: l.y_px,
             }],
-            color,
-            point_px,
+            landmark_color(&l.class),
+            px16(f64::from(2.0 * radius)),
         ));
-        texts.push(TextAnnotation::label(
-            timestamp,
-            l.x_px + point_px / 2.0 + 1.0,
-            l.y_px - point_px / 2.0 - 1.0,
-            format!("{} {:.2}", l.class, l.score),
-            color,
-            font_px,
-        ));
+    }
+
+    // The caption and legend, one line each, in the corner with the fewest points.
+    let n = prediction.landmarks.len();
+    let mut lines = vec![(
+        format!(
+            "{} {:.2}, {n} landmark{}",
+            prediction.class,
+            prediction.score,
+            if n == 1 { "" } else { "s" }
+        ),
+        box_color,
+    )];
+    if labels != Labels::Full {
+        let mut classes: Vec<&str> = prediction
+            .landmarks
+            .iter()
+            .map(|l| l.class.as_str())
+            .collect();
+        classes.sort_unstable_by_key(|c| (garm_taxonomy::landmark_id(c), *c));
+        classes.dedup();
+        lines.extend(classes.into_iter().map(|c| {
+            (
+                format!("{} {c}", garm_taxonomy::landmark_key(c)),
+                landmark_color(c),
+            )
+        }));
+    }
+    let sizes: Vec<(u32, u32)> = lines
+        .iter()
+        .map(|(t, _)| text_box(t.chars().count(), font_px))
+        .collect();
+    let block = (
+        sizes.iter().map(|s| s.0).max().unwrap_or(0),
+        sizes.iter().map(|s| s.1).sum::<u32>(),
+    );
+    let corner = legend_corner(block, canvas, &centres, radius);
+    let mut occupied = Vec::with_capacity(lines.len());
+    let mut texts = Vec::with_capacity(lines.len() + n);
+    let mut y = corner.y;
+    // A legend taller than the image keeps the lines that fit (the caption first).
+    for ((text, color), size) in lines.into_iter().zip(&sizes) {
+        if y + i64::from(size.1) > i64::from(h) && !occupied.is_empty() {
+            break;
+        }
+        let b = LabelBox {
+            x: corner.x,
+            y,
+            w: size.0,
+            h: size.1,
+        };
+        texts.push(text_at(timestamp, &b, text, color, font_px));
+        occupied.push(b);
+        y += i64::from(size.1);
+    }
+
+    if labels != Labels::None {
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| {
+            let (sa, sb) = (prediction.landmarks[a].score, prediction.landmarks[b].score);
+            sb.total_cmp(&sa).then(a.cmp(&b))
+        });
+        let label_texts: Vec<String> = order
+            .iter()
+            .map(|&i| {
+                let class = &prediction.landmarks[i].class;
+                labels
+                    .text(&garm_taxonomy::landmark_key(class), class)
+                    .to_string()
+            })
+            .collect();
+        let label_sizes: Vec<(u32, u32)> = label_texts
+            .iter()
+            .map(|t| text_box(t.chars().count(), font_px))
+            .collect();
+        let ordered: Vec<[f32; 2]> = order.iter().map(|&i| centres[i]).collect();
+        let boxes = place_labels(&ordered, &label_sizes, radius, canvas, &occupied);
+        for ((b, text), &i) in boxes.iter().zip(label_texts).zip(&order) {
+            if let Some(b) = b {
+                let color = landmark_color(&prediction.landmarks[i].class);
+                texts.push(text_at(timestamp, b, text, color, font_px));
+            }
+        }
     }
     ImageAnnotations {
         circles: Vec::new(),
         points,
         texts,
     }
+}
+
+/// The top-left corner of a `block` (width, height) in the canvas corner whose block
+/// covers the fewest point discs; ties go to top-left, top-right, bottom-left,
+/// bottom-right in that order. A block larger than the canvas goes top-left.
+fn legend_corner(
+    block: (u32, u32),
+    canvas: (u32, u32),
+    centres: &[[f32; 2]],
+    radius: f32,
+) -> LabelBox {
+    let right = (i64::from(canvas.0) - i64::from(block.0)).max(0);
+    let bottom = (i64::from(canvas.1) - i64::from(block.1)).max(0);
+    [(0, 0), (right, 0), (0, bottom), (right, bottom)]
+        .into_iter()
+        .map(|(x, y)| LabelBox {
+            x,
+            y,
+            w: block.0,
+            h: block.1,
+        })
+        .min_by_key(|b| {
+            centres
+                .iter()
+                .filter(|&&c| b.touches_disc(c, radius))
+                .count()
+        })
+        .expect("four corners")
 }
 
 /// See the module docs.
@@ -143,6 +267,7 @@ pub struct AnnotatedLogWriter {
     /// Image topic -> (annotation channel, prediction channel).
     outputs: HashMap<String, (u16, u16)>,
     sequences: HashMap<u16, u32>,
+    labels: Labels,
 }
 
 impl std::fmt::Debug for AnnotatedLogWriter {
@@ -174,7 +299,14 @@ impl AnnotatedLogWriter {
             copied: HashMap::new(),
             outputs: HashMap::new(),
             sequences: HashMap::new(),
+            labels: Labels::default(),
         })
+    }
+
+    /// What the annotations write beside each landmark (default: its short key).
+    pub fn with_labels(mut self, labels: Labels) -> Self {
+        self.labels = labels;
+        self
     }
 
     fn err(&self, source: mcap::McapError) -> RobotLogError {
@@ -286,7 +418,12 @@ impl AnnotatedLogWriter {
         prediction: &FramePrediction,
     ) -> Result<(), RobotLogError> {
         let (ann, pred) = self.output_channels(&message.channel.topic)?;
-        let annotations = prediction_annotations(&prediction.prediction, prediction.timestamp);
+        let annotations = prediction_annotations(
+            &prediction.prediction,
+            prediction.timestamp,
+            (prediction.width_px, prediction.height_px),
+            self.labels,
+        );
         self.write_json(ann, message.log_time_ns, &annotations)?;
         self.write_json(pred, message.log_time_ns, prediction)
     }
@@ -319,5 +456,111 @@ impl AnnotatedLogWriter {
             .map_err(|e| self.err(e))?;
         self.mcap.finish().map_err(|e| self.err(e))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::foxglove::TextAnnotation;
+    use crate::messages::{BoxPx, PredLandmark};
+
+    /// 30 landmarks of ten classes crowded into a 128-px image (a fixed pseudo-random
+    /// pattern), as a weak model predicts them.
+    fn crowded() -> Prediction {
+        let mut state = 11u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f64 / (1u64 << 24) as f64
+        };
+        let names = garm_taxonomy::LANDMARK_NAMES;
+        Prediction {
+            class: "tshirt".into(),
+            score: 0.91,
+            box_px: BoxPx {
+                x_min: 18.0,
+                y_min: 20.0,
+                x_max: 110.0,
+                y_max: 112.0,
+            },
+            landmarks: (0..30)
+                .map(|i| PredLandmark {
+                    class: names[(i * 7) % 10].to_string(),
+                    x_px: 24.0 + 80.0 * next(),
+                    y_px: 24.0 + 80.0 * next(),
+                    score: next(),
+                })
+                .collect(),
+        }
+    }
+
+    fn box_of(t: &TextAnnotation) -> LabelBox {
+        crate::foxglove::text_box_of(t)
+    }
+
+    /// On the crowded 128-px case (font 4 px, legend lines 7 px: 11 fit): one point per
+    /// landmark sized to the image (2 x 1.5 px: [`point_radius_px`] at 128), the caption first, then one legend line per class
+    /// present (10), then the labels; no two texts overlap, every text lies on the
+    /// image and no label covers a point. Labels are keys (`LSO`), never full names.
+    #[test]
+    fn short_labels_overlap_nothing_and_the_legend_names_each_class() {
+        let p = crowded();
+        let a = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::Short);
+        assert_eq!(a.points.len(), 1 + 30);
+        assert!(a.points[1..].iter().all(|q| q.thickness == 3.0));
+        // Every size and text position is a multiple of 1/16 px (exact in JSON).
+        assert!(a.texts.iter().all(|t| (t.position.y * 16.0).fract() == 0.0));
+        assert_eq!(a.texts[0].text, "tshirt 0.91, 30 landmarks");
+        let legend = &a.texts[1..11];
+        assert!(legend.iter().all(|t| {
+            let (key, name) = t.text.split_once(' ').unwrap();
+            garm_taxonomy::landmark_key(name) == key
+        }));
+        let labels = &a.texts[11..];
+        assert!(!labels.is_empty() && labels.len() <= 30);
+        assert!(labels.iter().all(|t| t.text.len() <= 3), "keys only");
+        let boxes: Vec<LabelBox> = a.texts.iter().map(box_of).collect();
+        for (i, b) in boxes.iter().enumerate() {
+            assert!(b.inside(128, 128), "{:?} {b:?}", a.texts[i].text);
+            for o in &boxes[i + 1..] {
+                assert!(!b.overlaps(o), "{b:?} {o:?}");
+            }
+        }
+        let r = point_radius_px(128, 128);
+        for b in &boxes[11..] {
+            assert!(
+                p.landmarks
+                    .iter()
+                    .all(|l| !b.touches_disc([l.x_px as f32, l.y_px as f32], r))
+            );
+        }
+    }
+
+    /// `none`: caption and legend only; `full`: the names beside the points and no
+    /// legend (the labels say it all). The legend goes to the corner with the fewest
+    /// points: with every point in the top-left quarter of a 400-px image it leaves it.
+    #[test]
+    fn label_choices_and_the_legend_corner() {
+        let p = crowded();
+        let none = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::None);
+        assert_eq!(none.texts.len(), 1 + 10);
+        let full = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::Full);
+        assert!(
+            full.texts[1..]
+                .iter()
+                .all(|t| garm_taxonomy::landmark_id(&t.text).is_some())
+        );
+
+        let mut corner = p.clone();
+        for l in &mut corner.landmarks {
+            l.x_px = 10.0 + l.x_px / 4.0;
+            l.y_px = 10.0 + l.y_px / 4.0;
+        }
+        let a = prediction_annotations(&corner, Time::from_unix_ns(0), (400, 400), Labels::Short);
+        let caption = box_of(&a.texts[0]);
+        assert!(caption.x > 200, "moved right: {caption:?}");
+        assert_eq!(caption.y, 0);
     }
 }
