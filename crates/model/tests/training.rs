@@ -158,6 +158,13 @@ fn two_epochs_write_a_complete_log_and_resume_equals_uninterrupted() {
     assert!(!log.class_counts.is_empty());
     // The metrics are those of garm-eval on 5 validation images.
     assert_eq!(log.val_metrics[1].images, 5);
+    // Each epoch is also scored decoded one point per landmark class: never more
+    // duplicates than with every cell, and its mAPs are fractions.
+    for m in &log.val_metrics {
+        let p = m.per_class.as_ref().expect("per-class scoring logged");
+        assert!(p.duplicates_per_image <= m.duplicates_per_image.unwrap() + 1e-12);
+        assert!((0.0..=1.0).contains(&p.map_11pt) && (0.0..=1.0).contains(&p.map_all));
+    }
 
     // Interrupted after epoch 1, then resumed.
     let split = dir.path().join("split");

@@ -23,7 +23,7 @@
 //! |---|---|
 //! | `claims.md`, `claims.csv` | the paper's claims (a)–(d) judged on our runs ([`claims()`]): the paper's numbers, ours as mean ± sd over seeds, a verdict by the rule of [`claims::CLAIMS_RULE`] under each scoring (Pascal VOC, and as the original code where the scoring matters), and which part of each gap to the paper the scoring explains ([`claims::ProtocolGap`]) |
 //! | `table1.md`, `table1.csv` | Table 1 ([`table1()`]): classification error and classif.+local. error of the last finished epoch, ours (mean ± sample std over seeds, `runs` = n; the latter also scored as the original code) and the paper's; rows GarmNet, GarmNet (S.C.) (not in the paper's table: paper cells empty), GarmNet-B, GarmNet-B (A.D.) |
-//! | `appendix.md`, `appendix.csv`, `appendix_all_point.csv` | the appendix table ([`appendix()`]): mean AP then the 27 landmarks in `garm_taxonomy::PAPER_LANDMARK_ROWS` order, four ablations, ours (the 11-point table also scored as the original code) and the paper's; `.md` holds both interpolations |
+//! | `appendix.md`, `appendix.csv`, `appendix_all_point.csv` | the appendix table ([`appendix()`]): mean AP then the 27 landmarks in `garm_taxonomy::PAPER_LANDMARK_ROWS` order, four ablations, ours (the 11-point table also scored as the original code) and the paper's; `.md` holds both interpolations and the decoding table ([`decoding::decoding_table`]: mAP and duplicates per image with every cell decoded and one point per landmark class) |
 //! | `loss.png/svg` | training loss (total) per global step, one line per run |
 //! | `val_map.png/svg`, `val_clsloc.png/svg` | validation mAP (11-point) and classif.+local. error per epoch (Pascal VOC), paper values dashed |
 //! | `val_map_original.png/svg`, `val_clsloc_original.png/svg` | the same scored as the original code (`ValMetrics::original`), for the runs that log it |
@@ -73,6 +73,7 @@ pub mod appendix;
 pub mod augmentation;
 pub mod ceiling;
 pub mod claims;
+pub mod decoding;
 pub mod departures;
 pub mod document;
 pub mod error;

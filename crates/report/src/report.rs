@@ -8,6 +8,7 @@ use crate::ablation::Ablation;
 use crate::appendix::{Appendix, Interpolation, appendix, appendix_markdown};
 use crate::ceiling::{CEILING_NOTE, Ceilings};
 use crate::claims::{CLAIMS_RULE, Claims, claims};
+use crate::decoding::{DecodingTable, decoding_table};
 use crate::departures::departure_blocks;
 use crate::document::{Block, to_html, to_markdown};
 use crate::error::ReportError;
@@ -133,7 +134,9 @@ pub fn build_report(
     files.insert("table1.csv", t1.csv()?);
     files.insert("claims.md", judged.markdown().into_bytes());
     files.insert("claims.csv", judged.csv()?);
+    let decoding = decoding_table(runs);
     let mut appendix_md = appendix_markdown(&ap11, &ap_all);
+    appendix_md.push_str(&decoding.markdown());
     if let Some(c) = ceiling {
         appendix_md.push_str(&format!(
             "\n## Detector ceiling\n\n{}\n{CEILING_NOTE}\n",
@@ -182,6 +185,7 @@ pub fn build_report(
         claims: &judged,
         ap11: &ap11,
         ap_all: &ap_all,
+        decoding: &decoding,
         ceiling,
         grid: &grid,
         original_curves: any_original(runs),
@@ -316,6 +320,7 @@ struct Index<'a> {
     claims: &'a Claims,
     ap11: &'a Appendix,
     ap_all: &'a Appendix,
+    decoding: &'a DecodingTable,
     ceiling: Option<&'a Ceilings>,
     grid: &'a ValGrid<'a>,
     /// Whether some ordinary run logs the original protocol's metrics (its curves have data).
@@ -332,6 +337,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         claims,
         ap11,
         ap_all,
+        decoding,
         ceiling,
         grid,
         original_curves,
@@ -417,6 +423,12 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         Heading(3, ap_all.interpolation.describe().to_owned()),
         Table(ap_all.text_table()),
         Para(ap_all.note()),
+        Heading(
+            3,
+            "Decoding: every cell or one point per landmark class".to_owned(),
+        ),
+        Table(decoding.text_table()),
+        Para(decoding.note()),
     ]);
     if let Some(c) = ceiling {
         blocks.extend([

@@ -21,6 +21,7 @@ pub fn metrics(epoch: u32, classification_error: f64, cls_loc_error: f64, map: f
         images: 10,
         duplicates_per_image: None,
         original: None,
+        per_class: None,
     }
 }
 

@@ -83,6 +83,12 @@ mod fixtures {
             images: 2,
             duplicates_per_image: Some(1.0 - 0.2 * a + 0.1 * s),
             original: original(ablation, seed, epoch),
+            // Decoded per class: 2 points less mAP, a tenth of the duplicates.
+            per_class: Some(garm_runlog::PerClassMetrics {
+                map_11pt: ap(0.0) - 0.02,
+                map_all: ap(0.0) - 0.015,
+                duplicates_per_image: 0.1 * (1.0 - 0.2 * a + 0.1 * s),
+            }),
         }
     }
 

@@ -70,8 +70,8 @@ pub use foxglove::{
     PointsAnnotation, PointsAnnotationType, TextAnnotation, Time,
 };
 pub use messages::{
-    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, OriginalMetrics, PredLandmark,
-    Prediction, RunMeta, TrainLoss, ValMetrics, ValSample,
+    BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, OriginalMetrics, PerClassMetrics,
+    PredLandmark, Prediction, RunMeta, TrainLoss, ValMetrics, ValSample,
 };
 pub use ranges::{MAX_IMAGE_SIDE_PX, OutOfRange};
 pub use reader::{

@@ -64,6 +64,25 @@ pub struct ValMetrics {
     /// of the JSON when `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub original: Option<OriginalMetrics>,
+    /// The same predictions decoded one point per landmark class (`garm predict --decode
+    /// per-class`), scored by Pascal VOC. `None` in logs written before the field existed;
+    /// left out of the JSON when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub per_class: Option<PerClassMetrics>,
+}
+
+/// The `per_class` part of [`ValMetrics`]: the predictions decoded per landmark class (at
+/// most as many points of a class as the predicted garment can have), scored by Pascal VOC
+/// (fractions in `[0, 1]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerClassMetrics {
+    /// Mean landmark AP, 11-point interpolation.
+    pub map_11pt: f64,
+    /// Mean landmark AP, all-point interpolation.
+    pub map_all: f64,
+    /// Duplicate landmark predictions per validation image, as for the field of the same
+    /// name of [`ValMetrics`].
+    pub duplicates_per_image: f64,
 }
 
 /// The `original` part of [`ValMetrics`]: the original code's protocol (fractions in

@@ -217,6 +217,15 @@ fn val_metrics() -> Value {
             "ap": number_map("AP per landmark name"),
         }),
     );
+    doc["properties"]["per_class"] = object(
+        "The same predictions decoded one point per landmark class (at most as many as the \
+         predicted garment can have), scored by Pascal VOC (optional)",
+        json!({
+            "map_11pt": number("Mean landmark AP, 11-point interpolation"),
+            "map_all": number("Mean landmark AP, all-point interpolation"),
+            "duplicates_per_image": number("Duplicate landmark predictions per validation image"),
+        }),
+    );
     doc
 }
 
@@ -649,6 +658,11 @@ mod tests {
                 map: 0.2,
                 ap: BTreeMap::from([("crotch".into(), 0.25)]),
             }),
+            per_class: Some(crate::messages::PerClassMetrics {
+                map_11pt: 0.28,
+                map_all: 0.27,
+                duplicates_per_image: 0.1,
+            }),
         });
         check(&sample());
         check(&ClassCounts {
@@ -689,6 +703,8 @@ mod tests {
         validate(&schema, &old, "old").unwrap();
         let m: ValMetrics = serde_json::from_value(old.clone()).unwrap();
         assert_eq!(m.duplicates_per_image, None);
+        assert_eq!(m.per_class, None);
+        assert!(!required.contains(&json!("per_class")));
         assert_eq!(m.original, None);
         assert!(!required.contains(&json!("original")));
         // None is left out when writing, so such a message serialises as it was read.

@@ -29,6 +29,7 @@ pub fn val_metrics_message(
     epoch: u32,
     m: &garm_eval::Metrics,
     original: Option<&garm_eval::original::OriginalMetrics>,
+    per_class: Option<&garm_eval::Metrics>,
 ) -> ValMetrics {
     ValMetrics {
         epoch,
@@ -49,6 +50,11 @@ pub fn val_metrics_message(
             cls_loc_error: o.cls_loc_error,
             map: o.map.unwrap_or(0.0),
             ap: o.ap.clone(),
+        }),
+        per_class: per_class.map(|p| garm_runlog::PerClassMetrics {
+            map_11pt: p.map_11pt.unwrap_or(0.0),
+            map_all: p.map_all.unwrap_or(0.0),
+            duplicates_per_image: p.duplicates_per_image,
         }),
     }
 }

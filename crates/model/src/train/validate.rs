@@ -17,7 +17,7 @@ use super::messages::{encode_png, val_metrics_message, val_sample_message};
 use super::trainer::TrainError;
 use crate::anchors::AnchorGrid;
 use crate::batch::InputSample;
-use crate::decode::{DecodeOptions, Prediction, decode};
+use crate::decode::{DecodeMode, DecodeOptions, Prediction, Selection, decode};
 use crate::input::images_to_tensor;
 use crate::model::GarmNet;
 
@@ -195,6 +195,28 @@ pub fn score(
     garm_eval::evaluate(&gt, &pred, &EvalConfig::paper())
 }
 
+/// Scores `predictions` by VOC as `--decode per-class` would keep them: per image and
+/// landmark class at most as many points as the predicted garment can have.
+pub fn score_per_class(
+    samples: &[InputSample],
+    predictions: &[Prediction],
+    size_px: f32,
+) -> Result<Metrics, garm_eval::EvalError> {
+    let selection = Selection {
+        mode: DecodeMode::PerClass,
+        min_distance_px: 0.0,
+    };
+    let kept: Vec<Prediction> = predictions
+        .iter()
+        .map(|p| {
+            let mut p = p.clone();
+            selection.apply(&mut p);
+            p
+        })
+        .collect();
+    score(samples, &kept, size_px)
+}
+
 /// What the validation of an epoch needs besides the model and the samples.
 #[derive(Debug, Clone, Copy)]
 pub struct ValidationPlan<'a> {
@@ -211,7 +233,8 @@ pub struct ValidationPlan<'a> {
 }
 
 /// Validation after epoch `epoch` (numbered from 1): every sample predicted and scored
-/// under both protocols (Pascal VOC and the original code's), the metrics and the first
+/// under both protocols (Pascal VOC and the original code's), and by VOC once more decoded
+/// one point per landmark class (`DecodeMode::PerClass`), the metrics and the first
 /// `plan.logged_images` samples with their pictures written to `writer`. Returns the
 /// logged metrics.
 pub fn validate_epoch(
@@ -231,7 +254,8 @@ pub fn validate_epoch(
     );
     let metrics = score(samples, &predictions, plan.grid.image_size_px)?;
     let original = score_original(samples, &predictions, plan.grid, &metrics)?;
-    let message = val_metrics_message(epoch, &metrics, Some(&original));
+    let per_class = score_per_class(samples, &predictions, plan.grid.image_size_px)?;
+    let message = val_metrics_message(epoch, &metrics, Some(&original), Some(&per_class));
     writer.log_val_metrics(&message)?;
     for (s, p) in samples.iter().zip(&predictions).take(plan.logged_images) {
         writer.log_val_image(&val_sample_message(epoch, s, p), &encode_png(&s.image))?;

@@ -75,6 +75,7 @@ pub fn val_metrics(epoch: u32) -> ValMetrics {
         images: 20,
         duplicates_per_image: Some(0.05 * e),
         original: None,
+        per_class: None,
     }
 }
 
