@@ -325,7 +325,7 @@ fn draw_cell_shapes(
         let corners = |b: &BoxPx| [point(b.x_min, b.y_min), point(b.x_max, b.y_max)];
         // (position, class) of each dot: the prediction's landmarks, best score first, or
         // the ground truth's in their order.
-        let (box_px, color, dots): (&BoxPx, RGBColor, Vec<((i32, i32), &str)>) = match kind {
+        let (box_px, color, dots): (&BoxPx, RGBColor, Vec<Dot<'_>>) = match kind {
             RowKind::Prediction(a) => {
                 let p = &vs.sample.pred;
                 let mut order: Vec<&garm_runlog::PredLandmark> = p.landmarks.iter().collect();
@@ -363,6 +363,8 @@ fn draw_cell_shapes(
 }
 
 type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
+/// A landmark dot of a cell: its position in the cell's pixels and its class name.
+type Dot<'s> = ((i32, i32), &'s str);
 type BitmapResult<'b> =
     Result<(), DrawingAreaErrorKind<<CrispText<'b> as DrawingBackend>::ErrorType>>;
 
