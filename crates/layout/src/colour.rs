@@ -17,7 +17,7 @@ pub fn landmark_rgb(landmark_id: usize) -> [u8; 3] {
 }
 
 /// HSV (each in `[0, 1]`, hue wrapping) to RGB in 0-255 units.
-fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
+pub fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     let h6 = (h - h.floor()) * 6.0;
     let c = v * s;
     let x = c * (1.0 - ((h6 % 2.0) - 1.0).abs());

@@ -5,7 +5,7 @@
 
 use crate::ablation::Ablation;
 use crate::runs::{RunSummary, runs_of};
-use crate::stats::{Spread, spread_cell};
+use crate::stats::{Spread, count_cell, spread_cell};
 use crate::table::{Align, TextTable};
 
 /// One model's row: means ± sd over its runs' last finished epochs.
@@ -54,22 +54,6 @@ pub fn decoding_table(runs: &[RunSummary]) -> DecodingTable {
         })
         .collect();
     DecodingTable { rows }
-}
-
-/// A spread of counts per image with two decimals: `14.83`, `14.83 ± 0.55`, `-`.
-fn count_cell(spread: Option<Spread>) -> String {
-    let two = |v: f64| format!("{:.2}", v + 0.0);
-    match spread {
-        None => "-".to_owned(),
-        Some(Spread {
-            mean, std: None, ..
-        }) => two(mean),
-        Some(Spread {
-            mean,
-            std: Some(std),
-            ..
-        }) => format!("{} ± {}", two(mean), two(std)),
-    }
 }
 
 impl DecodingTable {

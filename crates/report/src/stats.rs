@@ -64,6 +64,25 @@ pub fn spread_cell(spread: Option<Spread>) -> String {
     }
 }
 
+/// A spread of a per-image count: `0.12` for one run, `0.12 ± 0.03` for several, `-` for none.
+pub fn count_cell(spread: Option<Spread>) -> String {
+    let two = |v: f64| {
+        let s = format!("{v:.2}");
+        if s == "-0.00" { "0.00".to_owned() } else { s }
+    };
+    match spread {
+        None => "-".to_owned(),
+        Some(Spread {
+            mean, std: None, ..
+        }) => two(mean),
+        Some(Spread {
+            mean,
+            std: Some(std),
+            ..
+        }) => format!("{} ± {}", two(mean), two(std)),
+    }
+}
+
 /// Rounds to `decimals` decimals, for the CSV files (whose text then never depends on the
 /// last bits of a float).
 pub fn round_to(v: f64, decimals: i32) -> f64 {

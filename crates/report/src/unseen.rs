@@ -4,27 +4,8 @@
 
 use crate::ablation::Ablation;
 use crate::runs::{RunSummary, runs_of};
-use crate::stats::{Spread, spread_cell};
+use crate::stats::{Spread, count_cell, spread_cell};
 use crate::table::{Align, TextTable};
-
-/// A spread of a per-image count: `0.12` for one run, `0.12 ± 0.03` for several, `-` for none.
-fn count_cell(spread: Option<Spread>) -> String {
-    let two = |v: f64| {
-        let s = format!("{v:.2}");
-        if s == "-0.00" { "0.00".to_owned() } else { s }
-    };
-    match spread {
-        None => "-".to_owned(),
-        Some(Spread {
-            mean, std: None, ..
-        }) => two(mean),
-        Some(Spread {
-            mean,
-            std: Some(std),
-            ..
-        }) => format!("{} ± {}", two(mean), two(std)),
-    }
-}
 
 /// The table of the unseen-garment runs `runs` (callers pass only those): one row per
 /// ablation with a finished epoch, from each run's last finished epoch.

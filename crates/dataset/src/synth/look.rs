@@ -64,22 +64,7 @@ pub struct Look {
     pub grain: f32,
 }
 
-/// HSV (`h` in turns, `s`, `v` in 0-1) to RGB in 0-255 floats.
-pub(crate) fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
-    let h6 = (h - h.floor()) * 6.0;
-    let c = v * s;
-    let x = c * (1.0 - ((h6 % 2.0) - 1.0).abs());
-    let m = v - c;
-    let (r, g, b) = match h6 as u32 {
-        0 => (c, x, 0.0),
-        1 => (x, c, 0.0),
-        2 => (0.0, c, x),
-        3 => (0.0, x, c),
-        4 => (x, 0.0, c),
-        _ => (c, 0.0, x),
-    };
-    [(r + m) * 255.0, (g + m) * 255.0, (b + m) * 255.0]
-}
+pub(crate) use garm_layout::hsv;
 
 /// The fabric of one physical garment: the same in every photo of it.
 #[derive(Debug, Clone, PartialEq)]
