@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use garm_data::augment::HueMode;
 use garm_data::{import, synth};
 
@@ -181,6 +181,26 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Export a bundle's splits (train, and val, or dev for a development bundle) in a
+    /// format the peers train from, in the bundle's image frame: `coco` writes COCO
+    /// keypoints (annotations/SPLIT.json with per-garment keypoint names, images/SPLIT/),
+    /// `yolo-pose` Ultralytics' layout (data.yaml with kpt_shape and flip_idx,
+    /// images/SPLIT/, labels/SPLIT/ID.txt). A fold line's two ends are two keypoints,
+    /// `fold_1-a` (the end with the smaller x) and `fold_1-b`. Every sample is checked
+    /// before anything is written; images are hard-linked where possible.
+    Export {
+        /// The bundle (with a split).
+        bundle: PathBuf,
+        /// The format to write.
+        #[arg(long, value_enum)]
+        format: garm_data::export::ExportFormat,
+        /// The new output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Replace an earlier export of the same format (nothing else).
+        #[arg(long)]
+        force: bool,
+    },
     /// Draw one sample into a PNG: the image with its box and landmarks (keyed, named or
     /// bare: --labels), and below it a legend with the class, the box and each landmark
     /// class shown.
@@ -200,30 +220,11 @@ pub enum Command {
         /// name, `LSO` for left-sleeve-outer, explained in the legend below the image),
         /// `full` its name, `none` nothing.
         #[arg(long, value_enum, default_value = "short")]
-        labels: LabelsArg,
+        labels: garm_layout::Labels,
         /// Replace an existing file (never one inside the bundle).
         #[arg(long)]
         force: bool,
     },
-}
-
-/// `--labels`.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum LabelsArg {
-    None,
-    Short,
-    Full,
-}
-
-impl LabelsArg {
-    /// The overlay's setting.
-    pub fn labels(self) -> garm_layout::Labels {
-        match self {
-            LabelsArg::None => garm_layout::Labels::None,
-            LabelsArg::Short => garm_layout::Labels::Short,
-            LabelsArg::Full => garm_layout::Labels::Full,
-        }
-    }
 }
 
 /// Largest `show --size`.

@@ -9,10 +9,9 @@ pub const GLYPH_W: u32 = 5;
 /// Glyph height of the embedded font, in font pixels.
 pub const GLYPH_H: u32 = 7;
 
-/// The embedded 5x7 font, drawn by hand: lower-case letters, digits and
+/// The embedded 5x7 font, drawn by hand: letters in both cases, digits and
 /// ` #%()+,-./:=_`, sorted by character. Each row is 5 bits, the most significant
-/// bit leftmost. Upper-case letters are drawn in lower case; other characters as
-/// a box (the `?` entry).
+/// bit leftmost. Other characters are drawn as a box (the `?` entry).
 #[rustfmt::skip]
 const FONT: &[(char, [u8; 7])] = &[
     (' ', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000]),
@@ -38,6 +37,32 @@ const FONT: &[(char, [u8; 7])] = &[
     (':', [0b00000, 0b01100, 0b01100, 0b00000, 0b01100, 0b01100, 0b00000]),
     ('=', [0b00000, 0b00000, 0b11111, 0b00000, 0b11111, 0b00000, 0b00000]),
     ('?', [0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111]),
+    ('A', [0b01110, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
+    ('B', [0b11110, 0b10001, 0b10001, 0b11110, 0b10001, 0b10001, 0b11110]),
+    ('C', [0b01110, 0b10001, 0b10000, 0b10000, 0b10000, 0b10001, 0b01110]),
+    ('D', [0b11100, 0b10010, 0b10001, 0b10001, 0b10001, 0b10010, 0b11100]),
+    ('E', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b11111]),
+    ('F', [0b11111, 0b10000, 0b10000, 0b11110, 0b10000, 0b10000, 0b10000]),
+    ('G', [0b01110, 0b10001, 0b10000, 0b10111, 0b10001, 0b10001, 0b01111]),
+    ('H', [0b10001, 0b10001, 0b10001, 0b11111, 0b10001, 0b10001, 0b10001]),
+    ('I', [0b01110, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b01110]),
+    ('J', [0b00111, 0b00010, 0b00010, 0b00010, 0b00010, 0b10010, 0b01100]),
+    ('K', [0b10001, 0b10010, 0b10100, 0b11000, 0b10100, 0b10010, 0b10001]),
+    ('L', [0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b10000, 0b11111]),
+    ('M', [0b10001, 0b11011, 0b10101, 0b10101, 0b10001, 0b10001, 0b10001]),
+    ('N', [0b10001, 0b10001, 0b11001, 0b10101, 0b10011, 0b10001, 0b10001]),
+    ('O', [0b01110, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
+    ('P', [0b11110, 0b10001, 0b10001, 0b11110, 0b10000, 0b10000, 0b10000]),
+    ('Q', [0b01110, 0b10001, 0b10001, 0b10001, 0b10101, 0b10010, 0b01101]),
+    ('R', [0b11110, 0b10001, 0b10001, 0b11110, 0b10100, 0b10010, 0b10001]),
+    ('S', [0b01111, 0b10000, 0b10000, 0b01110, 0b00001, 0b00001, 0b11110]),
+    ('T', [0b11111, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100, 0b00100]),
+    ('U', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01110]),
+    ('V', [0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b01010, 0b00100]),
+    ('W', [0b10001, 0b10001, 0b10001, 0b10101, 0b10101, 0b10101, 0b01010]),
+    ('X', [0b10001, 0b10001, 0b01010, 0b00100, 0b01010, 0b10001, 0b10001]),
+    ('Y', [0b10001, 0b10001, 0b01010, 0b00100, 0b00100, 0b00100, 0b00100]),
+    ('Z', [0b11111, 0b00001, 0b00010, 0b00100, 0b01000, 0b10000, 0b11111]),
     ('_', [0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b00000, 0b11111]),
     ('a', [0b00000, 0b00000, 0b01110, 0b00001, 0b01111, 0b10001, 0b01111]),
     ('b', [0b10000, 0b10000, 0b11110, 0b10001, 0b10001, 0b10001, 0b11110]),
@@ -68,7 +93,6 @@ const FONT: &[(char, [u8; 7])] = &[
 ];
 
 fn glyph(c: char) -> [u8; 7] {
-    let c = c.to_ascii_lowercase();
     match FONT.binary_search_by(|(k, _)| k.cmp(&c)) {
         Ok(i) => FONT[i].1,
         Err(_) => FONT[FONT.binary_search_by(|(k, _)| k.cmp(&'?')).unwrap_or(0)].1,
@@ -221,5 +245,26 @@ mod tests {
         // Every glyph row fits in 5 bits and the table is sorted for binary search.
         assert!(FONT.iter().all(|(_, rows)| rows.iter().all(|r| *r < 32)));
         assert!(FONT.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn both_cases_have_their_own_glyphs() {
+        // Every ASCII letter is in the table (not the `?` box), and each upper-case
+        // letter differs from its lower-case one: the short keys (`LSO`) read as keys.
+        let unknown = glyph('?');
+        for c in ('a'..='z').chain('A'..='Z') {
+            assert_ne!(glyph(c), unknown, "{c}");
+        }
+        for c in 'a'..='z' {
+            assert_ne!(glyph(c), glyph(c.to_ascii_uppercase()), "{c}");
+        }
+        // `L` is a left column and a full bottom row: at scale 1 from (0, 0), x = 0 is lit
+        // on rows 0..=6 and row 6 on x = 0..=4, nothing else.
+        let mut img = RgbImage::new(6, 8);
+        draw_text(&mut img, 0, 0, "L", 1, Rgb([255, 255, 255]), None);
+        let lit: usize = img.pixels().filter(|p| p.0 == [255, 255, 255]).count();
+        assert_eq!(lit, 7 + 4);
+        assert_eq!(img.get_pixel(4, 6).0, [255, 255, 255]);
+        assert_eq!(img.get_pixel(1, 5).0, [0, 0, 0]);
     }
 }

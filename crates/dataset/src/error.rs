@@ -257,6 +257,17 @@ pub enum DataError {
         /// The damaged file.
         path: PathBuf,
     },
+    /// A sample that an export format cannot hold (more points of a landmark than it has
+    /// keypoint slots, a landmark its garment's keypoints do not include).
+    #[error("cannot export sample {id}: {reason} in {path}")]
+    Unexportable {
+        /// The sample id.
+        id: String,
+        /// Why.
+        reason: String,
+        /// The bundle's manifest.
+        path: PathBuf,
+    },
     /// Invalid parameters of an operation (size 0, negative sigma, ...).
     #[error("invalid {what}: {reason}")]
     InvalidParameter {

@@ -12,6 +12,7 @@ pub mod ctu;
 pub mod dev;
 pub mod draw;
 pub mod error;
+pub mod export;
 pub mod import;
 pub mod overlay;
 pub mod sample;

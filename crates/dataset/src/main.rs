@@ -11,6 +11,7 @@ use clap::Parser;
 use garm_data::augment::AugmentConfig;
 use garm_data::augment_bundle::{self, AugmentBundleConfig, Balance};
 use garm_data::bundle::{self, Bundle, BundleWriter, OutputKind};
+use garm_data::export::{self, ExportConfig};
 use garm_data::import::{self, ImportConfig};
 use garm_data::{split, stats, synth};
 
@@ -123,8 +124,36 @@ fn run(cli: Cli) -> Result<()> {
             size,
             labels,
             force,
-        } => run_show(&bundle, &id, &out, size, labels.labels(), force),
+        } => run_show(&bundle, &id, &out, size, labels, force),
+        Command::Export {
+            bundle,
+            format,
+            out,
+            force,
+        } => run_export(ExportConfig {
+            bundle_dir: bundle,
+            out_dir: out,
+            format,
+            force,
+        }),
     }
+}
+
+fn run_export(config: ExportConfig) -> Result<()> {
+    let record = export::export(&config)
+        .with_context(|| format!("cannot export bundle {}", config.bundle_dir.display()))?;
+    let counts: Vec<String> = record
+        .splits
+        .iter()
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    println!(
+        "exported {} ({}) to {}",
+        config.bundle_dir.display(),
+        counts.join(", "),
+        config.out_dir.display()
+    );
+    Ok(())
 }
 
 fn rate(n: usize, secs: f64) -> f64 {

@@ -311,7 +311,9 @@ fn synth_is_deterministic_and_refuses_to_overwrite() {
 #[test]
 fn help_documents_every_command() {
     let help = ok(&["--help"]);
-    for cmd in ["synth", "import", "split", "stats", "augment", "show"] {
+    for cmd in [
+        "synth", "import", "split", "stats", "augment", "show", "export",
+    ] {
         assert!(help.contains(cmd), "--help lacks {cmd}");
     }
     let synth = ok(&["synth", "--help"]);
@@ -820,4 +822,265 @@ fn a_damaged_split_is_refused_and_split_force_replaces_it() {
     let b = Bundle::open(&bundle_dir).unwrap();
     assert_eq!(b.samples_in(Split::Val).unwrap().len(), 1);
     assert!(b.split_info.unwrap().table.is_some());
+}
+
+/// The bundle's landmarks of sample `id` in the frame of its `side`-px image, by name:
+/// what an export must carry.
+fn landmarks_by_name(b: &Bundle, id: &str) -> Vec<(String, [f32; 2])> {
+    let sample = b.sample(id).unwrap();
+    let side = b.image_size_px();
+    let (points, _) = sample.to_image_frame(side, side);
+    let mut out: Vec<(String, [f32; 2])> = points
+        .iter()
+        .map(|p| {
+            let name = garm_taxonomy::landmark_name(p.landmark_id).unwrap();
+            (name.to_string(), [p.x_px, p.y_px])
+        })
+        .collect();
+    out.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    out
+}
+
+/// A keypoint name of an export back to its landmark class (`fold_1-a` -> `fold_1`).
+fn landmark_of_keypoint(name: &str) -> &str {
+    name.strip_suffix("-a")
+        .or_else(|| name.strip_suffix("-b"))
+        .filter(|n| n.starts_with("fold_"))
+        .unwrap_or(name)
+}
+
+#[test]
+fn export_writes_coco_and_yolo_pose_that_read_back_as_the_bundle() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bundle_dir = split_fixture(tmp.path());
+    let b = Bundle::open(&bundle_dir).unwrap();
+    let side = b.image_size_px() as f64;
+
+    // COCO, read as plain JSON (not with the writer's types).
+    let coco = tmp.path().join("coco");
+    let said = ok(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "coco",
+        "--out",
+        s(&coco),
+    ]);
+    assert!(said.contains("train 2, val 1"), "{said}");
+    let mut seen = 0;
+    for split in ["train", "val"] {
+        let text = std::fs::read_to_string(coco.join(format!("annotations/{split}.json"))).unwrap();
+        let file: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let categories = file["categories"].as_array().unwrap();
+        assert_eq!(categories.len(), 9);
+        for (image, ann) in file["images"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(file["annotations"].as_array().unwrap())
+        {
+            assert_eq!(image["id"], ann["image_id"]);
+            let name = image["file_name"].as_str().unwrap();
+            let id = name.strip_suffix(".png").unwrap();
+            let png = image::open(coco.join("images").join(split).join(name)).unwrap();
+            assert_eq!((png.width(), png.height()), (16, 16));
+            let sample = b.sample(id).unwrap();
+            assert_eq!(b.split_of(id).unwrap().as_str(), split);
+            let cat = &categories[(ann["category_id"].as_u64().unwrap() - 1) as usize];
+            assert_eq!(cat["name"], sample.garment_name());
+            let kp_names: Vec<&str> = cat["keypoints"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap())
+                .collect();
+            let kp: Vec<f64> = ann["keypoints"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            assert_eq!(kp.len(), 3 * kp_names.len());
+            // The labelled keypoints (v = 2) are exactly the bundle's landmarks, to 1e-3 px.
+            let mut got: Vec<(String, [f32; 2])> = kp_names
+                .iter()
+                .zip(kp.chunks(3))
+                .filter(|(_, k)| k[2] > 0.0)
+                .map(|(n, k)| {
+                    (
+                        landmark_of_keypoint(n).to_string(),
+                        [k[0] as f32, k[1] as f32],
+                    )
+                })
+                .collect();
+            got.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            let want = landmarks_by_name(&b, id);
+            assert_eq!(ann["num_keypoints"].as_u64().unwrap() as usize, want.len());
+            assert_eq!(got.len(), want.len(), "{id}");
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(g.0, w.0, "{id}");
+                assert!((g.1[0] - w.1[0]).abs() <= 1e-3 && (g.1[1] - w.1[1]).abs() <= 1e-3);
+            }
+            // bbox is [x, y, w, h] of the bundle's [x1, y1, x2, y2].
+            let (_, [x1, y1, x2, y2]) = sample.to_image_frame(16, 16);
+            let bbox: Vec<f64> = ann["bbox"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let want_box = [x1, y1, x2 - x1, y2 - y1];
+            for (g, w) in bbox.iter().zip(want_box) {
+                assert!((g - f64::from(w)).abs() <= 1e-3, "{bbox:?} vs {want_box:?}");
+            }
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 3);
+
+    // YOLO-pose, read as its documents define it.
+    let yolo = tmp.path().join("yolo");
+    ok(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "yolo-pose",
+        "--out",
+        s(&yolo),
+    ]);
+    let yaml: serde_json::Value =
+        serde_norway::from_str(&std::fs::read_to_string(yolo.join("data.yaml")).unwrap()).unwrap();
+    assert_eq!(yaml["kpt_shape"], serde_json::json!([29, 3]));
+    assert_eq!(yaml["train"], "images/train");
+    assert_eq!(yaml["val"], "images/val");
+    let flip: Vec<usize> = yaml["flip_idx"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    let names: Vec<&str> = yaml["kpt_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    // flip_idx mirrors twins by name: left <-> right, a fold line's ends a <-> b.
+    for (i, &j) in flip.iter().enumerate() {
+        let mirrored = if names[i].starts_with("fold_") {
+            let (line, end) = names[i].split_at(names[i].len() - 1);
+            format!("{line}{}", if end == "a" { "b" } else { "a" })
+        } else if names[i].contains("left") {
+            names[i].replace("left", "right")
+        } else {
+            names[i].replace("right", "left")
+        };
+        assert_eq!(names[j], mirrored, "flip_idx[{i}]");
+    }
+    for split in ["train", "val"] {
+        for entry in std::fs::read_dir(yolo.join("labels").join(split)).unwrap() {
+            let path = entry.unwrap().path();
+            let id = path.file_stem().unwrap().to_str().unwrap().to_string();
+            assert!(yolo.join(format!("images/{split}/{id}.png")).is_file());
+            let text = std::fs::read_to_string(&path).unwrap();
+            let v: Vec<f64> = text
+                .split_whitespace()
+                .map(|t| t.parse().unwrap())
+                .collect();
+            assert_eq!(v.len(), 5 + 3 * 29, "{id}");
+            let sample = b.sample(&id).unwrap();
+            assert_eq!(v[0] as usize, sample.garment_id);
+            assert!(v[1..].iter().all(|x| (0.0..=2.0).contains(x)));
+            let (_, [x1, y1, x2, y2]) = sample.to_image_frame(16, 16);
+            assert!((v[1] * side - f64::from(x1 + x2) / 2.0).abs() < 1e-3);
+            assert!((v[4] * side - f64::from(y2 - y1)).abs() < 1e-3);
+            let mut got: Vec<(String, [f32; 2])> = names
+                .iter()
+                .zip(v[5..].chunks(3))
+                .filter(|(_, k)| k[2] > 0.0)
+                .map(|(n, k)| {
+                    let xy = [(k[0] * side) as f32, (k[1] * side) as f32];
+                    (landmark_of_keypoint(n).to_string(), xy)
+                })
+                .collect();
+            got.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            let want = landmarks_by_name(&b, &id);
+            assert_eq!(got.len(), want.len(), "{id}");
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(g.0, w.0, "{id}");
+                assert!((g.1[0] - w.1[0]).abs() <= 1e-3 && (g.1[1] - w.1[1]).abs() <= 1e-3);
+            }
+            // Absent keypoints are 0 0 0.
+            assert!(
+                v[5..]
+                    .chunks(3)
+                    .all(|k| k[2] == 2.0 || k == [0.0, 0.0, 0.0])
+            );
+        }
+    }
+
+    // Nothing is replaced without --force, and --force replaces only an export of the
+    // same format.
+    let again = fails(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "coco",
+        "--out",
+        s(&coco),
+    ]);
+    assert!(
+        again.contains("--force") && again.contains(s(&coco)),
+        "{again}"
+    );
+    ok(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "coco",
+        "--out",
+        s(&coco),
+        "--force",
+    ]);
+    let other = fails(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "yolo-pose",
+        "--out",
+        s(&coco),
+        "--force",
+    ]);
+    assert!(other.contains("it is a COCO export"), "{other}");
+    std::fs::write(coco.join("notes.txt"), "mine").unwrap();
+    let mine = fails(&[
+        "export",
+        s(&bundle_dir),
+        "--format",
+        "coco",
+        "--out",
+        s(&coco),
+        "--force",
+    ]);
+    assert!(mine.contains("notes.txt"), "{mine}");
+    assert!(coco.join("notes.txt").is_file());
+
+    // A bundle without a split is refused by name, and nothing is written.
+    let unsplit = tmp.path().join("unsplit");
+    ok(&[
+        "import",
+        "--ctu",
+        TREE,
+        "--out",
+        s(&unsplit),
+        "--size",
+        "16",
+    ]);
+    let out = tmp.path().join("never");
+    let err = fails(&["export", s(&unsplit), "--format", "coco", "--out", s(&out)]);
+    assert!(
+        err.contains("no split") && err.contains(s(&unsplit)),
+        "{err}"
+    );
+    assert!(!out.exists());
 }

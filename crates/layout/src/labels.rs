@@ -2,6 +2,7 @@
 
 /// What is written beside each point (`--labels none|short|full`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Labels {
     /// Nothing: points only (the legend still maps colours to names).
     None,

@@ -30,15 +30,20 @@ impl LabelBox {
             && self.y + self.h as i64 <= height as i64
     }
 
-    /// Whether the box comes within `r` pixels of the point `c` (the box of the disc).
-    pub fn touches_disc(&self, c: [f32; 2], r: f32) -> bool {
-        let disc = LabelBox {
+    /// The pixels a disc of radius `r` around `c` can touch: from `floor(c - r)`,
+    /// `ceil(2 r) + 1` wide and high.
+    pub fn disc(c: [f32; 2], r: f32) -> LabelBox {
+        LabelBox {
             x: (c[0] - r).floor() as i64,
             y: (c[1] - r).floor() as i64,
             w: (2.0 * r).ceil() as u32 + 1,
             h: (2.0 * r).ceil() as u32 + 1,
-        };
-        self.overlaps(&disc)
+        }
+    }
+
+    /// Whether the box comes within `r` pixels of the point `c` (the box of the disc).
+    pub fn touches_disc(&self, c: [f32; 2], r: f32) -> bool {
+        self.overlaps(&LabelBox::disc(c, r))
     }
 }
 

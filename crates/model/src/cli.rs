@@ -118,7 +118,7 @@ pub struct PredictArgs {
     /// point: `short` its key (the initials of its name, `LSO` for left-sleeve-outer,
     /// explained in the legend), `full` its name, `none` nothing.
     #[arg(long, value_enum, default_value = "short", requires = "drawn")]
-    pub labels: LabelsArg,
+    pub labels: garm_layout::Labels,
     /// Predict on the camera frames of a robot log instead of image files: every
     /// `sensor_msgs/msg/Image` (rgb8, bgr8, rgba8, bgra8, mono8) and
     /// `sensor_msgs/msg/CompressedImage` (jpeg, png) in CDR, and `foxglove.CompressedImage`
@@ -289,24 +289,6 @@ fn min_distance(text: &str) -> Result<f32, String> {
         return Err(format!("{v} is outside [0, 100000] px"));
     }
     Ok(v)
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum LabelsArg {
-    None,
-    Short,
-    Full,
-}
-
-impl LabelsArg {
-    /// The overlay's setting.
-    pub fn labels(self) -> garm_layout::Labels {
-        match self {
-            LabelsArg::None => garm_layout::Labels::None,
-            LabelsArg::Short => garm_layout::Labels::Short,
-            LabelsArg::Full => garm_layout::Labels::Full,
-        }
-    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -329,25 +329,36 @@ struct Index<'a> {
 }
 
 fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
-    use Block::*;
-    let Index {
-        all_runs,
-        unseen,
-        t1,
-        claims,
-        ap11,
-        ap_all,
-        decoding,
-        ceiling,
-        grid,
-        original_curves,
-        warnings,
-    } = *ix;
-    let img = |file: &'static str, caption: &str, svg: bool| Image {
+    let mut blocks = intro_blocks(ix.all_runs);
+    blocks.extend(table1_blocks(ix));
+    blocks.extend(claims_blocks(ix.claims));
+    blocks.extend(appendix_blocks(ix));
+    if !ix.unseen.is_empty() {
+        blocks.extend(unseen_blocks(ix.unseen));
+    }
+    blocks.extend(curve_blocks(ix.original_curves));
+    blocks.extend(data_blocks(ix.grid));
+    blocks.extend(definition_blocks());
+    blocks.extend(file_blocks());
+    if !ix.warnings.is_empty() {
+        blocks.push(Block::Heading(2, "Warnings".to_owned()));
+        blocks.push(Block::List(ix.warnings.to_vec()));
+    }
+    blocks
+}
+
+/// A figure of the report: `file` (PNG, and SVG beside it when `svg`) with its caption.
+fn img(file: &'static str, caption: &str, svg: bool) -> Block {
+    Block::Image {
         file,
         caption: caption.to_owned(),
         svg,
-    };
+    }
+}
+
+/// The title, what the report reads and the departures from the paper.
+fn intro_blocks(all_runs: &[RunSummary]) -> Vec<Block> {
+    use Block::*;
     let mut blocks = vec![
         Heading(1, TITLE.to_owned()),
         Para(format!(
@@ -374,7 +385,19 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ));
         blocks.extend(departures);
     }
-    blocks.extend([
+    blocks
+}
+
+/// The runs and Table 1, as a table and as bars.
+fn table1_blocks(ix: &Index<'_>) -> Vec<Block> {
+    use Block::*;
+    let Index {
+        all_runs,
+        unseen,
+        t1,
+        ..
+    } = *ix;
+    let mut blocks = vec![
         Heading(2, "Runs".to_owned()),
         Table(runs_table(all_runs)),
         Heading(
@@ -383,7 +406,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ),
         Table(t1.text_table()),
         Para(TABLE1_NOTE.to_owned()),
-    ]);
+    ];
     if !unseen.is_empty() {
         blocks.push(Para(format!(
             "The {} run{} on unseen garments (`split` = `unseen-garments`) {} left out of \
@@ -394,23 +417,43 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
             if unseen.len() == 1 { "is" } else { "are" },
         )));
     }
-    blocks.extend([
-        img(
-            "table1.png",
-            "Table 1 as bars: ours (solid) beside the paper (pale)",
-            true,
-        ),
+    blocks.push(img(
+        "table1.png",
+        "Table 1 as bars: ours (solid) beside the paper (pale)",
+        true,
+    ));
+    blocks
+}
+
+/// The paper's claims judged, and the gaps to its numbers.
+fn claims_blocks(claims: &Claims) -> Vec<Block> {
+    use Block::*;
+    let mut blocks = vec![
         Heading(2, "Claims of the paper".to_owned()),
         Table(claims.text_table()),
         Para(CLAIMS_RULE.to_owned()),
         Heading(3, "Gaps to the paper and the scoring".to_owned()),
         Para(claims.gaps_lead()),
-    ]);
+    ];
     let gap_sentences = claims.gap_sentences();
     if !gap_sentences.is_empty() {
         blocks.push(List(gap_sentences));
     }
-    blocks.extend([
+    blocks
+}
+
+/// The appendix: AP per landmark class under both interpolations, the two decodings and
+/// the detector's ceiling.
+fn appendix_blocks(ix: &Index<'_>) -> Vec<Block> {
+    use Block::*;
+    let Index {
+        ap11,
+        ap_all,
+        decoding,
+        ceiling,
+        ..
+    } = *ix;
+    let mut blocks = vec![
         Heading(2, "Appendix: landmark AP per class".to_owned()),
         Heading(3, ap11.interpolation.describe().to_owned()),
         Table(ap11.text_table()),
@@ -429,7 +472,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ),
         Table(decoding.text_table()),
         Para(decoding.note()),
-    ]);
+    ];
     if let Some(c) = ceiling {
         blocks.extend([
             Heading(3, "Detector ceiling".to_owned()),
@@ -437,14 +480,24 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
             Para(CEILING_NOTE.to_owned()),
         ]);
     }
-    if !unseen.is_empty() {
-        blocks.extend([
-            Heading(2, "Unseen garments (our extension)".to_owned()),
-            Table(unseen_table(unseen)),
-            Para(unseen_note(unseen)),
-        ]);
-    }
-    blocks.extend([
+    blocks
+}
+
+/// Our extension: the runs validated on garments never seen in training.
+fn unseen_blocks(unseen: &[RunSummary]) -> Vec<Block> {
+    use Block::*;
+    vec![
+        Heading(2, "Unseen garments (our extension)".to_owned()),
+        Table(unseen_table(unseen)),
+        Para(unseen_note(unseen)),
+    ]
+}
+
+/// The training and validation curves, also scored as the original code when some log
+/// has those metrics.
+fn curve_blocks(original_curves: bool) -> Vec<Block> {
+    use Block::*;
+    let mut blocks = vec![
         Heading(2, "Training and validation curves".to_owned()),
         img(
             "loss.png",
@@ -461,7 +514,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
             "Validation classification+localization error (Pascal VOC) per epoch; dashed: the paper's final value",
             true,
         ),
-    ]);
+    ];
     if original_curves {
         blocks.extend([
             img(
@@ -486,7 +539,13 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
                 .to_owned(),
         ));
     }
-    blocks.extend([
+    blocks
+}
+
+/// The class balance of the A.D. run and the grid of validation images.
+fn data_blocks(grid: &ValGrid<'_>) -> Vec<Block> {
+    use Block::*;
+    vec![
         Heading(2, "Class balance".to_owned()),
         img(
             "class_balance.png",
@@ -495,6 +554,13 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
         ),
         Heading(2, "Validation images".to_owned()),
         img("val_grid.png", &grid_caption(grid), false),
+    ]
+}
+
+/// How every number is defined, and the frames of the logged points.
+fn definition_blocks() -> Vec<Block> {
+    use Block::*;
+    vec![
         Heading(2, "Definitions and frames".to_owned()),
         List(vec![
             "Every number is taken from the `/val/metrics` message of a run's last finished \
@@ -545,6 +611,13 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
              noise-augmented training set."
                 .to_owned(),
         ]),
+    ]
+}
+
+/// The files the report writes.
+fn file_blocks() -> Vec<Block> {
+    use Block::*;
+    vec![
         Heading(2, "Files".to_owned()),
         List(vec![
             "`table1.md`, `table1.csv`: Table 1 (percent; CSV with std, scored as the \
@@ -564,12 +637,7 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
                 .to_owned(),
             "`index.md`, `index.html`: this page; the HTML embeds the PNG plots.".to_owned(),
         ]),
-    ]);
-    if !warnings.is_empty() {
-        blocks.push(Heading(2, "Warnings".to_owned()));
-        blocks.push(List(warnings.to_vec()));
-    }
-    blocks
+    ]
 }
 
 #[cfg(test)]

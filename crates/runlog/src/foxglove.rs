@@ -344,6 +344,37 @@ pub(crate) fn text_at(
     )
 }
 
+/// The texts beside predicted landmarks, each `(centre, score, text, color)`: placed by
+/// [`place_labels`] in order of score, the best first (ties in the given order), clear of
+/// `occupied` (a caption, a legend, other points), of each other and of every landmark's
+/// disc of `radius`, on the `canvas`; a text that fits nowhere is left out (the legend
+/// still names its class).
+pub(crate) fn landmark_texts(
+    timestamp: Time,
+    landmarks: Vec<([f32; 2], f64, String, Color)>,
+    radius: f32,
+    font_px: f64,
+    canvas: (u32, u32),
+    occupied: &[LabelBox],
+) -> Vec<TextAnnotation> {
+    let mut landmarks: Vec<_> = landmarks.into_iter().enumerate().collect();
+    landmarks.sort_by(|(a, la), (b, lb)| lb.1.total_cmp(&la.1).then(a.cmp(b)));
+    let centres: Vec<[f32; 2]> = landmarks.iter().map(|(_, l)| l.0).collect();
+    let sizes: Vec<(u32, u32)> = landmarks
+        .iter()
+        .map(|(_, l)| text_box(l.2.chars().count(), font_px))
+        .collect();
+    let boxes = place_labels(&centres, &sizes, radius, canvas, occupied);
+    boxes
+        .iter()
+        .zip(landmarks)
+        .filter_map(|(b, (_, (_, _, text, color)))| {
+            b.as_ref()
+                .map(|b| text_at(timestamp, b, text, color, font_px))
+        })
+        .collect()
+}
+
 /// The box of a text made by [`text_at`], recovered from its anchor (for tests).
 #[cfg(test)]
 pub(crate) fn text_box_of(t: &TextAnnotation) -> LabelBox {
@@ -412,40 +443,28 @@ impl ImageAnnotations {
             occupied.push(b);
             y += i64::from(h);
         }
-        let mut order: Vec<usize> = (0..pred.landmarks.len()).collect();
-        order.sort_by(|&a, &b| {
-            let (sa, sb) = (pred.landmarks[a].score, pred.landmarks[b].score);
-            sb.total_cmp(&sa).then(a.cmp(&b))
-        });
-        let keys: Vec<String> = order
-            .iter()
-            .map(|&i| garm_taxonomy::landmark_key(&pred.landmarks[i].class))
-            .collect();
-        let sizes: Vec<(u32, u32)> = keys
-            .iter()
-            .map(|k| text_box(k.chars().count(), font_px))
-            .collect();
         // Ground-truth and predicted points alike are kept clear of the keys.
-        let centres: Vec<[f32; 2]> = order
-            .iter()
-            .map(|&i| [pred.landmarks[i].x_px as f32, pred.landmarks[i].y_px as f32])
-            .collect();
-        let mut avoid = occupied;
-        avoid.extend(gt.landmarks.iter().map(|l| {
-            let c = [l.x_px as f32, l.y_px as f32];
-            LabelBox {
-                x: (c[0] - radius).floor() as i64,
-                y: (c[1] - radius).floor() as i64,
-                w: (2.0 * radius).ceil() as u32 + 1,
-                h: (2.0 * radius).ceil() as u32 + 1,
-            }
-        }));
-        let boxes = place_labels(&centres, &sizes, radius, canvas, &avoid);
-        for (b, key) in boxes.iter().zip(keys) {
-            if let Some(b) = b {
-                texts.push(text_at(timestamp, b, key, style.landmark_color, font_px));
-            }
-        }
+        occupied.extend(
+            gt.landmarks
+                .iter()
+                .map(|l| LabelBox::disc([l.x_px as f32, l.y_px as f32], radius)),
+        );
+        let keys = pred.landmarks.iter().map(|l| {
+            (
+                [l.x_px as f32, l.y_px as f32],
+                l.score,
+                garm_taxonomy::landmark_key(&l.class),
+                style.landmark_color,
+            )
+        });
+        texts.extend(landmark_texts(
+            timestamp,
+            keys.collect(),
+            radius,
+            font_px,
+            canvas,
+            &occupied,
+        ));
         Self {
             circles: Vec::new(),
             points,

@@ -9,6 +9,7 @@ use super::format::{
     AUGMENT_FILE, BundleKind, BundleMeta, FORMAT_VERSION, GROUPS, IMAGES_DIR, IMPORT_REPORT_FILE,
     LANDMARKS_FILE, MANIFEST_FILE, META_FILE, SPLIT_FILE, SPLIT_INFO_FILE, WARDROBE_FILE,
 };
+use crate::export::{EXPORT_FILE, ExportFormat, ExportRecord};
 
 /// The record `garm-data dev` writes beside a development bundle's tables.
 pub const DEV_FILE: &str = "dev.json";
@@ -24,6 +25,8 @@ pub enum OutputKind {
     DevBundle,
     /// A CTU tree of `garm-data synth`: its groups and `wardrobe.json`, nothing else.
     SynthCtuTree,
+    /// An export of `garm-data export` in this format (`export.json`).
+    Export(ExportFormat),
 }
 
 impl OutputKind {
@@ -34,6 +37,8 @@ impl OutputKind {
             OutputKind::AugmentedBundle => "an augmented bundle",
             OutputKind::DevBundle => "a development bundle",
             OutputKind::SynthCtuTree => "a synthetic CTU tree",
+            OutputKind::Export(ExportFormat::Coco) => "a COCO export",
+            OutputKind::Export(ExportFormat::YoloPose) => "a YOLO-pose export",
         }
     }
 }
@@ -65,7 +70,10 @@ pub fn identify(dir: &Path) -> Result<Option<OutputKind>, String> {
     if names.iter().any(|n| n == WARDROBE_FILE) {
         return identify_ctu_tree(dir, &names).map(Some);
     }
-    Err("it holds neither a bundle.json nor a wardrobe.json".to_string())
+    if names.iter().any(|n| n == EXPORT_FILE) {
+        return identify_export(dir, &names).map(Some);
+    }
+    Err("it holds neither a bundle.json, a wardrobe.json nor an export.json".to_string())
 }
 
 fn entry_names(dir: &Path) -> Result<Vec<String>, String> {
@@ -137,6 +145,38 @@ fn identify_ctu_tree(dir: &Path, names: &[String]) -> Result<OutputKind, String>
         }
     }
     Ok(OutputKind::SynthCtuTree)
+}
+
+/// An export: `export.json` names the format, and the folder holds only that format's
+/// entries, their folders only split folders of plain files.
+fn identify_export(dir: &Path, names: &[String]) -> Result<OutputKind, String> {
+    let record: ExportRecord = read_json(&dir.join(EXPORT_FILE))
+        .map_err(|e| format!("its export.json is not one: {e}"))?;
+    let entries = record.format.entries();
+    if let Some(extra) = names.iter().find(|n| !entries.contains(&n.as_str())) {
+        return Err(format!(
+            "it holds {extra:?}, which garm-data export does not write"
+        ));
+    }
+    for name in names.iter().filter(|n| !n.contains('.')) {
+        let folder = dir.join(name);
+        if !folder.symlink_metadata().is_ok_and(|m| m.is_dir()) {
+            return Err(format!("its {name} is not a folder"));
+        }
+        for inner in entry_names(&folder)? {
+            let path = folder.join(&inner);
+            let plain_files = path.symlink_metadata().is_ok_and(|m| m.is_dir())
+                && entry_names(&path)?
+                    .iter()
+                    .all(|f| is_plain_file(&path.join(f), ""));
+            if !(plain_files || name == "annotations" && is_plain_file(&path, ".json")) {
+                return Err(format!(
+                    "its {name}/ holds {inner:?}, which garm-data export does not write"
+                ));
+            }
+        }
+    }
+    Ok(OutputKind::Export(record.format))
 }
 
 /// A regular file (not a symlink, not a folder) whose name ends with `suffix`.

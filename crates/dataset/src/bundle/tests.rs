@@ -303,7 +303,7 @@ fn force_replaces_only_an_output_of_the_commands_kind() {
     std::fs::write(tree.join("Folded/cloA00001.yaml"), "x").unwrap();
     let err = refused(&tree, OutputKind::SynthCtuTree);
     assert!(
-        err.contains("neither a bundle.json nor a wardrobe.json"),
+        err.contains("neither a bundle.json, a wardrobe.json nor an export.json"),
         "{err}"
     );
     std::fs::write(tree.join(WARDROBE_FILE), "{}").unwrap();

@@ -52,7 +52,7 @@ fn predict_mcap(args: PredictArgs, input: PathBuf, device: Device) -> Result<()>
             topics,
             skip_unsupported,
             batch: batch as usize,
-            labels: labels.labels(),
+            labels: labels,
             progress: !quiet,
         },
     )?;
@@ -125,7 +125,7 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         let image = read_image(path)?;
         let p = predictor.predict(&[&image]).remove(0);
         if let Some(dir) = &overlay_dir {
-            let drawn = garm_model::overlay::draw_prediction(&image, &p, labels.labels());
+            let drawn = garm_model::overlay::draw_prediction(&image, &p, labels);
             let file = dir.path().join(format!("{id}.png"));
             drawn
                 .save_with_format(&file, image::ImageFormat::Png)

@@ -15,11 +15,11 @@ use serde_json::json;
 
 use super::RobotLogError;
 use super::read::{InputEnd, RobotMessage};
-use garm_layout::{LabelBox, Labels, place_labels, point_radius_px};
+use garm_layout::{LabelBox, Labels, point_radius_px};
 
 use crate::foxglove::{
-    Color, ImageAnnotations, Point2, PointsAnnotation, Time, annotation_font_px, px16, text_at,
-    text_box,
+    Color, ImageAnnotations, Point2, PointsAnnotation, TextAnnotation, Time, annotation_font_px,
+    landmark_texts, px16, text_at, text_box,
 };
 use crate::messages::Prediction;
 use crate::schema::{MESSAGE_ENCODING, SCHEMA_ENCODING, Topic};
@@ -114,23 +114,17 @@ pub fn prediction_annotations(
     canvas: (u32, u32),
     labels: Labels,
 ) -> ImageAnnotations {
-    let (w, h) = canvas;
     let box_color = Color::rgb(0.95, 0.15, 0.15);
-    let radius = point_radius_px(w, h);
-    let font_px = annotation_font_px(w, h);
+    let radius = point_radius_px(canvas.0, canvas.1);
+    let font_px = annotation_font_px(canvas.0, canvas.1);
     let mut points = vec![PointsAnnotation::box_loop(
         timestamp,
         &prediction.box_px,
         box_color,
         px16(f64::from(radius / 2.0).max(1.0)),
     )];
-    let centres: Vec<[f32; 2]> = prediction
-        .landmarks
-        .iter()
-        .map(|l| [l.x_px as f32, l.y_px as f32])
-        .collect();
-    for l in &prediction.landmarks {
-        points.push(PointsAnnotation::points(
+    points.extend(prediction.landmarks.iter().map(|l| {
+        PointsAnnotation::points(
             timestamp,
             vec![Point2 {
                 x: l.x_px,
@@ -138,10 +132,41 @@ pub fn prediction_annotations(
             }],
             landmark_color(&l.class),
             px16(f64::from(2.0 * radius)),
+        )
+    }));
+    let centres: Vec<[f32; 2]> = prediction
+        .landmarks
+        .iter()
+        .map(|l| [l.x_px as f32, l.y_px as f32])
+        .collect();
+    let lines = legend_lines(prediction, labels, box_color);
+    let (mut texts, occupied) = stack_legend(timestamp, lines, canvas, &centres, radius, font_px);
+    if labels != Labels::None {
+        let label_texts = prediction.landmarks.iter().zip(&centres).map(|(l, &c)| {
+            let key = garm_taxonomy::landmark_key(&l.class);
+            let text = labels.text(&key, &l.class).to_string();
+            (c, l.score, text, landmark_color(&l.class))
+        });
+        texts.extend(landmark_texts(
+            timestamp,
+            label_texts.collect(),
+            radius,
+            font_px,
+            canvas,
+            &occupied,
         ));
     }
+    ImageAnnotations {
+        circles: Vec::new(),
+        points,
+        texts,
+    }
+}
 
-    // The caption and legend, one line each, in the corner with the fewest points.
+/// The caption (`class score, N landmarks`, in `box_color`) and, unless `labels` is
+/// full, one line per landmark class present (`LSO left-sleeve-outer`, in its colour),
+/// in taxonomy order.
+fn legend_lines(prediction: &Prediction, labels: Labels, box_color: Color) -> Vec<(String, Color)> {
     let n = prediction.landmarks.len();
     let mut lines = vec![(
         format!(
@@ -167,6 +192,20 @@ pub fn prediction_annotations(
             )
         }));
     }
+    lines
+}
+
+/// The legend's `lines` stacked, one text each, in the canvas corner whose block covers
+/// the fewest of the point discs (`centres`, `radius`): the texts and their boxes. A
+/// legend taller than the image keeps the lines that fit, the caption first.
+fn stack_legend(
+    timestamp: Time,
+    lines: Vec<(String, Color)>,
+    canvas: (u32, u32),
+    centres: &[[f32; 2]],
+    radius: f32,
+    font_px: f64,
+) -> (Vec<TextAnnotation>, Vec<LabelBox>) {
     let sizes: Vec<(u32, u32)> = lines
         .iter()
         .map(|(t, _)| text_box(t.chars().count(), font_px))
@@ -175,13 +214,12 @@ pub fn prediction_annotations(
         sizes.iter().map(|s| s.0).max().unwrap_or(0),
         sizes.iter().map(|s| s.1).sum::<u32>(),
     );
-    let corner = legend_corner(block, canvas, &centres, radius);
+    let corner = legend_corner(block, canvas, centres, radius);
     let mut occupied = Vec::with_capacity(lines.len());
-    let mut texts = Vec::with_capacity(lines.len() + n);
+    let mut texts = Vec::with_capacity(lines.len());
     let mut y = corner.y;
-    // A legend taller than the image keeps the lines that fit (the caption first).
     for ((text, color), size) in lines.into_iter().zip(&sizes) {
-        if y + i64::from(size.1) > i64::from(h) && !occupied.is_empty() {
+        if y + i64::from(size.1) > i64::from(canvas.1) && !occupied.is_empty() {
             break;
         }
         let b = LabelBox {
@@ -194,40 +232,7 @@ pub fn prediction_annotations(
         occupied.push(b);
         y += i64::from(size.1);
     }
-
-    if labels != Labels::None {
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| {
-            let (sa, sb) = (prediction.landmarks[a].score, prediction.landmarks[b].score);
-            sb.total_cmp(&sa).then(a.cmp(&b))
-        });
-        let label_texts: Vec<String> = order
-            .iter()
-            .map(|&i| {
-                let class = &prediction.landmarks[i].class;
-                labels
-                    .text(&garm_taxonomy::landmark_key(class), class)
-                    .to_string()
-            })
-            .collect();
-        let label_sizes: Vec<(u32, u32)> = label_texts
-            .iter()
-            .map(|t| text_box(t.chars().count(), font_px))
-            .collect();
-        let ordered: Vec<[f32; 2]> = order.iter().map(|&i| centres[i]).collect();
-        let boxes = place_labels(&ordered, &label_sizes, radius, canvas, &occupied);
-        for ((b, text), &i) in boxes.iter().zip(label_texts).zip(&order) {
-            if let Some(b) = b {
-                let color = landmark_color(&prediction.landmarks[i].class);
-                texts.push(text_at(timestamp, b, text, color, font_px));
-            }
-        }
-    }
-    ImageAnnotations {
-        circles: Vec::new(),
-        points,
-        texts,
-    }
+    (texts, occupied)
 }
 
 /// The top-left corner of a `block` (width, height) in the canvas corner whose block
