@@ -52,7 +52,7 @@ fn predict_mcap(args: PredictArgs, input: PathBuf, device: Device) -> Result<()>
             topics,
             skip_unsupported,
             batch: batch as usize,
-            labels: labels,
+            labels,
             progress: !quiet,
         },
     )?;
