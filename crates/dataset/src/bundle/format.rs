@@ -1,7 +1,7 @@
 //! The bundle's fixed facts: file names, `bundle.json` and `split.json`, the table checks.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -34,6 +34,44 @@ pub const GROUPS: [&str; 2] = ["FlatAndWrinkled", "Folded"];
 /// The file, at the root of a generated CTU tree, naming each sample's garment
 /// (`garm-data synth` writes it; `import` reads it into `garment_instance`).
 pub const WARDROBE_FILE: &str = "wardrobe.json";
+
+/// The marker `garm-data export` (`crate::export`) leaves at the top of its output.
+pub const EXPORT_FILE: &str = "export.json";
+
+/// The formats `garm-data export` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExportFormat {
+    /// COCO keypoints: `annotations/SPLIT.json` and `images/SPLIT/`.
+    Coco,
+    /// YOLO-pose: `data.yaml`, `images/SPLIT/` and `labels/SPLIT/`.
+    YoloPose,
+}
+
+impl ExportFormat {
+    /// The files and folders this format puts at the top of its output.
+    pub fn entries(self) -> &'static [&'static str] {
+        match self {
+            ExportFormat::Coco => &[EXPORT_FILE, "annotations", "images"],
+            ExportFormat::YoloPose => &[EXPORT_FILE, "data.yaml", "images", "labels"],
+        }
+    }
+}
+
+/// The content of `export.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExportRecord {
+    /// Always `garm-data export`.
+    pub writer: String,
+    /// The format written.
+    pub format: ExportFormat,
+    /// The bundle exported.
+    pub bundle: PathBuf,
+    /// Side of the exported images, pixels (the bundle's).
+    pub image_size_px: u32,
+    /// Samples per split, in the order written.
+    pub splits: Vec<(String, usize)>,
+}
 
 /// How a split was made; the `kind` of `split.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

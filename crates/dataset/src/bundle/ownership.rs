@@ -6,10 +6,10 @@ use std::path::Path;
 
 use super::files::read_json;
 use super::format::{
-    AUGMENT_FILE, BundleKind, BundleMeta, FORMAT_VERSION, GROUPS, IMAGES_DIR, IMPORT_REPORT_FILE,
-    LANDMARKS_FILE, MANIFEST_FILE, META_FILE, SPLIT_FILE, SPLIT_INFO_FILE, WARDROBE_FILE,
+    AUGMENT_FILE, BundleKind, BundleMeta, EXPORT_FILE, ExportFormat, ExportRecord, FORMAT_VERSION,
+    GROUPS, IMAGES_DIR, IMPORT_REPORT_FILE, LANDMARKS_FILE, MANIFEST_FILE, META_FILE, SPLIT_FILE,
+    SPLIT_INFO_FILE, WARDROBE_FILE,
 };
-use crate::export::{EXPORT_FILE, ExportFormat, ExportRecord};
 
 /// The record `garm-data dev` writes beside a development bundle's tables.
 pub const DEV_FILE: &str = "dev.json";

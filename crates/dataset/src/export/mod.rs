@@ -11,49 +11,10 @@ pub mod yolo;
 
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
 use crate::bundle::{self, Bundle, BundleWriter, OutputKind};
+pub use crate::bundle::{EXPORT_FILE, ExportFormat, ExportRecord};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Split};
-
-/// The marker an export leaves at its top.
-pub const EXPORT_FILE: &str = "export.json";
-
-/// The formats `garm-data export` writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ExportFormat {
-    /// COCO keypoints: `annotations/SPLIT.json` and `images/SPLIT/`.
-    Coco,
-    /// YOLO-pose: `data.yaml`, `images/SPLIT/` and `labels/SPLIT/`.
-    YoloPose,
-}
-
-impl ExportFormat {
-    /// The files and folders this format puts at the top of its output.
-    pub fn entries(self) -> &'static [&'static str] {
-        match self {
-            ExportFormat::Coco => &[EXPORT_FILE, "annotations", "images"],
-            ExportFormat::YoloPose => &[EXPORT_FILE, "data.yaml", "images", "labels"],
-        }
-    }
-}
-
-/// The content of `export.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ExportRecord {
-    /// Always `garm-data export`.
-    pub writer: String,
-    /// The format written.
-    pub format: ExportFormat,
-    /// The bundle exported.
-    pub bundle: PathBuf,
-    /// Side of the exported images, pixels (the bundle's).
-    pub image_size_px: u32,
-    /// Samples per split, in the order written.
-    pub splits: Vec<(String, usize)>,
-}
 
 /// What `garm-data export` writes.
 #[derive(Debug, Clone)]
