@@ -140,6 +140,17 @@ pub struct PredictArgs {
     pub batch: u16,
     #[command(flatten)]
     pub decoding: DecodeArgs,
+    /// What --out (or stdout) gets: `json`, garm-eval's prediction JSON; `coco`, a COCO
+    /// results list (`image_id`, `category_id`, `keypoints`, `score`, `bbox`; keypoints in
+    /// the predicted garment's layout of `garm-data export --format coco`) for COCO's
+    /// keypoint evaluation, which needs --decode per-class (one point per keypoint).
+    #[arg(long, value_enum, default_value = "json", conflicts_with = "mcap")]
+    pub format: PredictFormat,
+    /// With --format coco: each image's `image_id` from this COCO file, by file name
+    /// (`images[].file_name`; `annotations/val.json` of `garm-data export`), instead of
+    /// 1, 2, ... in the order the images are given.
+    #[arg(long, value_name = "COCO.json", conflicts_with = "mcap")]
+    pub coco_images: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -291,7 +302,14 @@ fn min_distance(text: &str) -> Result<f32, String> {
     Ok(v)
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
+/// `garm predict --format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PredictFormat {
+    Json,
+    Coco,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DecodeArg {
     All,
     PerClass,

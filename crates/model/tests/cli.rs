@@ -297,6 +297,117 @@ fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
 }
 
 #[test]
+fn predictions_as_coco_results_use_the_exported_ids_and_keypoints() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+    let coco = dir.path().join("coco");
+    garm_data::export::export(&garm_data::export::ExportConfig {
+        bundle_dir: bundle.clone(),
+        out_dir: coco.clone(),
+        format: garm_data::export::ExportFormat::Coco,
+        force: false,
+    })
+    .unwrap();
+    let gt_file = coco.join("annotations/val.json");
+    let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(&gt_file).unwrap()).unwrap();
+    let mut images: Vec<PathBuf> = std::fs::read_dir(coco.join("images/val"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    images.sort();
+    images.reverse(); // not the export's order: ids must come by file name
+    let image_args: Vec<&str> = images.iter().map(|p| s(p)).collect();
+
+    // COCO needs one point per keypoint: refused without --decode per-class.
+    let res = dir.path().join("res.json");
+    let mut args = vec![
+        "predict",
+        "--run",
+        s(&run),
+        "--format",
+        "coco",
+        "--out",
+        s(&res),
+    ];
+    args.extend(&image_args);
+    let refused = garm(&args);
+    assert_eq!(refused.status.code(), Some(1));
+    assert!(
+        stderr(&refused).contains("add --decode per-class"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(!res.exists());
+
+    args.extend(["--decode", "per-class", "--coco-images", s(&gt_file)]);
+    let result = garm(&args);
+    assert!(result.status.success(), "{}", stderr(&result));
+    let results: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(&res).unwrap()).unwrap();
+    // The same predictions as garm-eval JSON, to count the points of each image.
+    let pred = dir.path().join("pred.json");
+    let mut json_args = vec!["predict", "--run", s(&run), "--decode", "per-class"];
+    json_args.extend(["--out", s(&pred)]);
+    json_args.extend(&image_args);
+    assert!(garm(&json_args).status.success());
+    let set: serde_json::Value = serde_json::from_slice(&std::fs::read(&pred).unwrap()).unwrap();
+
+    assert_eq!(results.len(), images.len());
+    for ((r, path), record) in results
+        .iter()
+        .zip(&images)
+        .zip(set["images"].as_array().unwrap())
+    {
+        let name = path.file_name().unwrap().to_str().unwrap();
+        let image = gt["images"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|i| i["file_name"] == name)
+            .unwrap();
+        assert_eq!(r["image_id"], image["id"], "{name}");
+        let category = &gt["categories"][(r["category_id"].as_u64().unwrap() - 1) as usize];
+        assert_eq!(category["name"], record["garment"]["class"]);
+        let kp: Vec<f64> = r["keypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(
+            kp.len(),
+            3 * category["keypoints"].as_array().unwrap().len()
+        );
+        let placed = kp.chunks(3).filter(|k| k[2] == 2.0).count();
+        assert!(kp.chunks(3).all(|k| k[2] == 2.0 || k == [0.0, 0.0, 0.0]));
+        assert_eq!(
+            placed,
+            record["landmarks"].as_array().unwrap().len(),
+            "{name}"
+        );
+        let score = r["score"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&score));
+    }
+
+    // An image the COCO file does not list is named.
+    let stray = dir.path().join("stray.png");
+    std::fs::copy(&images[0], &stray).unwrap();
+    let mut stray_args = vec!["predict", "--run", s(&run), "--format", "coco"];
+    stray_args.extend([
+        "--decode",
+        "per-class",
+        "--coco-images",
+        s(&gt_file),
+        s(&stray),
+    ]);
+    let err = stderr(&garm(&stray_args));
+    assert!(
+        err.contains("no image named stray.png") && err.contains("val.json"),
+        "{err}"
+    );
+}
+
+#[test]
 fn predict_reads_images_by_content_and_never_overwrites_without_force() {
     let dir = tempfile::tempdir().unwrap();
     let (bundle, run) = trained_run(dir.path());

@@ -183,3 +183,102 @@ pub fn write(b: &Bundle, splits: &[SplitSamples<'_>], dir: &Path) -> Result<(), 
     bar.finish_and_clear();
     Ok(())
 }
+
+/// One entry of a COCO results file, the list COCO's keypoint evaluation
+/// (`COCO.loadRes`, `COCOeval(..., "keypoints")`) reads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CocoResult {
+    /// The image (`images[].id` of the ground-truth file).
+    pub image_id: u64,
+    /// The predicted garment class (`categories[].id`: garment id + 1).
+    pub category_id: u64,
+    /// `x, y, v` per keypoint of the category, `v` 2 for a predicted point, `0, 0, 0`
+    /// for none.
+    pub keypoints: Vec<f64>,
+    /// The garment class's confidence.
+    pub score: f64,
+    /// The predicted garment box `[x, y, width, height]`, pixels.
+    pub bbox: [f64; 4],
+}
+
+/// The COCO result of one prediction: garment `class` (a name) with its `score` and
+/// `box_px` (`[x1, y1, x2, y2]`), and the decoded `landmarks` (name, x, y), pixels of the
+/// image, written in the class's keypoints ([`KeypointLayout::garment`]). Errors name an
+/// unknown class or landmark, a landmark the garment does not have, or more points of a
+/// class than its keypoints (decode one point per class first).
+pub fn result(
+    image_id: u64,
+    class: &str,
+    score: f64,
+    box_px: [f64; 4],
+    landmarks: &[(&str, f64, f64)],
+) -> Result<CocoResult, String> {
+    let garment_id = garm_taxonomy::garment_id(class)
+        .ok_or_else(|| format!("unknown garment class {class:?}"))?;
+    let points = landmarks
+        .iter()
+        .map(|&(name, x, y)| {
+            garm_taxonomy::landmark_id(name)
+                .map(|id| (id, [x as f32, y as f32]))
+                .ok_or_else(|| format!("unknown landmark class {name:?}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let slots = KeypointLayout::garment(garment_id).assign(&points)?;
+    let mut keypoints = Vec::with_capacity(3 * slots.len());
+    for slot in &slots {
+        match slot {
+            Some([x, y]) => keypoints.extend([round3(*x), round3(*y), 2.0]),
+            None => keypoints.extend([0.0, 0.0, 0.0]),
+        }
+    }
+    let [x1, y1, x2, y2] = box_px;
+    let r = |v: f64| (v * 1000.0).round() / 1000.0;
+    Ok(CocoResult {
+        image_id,
+        category_id: garment_id as u64 + 1,
+        keypoints,
+        score,
+        bbox: [r(x1), r(y1), r(x2 - x1), r(y2 - y1)],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_result_writes_the_points_in_the_category_keypoints() {
+        // A towel (garment id 6, category 7): keypoints bottom-left, bottom-right,
+        // top-right, top-left, fold_1-a, fold_1-b, fold_2-a, fold_2-b.
+        let r = result(
+            4,
+            "towel",
+            0.9,
+            [10.0, 20.0, 110.0, 70.0],
+            &[
+                ("top-left", 10.0, 20.0),
+                ("fold_1", 60.5, 70.0),
+                ("fold_1", 12.0, 40.0),
+            ],
+        )
+        .unwrap();
+        assert_eq!((r.image_id, r.category_id), (4, 7));
+        // bbox: x = 10, y = 20, w = 110 - 10, h = 70 - 20.
+        assert_eq!(r.bbox, [10.0, 20.0, 100.0, 50.0]);
+        #[rustfmt::skip]
+        let want = [
+            0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  10.0, 20.0, 2.0,
+            12.0, 40.0, 2.0,  60.5, 70.0, 2.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0,
+        ];
+        assert_eq!(r.keypoints, want);
+        let err = result(1, "towel", 0.5, [0.0; 4], &[("crotch", 1.0, 1.0)]).unwrap_err();
+        assert!(err.contains("crotch"), "{err}");
+        let twice = [("top-left", 1.0, 1.0), ("top-left", 2.0, 2.0)];
+        assert!(result(1, "towel", 0.5, [0.0; 4], &twice).is_err());
+        assert!(
+            result(1, "sock", 0.5, [0.0; 4], &[])
+                .unwrap_err()
+                .contains("sock")
+        );
+    }
+}

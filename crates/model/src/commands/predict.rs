@@ -3,15 +3,17 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use burn::prelude::Device;
+use garm_data::export::coco::{self, CocoResult};
 use garm_eval::EvalSet;
+use garm_eval::ImageRecord;
 use garm_io::Staged;
 use garm_model::predict::{Predictor, read_image};
 use garm_model::train::validate::prediction_record;
 
 use super::stage_text;
-use crate::cli::PredictArgs;
+use crate::cli::{DecodeArg, PredictArgs, PredictFormat};
 
 /// Predicts with the run of `args` on its images, or on its `--mcap` log's frames.
 pub fn run(args: PredictArgs, device: Device) -> Result<()> {
@@ -94,9 +96,21 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         overlay,
         labels,
         decoding,
+        format,
+        coco_images,
         force,
         ..
     } = args;
+    if format == PredictFormat::Coco && decoding.decode != DecodeArg::PerClass {
+        bail!("--format coco holds one point per keypoint: add --decode per-class");
+    }
+    if coco_images.is_some() && format != PredictFormat::Coco {
+        bail!("--coco-images is for --format coco");
+    }
+    let coco_ids = match &coco_images {
+        Some(file) => Some(coco_image_ids(file, &images)?),
+        None => None,
+    };
     let inputs: Vec<&Path> = images
         .iter()
         .map(PathBuf::as_path)
@@ -134,7 +148,23 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         let frame_px = (f64::from(image.width()), f64::from(image.height()));
         set.images.push(prediction_record(&id, &p, 1.0, frame_px));
     }
-    let json = serde_json::to_string_pretty(&set)?;
+    let json = match format {
+        PredictFormat::Json => serde_json::to_string_pretty(&set)?,
+        PredictFormat::Coco => {
+            let results = set
+                .images
+                .iter()
+                .zip(&images)
+                .enumerate()
+                .map(|(i, (record, path))| {
+                    let image_id = coco_ids.as_ref().map_or(i as u64 + 1, |ids| ids[i]);
+                    coco_result(image_id, record)
+                        .with_context(|| format!("cannot write {} as COCO", path.display()))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            serde_json::to_string_pretty(&results)?
+        }
+    };
     let staged_out = match &out {
         Some(path) => Some(stage_text(path, &(json.clone() + "\n"), force, &inputs)?),
         None => None,
@@ -150,6 +180,68 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         None => println!("{json}"),
     }
     Ok(())
+}
+
+/// The COCO result of one prediction record.
+fn coco_result(image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
+    let garment = record
+        .garment
+        .as_ref()
+        .context("the prediction has no garment")?;
+    let landmarks: Vec<(&str, f64, f64)> = record
+        .landmarks
+        .iter()
+        .map(|l| (l.class.as_str(), l.x, l.y))
+        .collect();
+    coco::result(
+        image_id,
+        &garment.class,
+        garment.score.unwrap_or(0.0),
+        garment.r#box,
+        &landmarks,
+    )
+    .map_err(anyhow::Error::msg)
+}
+
+/// The `image_id` of each image in `file`'s `images`, matched by file name.
+fn coco_image_ids(file: &Path, images: &[PathBuf]) -> Result<Vec<u64>> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let coco: CocoImages = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "not a COCO file with images[].id and file_name {}",
+            file.display()
+        )
+    })?;
+    images
+        .iter()
+        .map(|path| {
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+            coco.images
+                .iter()
+                .find(|i| Some(&i.file_name) == name.as_ref())
+                .map(|i| i.id)
+                .with_context(|| {
+                    format!(
+                        "no image named {} in {}",
+                        name.as_deref().unwrap_or("?"),
+                        file.display()
+                    )
+                })
+        })
+        .collect()
+}
+
+/// The part of a COCO file that names its images.
+#[derive(serde::Deserialize)]
+struct CocoImages {
+    images: Vec<CocoImageName>,
+}
+
+#[derive(serde::Deserialize)]
+struct CocoImageName {
+    id: u64,
+    file_name: String,
 }
 
 /// Prediction ids: the file stem, or for stems that collide the path without its
