@@ -951,6 +951,8 @@ fn export_writes_coco_and_yolo_pose_that_read_back_as_the_bundle() {
     let yaml: serde_json::Value =
         serde_norway::from_str(&std::fs::read_to_string(yolo.join("data.yaml")).unwrap()).unwrap();
     assert_eq!(yaml["kpt_shape"], serde_json::json!([29, 3]));
+    // Ultralytics resolves a relative `path` against its own datasets folder.
+    assert_eq!(yaml["path"], s(&std::path::absolute(&yolo).unwrap()));
     assert_eq!(yaml["train"], "images/train");
     assert_eq!(yaml["val"], "images/val");
     let flip: Vec<usize> = yaml["flip_idx"]

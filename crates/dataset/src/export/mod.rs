@@ -87,7 +87,11 @@ pub fn export(config: &ExportConfig) -> Result<ExportRecord, DataError> {
     let writer = BundleWriter::create_empty(&config.out_dir, config.force, &[&b.dir], kind)?;
     match config.format {
         ExportFormat::Coco => coco::write(&b, &splits, writer.dir())?,
-        ExportFormat::YoloPose => yolo::write(&b, &splits, writer.dir())?,
+        ExportFormat::YoloPose => {
+            let root = std::path::absolute(&config.out_dir)
+                .map_err(|e| DataError::io("resolve", config.out_dir.clone(), e))?;
+            yolo::write(&b, &splits, writer.dir(), &root)?
+        }
     }
     let record = ExportRecord {
         writer: "garm-data export".to_string(),

@@ -20,7 +20,9 @@ use crate::error::DataError;
 /// The content of `data.yaml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DataYaml {
-    /// The dataset root, relative to `data.yaml` (`.`).
+    /// The dataset root: the export's absolute path (Ultralytics resolves a relative
+    /// `path` against its own datasets folder, not against `data.yaml`; rewrite it when
+    /// the folder moves).
     pub path: String,
     /// The training images, relative to `path`.
     pub train: String,
@@ -36,8 +38,8 @@ pub struct DataYaml {
     pub kpt_names: Vec<String>,
 }
 
-/// The `data.yaml` of an export whose splits are named `splits`.
-pub fn data_yaml(splits: &[SplitSamples<'_>]) -> DataYaml {
+/// The `data.yaml` of an export at `root` whose splits are named `splits`.
+pub fn data_yaml(root: &Path, splits: &[SplitSamples<'_>]) -> DataYaml {
     let layout = KeypointLayout::all();
     let val = splits
         .iter()
@@ -45,7 +47,7 @@ pub fn data_yaml(splits: &[SplitSamples<'_>]) -> DataYaml {
         .find(|n| *n != "train")
         .unwrap_or("val");
     DataYaml {
-        path: ".".to_string(),
+        path: root.display().to_string(),
         train: "images/train".to_string(),
         val: format!("images/{val}"),
         kpt_shape: [layout.len(), 3],
@@ -97,18 +99,25 @@ pub fn split_labels(b: &Bundle, split: &SplitSamples<'_>) -> Result<Vec<String>,
         .collect()
 }
 
-/// Writes `data.yaml`, `images/SPLIT/` and `labels/SPLIT/` of every split into `dir`.
-pub fn write(b: &Bundle, splits: &[SplitSamples<'_>], dir: &Path) -> Result<(), DataError> {
+/// Writes `data.yaml` (naming `root`, where `dir` will be renamed to), `images/SPLIT/` and
+/// `labels/SPLIT/` of every split into `dir`.
+pub fn write(
+    b: &Bundle,
+    splits: &[SplitSamples<'_>],
+    dir: &Path,
+    root: &Path,
+) -> Result<(), DataError> {
     let labels = splits
         .iter()
         .map(|s| split_labels(b, s))
         .collect::<Result<Vec<_>, _>>()?;
     let yaml_path = dir.join("data.yaml");
-    let yaml =
-        serde_norway::to_string(&data_yaml(splits)).map_err(|e| DataError::InvalidParameter {
+    let yaml = serde_norway::to_string(&data_yaml(root, splits)).map_err(|e| {
+        DataError::InvalidParameter {
             what: "data.yaml",
             reason: e.to_string(),
-        })?;
+        }
+    })?;
     let header = "# Ultralytics YOLO-pose dataset written by garm-data export: one keypoint \
                   layout for all garment classes; absent keypoints are 0 0 0.\n";
     std::fs::write(&yaml_path, format!("{header}{yaml}"))
