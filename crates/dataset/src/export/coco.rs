@@ -10,7 +10,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::slots::KeypointLayout;
-use super::{SplitSamples, link_image, round3, unexportable};
+use super::{SplitSamples, link_image, round3, sample_slots, unexportable};
 use crate::bundle::{self, Bundle};
 use crate::error::DataError;
 
@@ -83,6 +83,17 @@ pub struct CocoCategory {
     pub skeleton: Vec<[u32; 2]>,
 }
 
+/// COCO's `keypoints`: `x, y, 2` per filled slot (to 1/1000 px), `0, 0, 0` per empty one.
+fn keypoint_triples(slots: &[Option<[f32; 2]>]) -> Vec<f64> {
+    slots
+        .iter()
+        .flat_map(|slot| match slot {
+            Some([x, y]) => [round3(*x), round3(*y), 2.0],
+            None => [0.0; 3],
+        })
+        .collect()
+}
+
 /// The categories: every garment class of the taxonomy, ids from 1.
 pub fn categories() -> Vec<CocoCategory> {
     (0..garm_taxonomy::N_GARMENTS)
@@ -109,21 +120,8 @@ pub fn split_file(b: &Bundle, split: &SplitSamples<'_>) -> Result<CocoFile, Data
         let layout = layouts
             .get(s.garment_id)
             .ok_or_else(|| unexportable(b, &s.id, format!("garment id {}", s.garment_id)))?;
-        let (points, [x1, y1, x2, y2]) = s.to_image_frame(side, side);
-        let points: Vec<(usize, [f32; 2])> = points
-            .iter()
-            .map(|p| (p.landmark_id, [p.x_px, p.y_px]))
-            .collect();
-        let slots = layout
-            .assign(&points)
-            .map_err(|reason| unexportable(b, &s.id, reason))?;
-        let mut keypoints = Vec::with_capacity(3 * slots.len());
-        for slot in &slots {
-            match slot {
-                Some([x, y]) => keypoints.extend([round3(*x), round3(*y), 2.0]),
-                None => keypoints.extend([0.0, 0.0, 0.0]),
-            }
-        }
+        let (slots, [x1, y1, x2, y2]) = sample_slots(b, s, layout)?;
+        let keypoints = keypoint_triples(&slots);
         let bbox = [round3(x1), round3(y1), round3(x2 - x1), round3(y2 - y1)];
         images.push(CocoImage {
             id,
@@ -224,13 +222,7 @@ pub fn result(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let slots = KeypointLayout::garment(garment_id).assign(&points)?;
-    let mut keypoints = Vec::with_capacity(3 * slots.len());
-    for slot in &slots {
-        match slot {
-            Some([x, y]) => keypoints.extend([round3(*x), round3(*y), 2.0]),
-            None => keypoints.extend([0.0, 0.0, 0.0]),
-        }
-    }
+    let keypoints = keypoint_triples(&slots);
     let [x1, y1, x2, y2] = box_px;
     let r = |v: f64| (v * 1000.0).round() / 1000.0;
     Ok(CocoResult {

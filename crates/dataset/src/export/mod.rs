@@ -62,6 +62,25 @@ pub(crate) fn unexportable(b: &Bundle, id: &str, reason: String) -> DataError {
     }
 }
 
+/// The points of sample `s` in the frame of its `side`-px image, by slot of `layout`, and
+/// its box `[x1, y1, x2, y2]` in that frame; an error names the sample.
+pub(crate) fn sample_slots(
+    b: &Bundle,
+    s: &SampleRecord,
+    layout: &slots::KeypointLayout,
+) -> Result<(slots::SlotPoints, [f32; 4]), DataError> {
+    let side = b.image_size_px();
+    let (points, box_px) = s.to_image_frame(side, side);
+    let points: Vec<(usize, [f32; 2])> = points
+        .iter()
+        .map(|p| (p.landmark_id, [p.x_px, p.y_px]))
+        .collect();
+    let slots = layout
+        .assign(&points)
+        .map_err(|reason| unexportable(b, &s.id, reason))?;
+    Ok((slots, box_px))
+}
+
 /// `v` rounded to 1/1000 (of a pixel, or of the image side), so that the files carry
 /// short decimals that read back within 1e-3.
 pub(crate) fn round3(v: f32) -> f64 {

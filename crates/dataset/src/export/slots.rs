@@ -8,6 +8,9 @@ use garm_taxonomy::{LANDMARK_NAMES, garment_landmarks, landmark_id, mirrored_lan
 /// `NAME-b`.
 const FOLD_LINES: [&str; 2] = ["fold_1", "fold_2"];
 
+/// A sample's point in each slot of a layout, pixels (`None`: absent).
+pub type SlotPoints = Vec<Option<[f32; 2]>>;
+
 /// One keypoint slot.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Slot {
@@ -103,7 +106,7 @@ impl KeypointLayout {
     /// The points `(landmark_id, [x, y])` of one sample by slot (`None`: absent). A fold
     /// line's ends go to `-a` and `-b` by x, then y. Errors name the landmark when the
     /// layout has no slot for it or the sample has more of it than slots.
-    pub fn assign(&self, points: &[(usize, [f32; 2])]) -> Result<Vec<Option<[f32; 2]>>, String> {
+    pub fn assign(&self, points: &[(usize, [f32; 2])]) -> Result<SlotPoints, String> {
         let mut out = vec![None; self.slots.len()];
         let mut sorted: Vec<&(usize, [f32; 2])> = points.iter().collect();
         // Stable: points of one class in x, then y order; the classes keep their order.

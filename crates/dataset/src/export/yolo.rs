@@ -13,7 +13,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::slots::KeypointLayout;
-use super::{SplitSamples, link_image, unexportable};
+use super::{SplitSamples, link_image, sample_slots};
 use crate::bundle::Bundle;
 use crate::error::DataError;
 
@@ -71,14 +71,7 @@ pub fn split_labels(b: &Bundle, split: &SplitSamples<'_>) -> Result<Vec<String>,
         .samples
         .iter()
         .map(|s| {
-            let (points, [x1, y1, x2, y2]) = s.to_image_frame(side, side);
-            let points: Vec<(usize, [f32; 2])> = points
-                .iter()
-                .map(|p| (p.landmark_id, [p.x_px, p.y_px]))
-                .collect();
-            let slots = layout
-                .assign(&points)
-                .map_err(|reason| unexportable(b, &s.id, reason))?;
+            let (slots, [x1, y1, x2, y2]) = sample_slots(b, s, &layout)?;
             let mut line = format!(
                 "{} {} {} {} {}",
                 s.garment_id,
