@@ -357,18 +357,19 @@ pub(crate) fn landmark_texts(
     canvas: (u32, u32),
     occupied: &[LabelBox],
 ) -> Vec<TextAnnotation> {
-    let mut landmarks: Vec<_> = landmarks.into_iter().enumerate().collect();
-    landmarks.sort_by(|(a, la), (b, lb)| lb.1.total_cmp(&la.1).then(a.cmp(b)));
-    let centres: Vec<[f32; 2]> = landmarks.iter().map(|(_, l)| l.0).collect();
+    let mut landmarks = landmarks;
+    // A stable sort: ties keep the given order.
+    landmarks.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let centres: Vec<[f32; 2]> = landmarks.iter().map(|l| l.0).collect();
     let sizes: Vec<(u32, u32)> = landmarks
         .iter()
-        .map(|(_, l)| text_box(l.2.chars().count(), font_px))
+        .map(|l| text_box(l.2.chars().count(), font_px))
         .collect();
     let boxes = place_labels(&centres, &sizes, radius, canvas, occupied);
     boxes
         .iter()
         .zip(landmarks)
-        .filter_map(|(b, (_, (_, _, text, color)))| {
+        .filter_map(|(b, (_, _, text, color))| {
             b.as_ref()
                 .map(|b| text_at(timestamp, b, text, color, font_px))
         })

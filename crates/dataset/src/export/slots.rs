@@ -109,7 +109,7 @@ impl KeypointLayout {
     pub fn assign(&self, points: &[(usize, [f32; 2])]) -> Result<SlotPoints, String> {
         let mut out = vec![None; self.slots.len()];
         let mut sorted: Vec<&(usize, [f32; 2])> = points.iter().collect();
-        // Stable: points of one class in x, then y order; the classes keep their order.
+        // By class, then x, then y: a fold line's left end meets its `-a` slot first.
         sorted.sort_by(|a, b| {
             a.0.cmp(&b.0)
                 .then(a.1[0].total_cmp(&b.1[0]))
@@ -117,18 +117,14 @@ impl KeypointLayout {
         });
         for &&(id, xy) in &sorted {
             let name = garm_taxonomy::landmark_name(id).unwrap_or("?");
-            let mut free = self
-                .slots
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| s.landmark_id == id);
-            let Some((first, _)) = free.next() else {
+            let mut of_class = (0..self.slots.len()).filter(|&i| self.slots[i].landmark_id == id);
+            let Some(first) = of_class.next() else {
                 return Err(format!("landmark {name} has no keypoint in this layout"));
             };
-            let slot = std::iter::once(first)
-                .chain(free.map(|(i, _)| i))
-                .find(|&i| out[i].is_none());
-            match slot {
+            match std::iter::once(first)
+                .chain(of_class)
+                .find(|&i| out[i].is_none())
+            {
                 Some(i) => out[i] = Some(xy),
                 None => {
                     let n = points.iter().filter(|p| p.0 == id).count();
