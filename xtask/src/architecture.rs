@@ -329,7 +329,8 @@ mod tests {
             }
         }
         assert!(table.contains("`garm-eval` -> `burn`"));
-        assert!(table.contains("| 1 | `garm-kernels`"));
+        assert!(table.contains("| 1 | `garm-layout`"));
+        assert!(table.contains("| 2 | `garm-kernels`"));
         assert!(table.contains("layers 0-1 |"));
     }
 

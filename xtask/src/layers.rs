@@ -16,7 +16,8 @@ use serde_json::Value;
 
 /// Workspace packages by layer, lowest first. A package depends only on lower layers.
 pub const LAYERS: &[&[&str]] = &[
-    &["garm-io", "garm-layout", "garm-taxonomy"],
+    &["garm-io", "garm-taxonomy"],
+    &["garm-layout"],
     &["garm-kernels", "garm-data", "garm-eval", "garm-runlog"],
     &["garm-model", "garm-report"],
     &["garm-e2e"],
@@ -315,8 +316,8 @@ mod tests {
         assert_eq!(
             found,
             [
-                "garm-eval (layer 1) depends on garm-model (layer 2): dependencies point to lower layers only",
-                "garm-eval (layer 1) depends on garm-runlog (layer 1): dependencies point to lower layers only",
+                "garm-eval (layer 2) depends on garm-model (layer 3): dependencies point to lower layers only",
+                "garm-eval (layer 2) depends on garm-runlog (layer 2): dependencies point to lower layers only",
                 "xtask links workspace crate garm-io",
             ]
         );

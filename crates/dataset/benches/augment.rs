@@ -83,6 +83,7 @@ fn main() {
     println!("images_dir={}", dir.display());
     println!("cores={cores} rounds={rounds}");
 
+    let ctu = garm_taxonomy::Taxonomy::ctu();
     let single = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
@@ -91,7 +92,7 @@ fn main() {
         let ids: Vec<String> = (0..n).map(|i| format!("cloA{:05}", i + 1)).collect();
         let work = |i: usize| {
             let img = &imgs[i % imgs.len()];
-            black_box(augment_sample(img, &[], &cfg, &ids[i], 0));
+            black_box(augment_sample(img, &[], &ctu, &cfg, &ids[i], 0));
         };
         let t1 = best(rounds, || single.install(|| (0..n).for_each(work)));
         let tn = best(rounds, || (0..n).into_par_iter().for_each(work));

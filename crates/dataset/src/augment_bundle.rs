@@ -26,14 +26,15 @@ use crate::import::progress_bar;
 use crate::sample::{LandmarkPoint, SampleRecord, Split, box_of};
 
 /// How training samples are repeated per class.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Balance {
     /// One copy of every sample.
     None,
     /// [`balance::auto_factors`] of the training class counts.
     Auto,
-    /// Explicit factors in class-id order.
-    Factors([u32; garm_taxonomy::N_GARMENTS]),
+    /// Explicit factors by class name; classes not named get 1 (names are checked
+    /// against the bundle's taxonomy when it is read).
+    Factors(Vec<(String, u32)>),
 }
 
 impl Balance {
@@ -52,16 +53,19 @@ impl Balance {
         }
     }
 
-    /// The repeat factor per class for the given training class counts.
-    pub fn factors(
-        &self,
-        counts: &[usize; garm_taxonomy::N_GARMENTS],
-    ) -> [u32; garm_taxonomy::N_GARMENTS] {
-        match self {
-            Balance::None => [1; garm_taxonomy::N_GARMENTS],
+    /// The repeat factor per class for the given training class counts, both in the
+    /// class-id order of `classes` (the bundle's garment names).
+    pub fn factors(&self, counts: &[usize], classes: &[&str]) -> Result<Vec<u32>, DataError> {
+        Ok(match self {
+            Balance::None => vec![1; counts.len()],
             Balance::Auto => balance::auto_factors(counts),
-            Balance::Factors(f) => *f,
-        }
+            Balance::Factors(named) => balance::resolve_factors(named, classes).map_err(|e| {
+                DataError::InvalidParameter {
+                    what: "balance factors",
+                    reason: e.to_string(),
+                }
+            })?,
+        })
     }
 
     fn describe(&self) -> String {
@@ -93,12 +97,14 @@ pub struct AugmentBundleConfig {
 /// Class counts per class id, before and after balancing.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct AugmentSummary {
+    /// The garment classes, in id order (the bundle's taxonomy).
+    pub classes: Vec<String>,
     /// Training samples per class in the input.
-    pub train_before: [usize; garm_taxonomy::N_GARMENTS],
+    pub train_before: Vec<usize>,
     /// Repeat factor per class.
-    pub factors: [u32; garm_taxonomy::N_GARMENTS],
+    pub factors: Vec<u32>,
     /// Training samples per class in the output.
-    pub train_after: [usize; garm_taxonomy::N_GARMENTS],
+    pub train_after: Vec<usize>,
     /// Validation samples carried through.
     pub val_samples: usize,
     /// Training copies that were flipped.
@@ -110,7 +116,7 @@ pub struct AugmentSummary {
 struct AugmentRecord<'a> {
     source_bundle: &'a Path,
     balance: String,
-    factors: Vec<(&'static str, u32)>,
+    factors: Vec<(&'a str, u32)>,
     noise_sigma: f32,
     hue_mode: &'static str,
     hue_sigma: f32,
@@ -142,16 +148,14 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     }
     let train = src.samples_in(Split::Train)?;
     let val = src.samples_in(Split::Val)?;
-    let mut train_before = [0usize; garm_taxonomy::N_GARMENTS];
+    let classes = src.taxonomy.garment_names();
+    let mut train_before = vec![0usize; classes.len()];
     for s in &train {
         train_before[s.garment_id] += 1;
     }
-    let factors = config.balance.factors(&train_before);
-    check_factors(&factors, &train_before, &config.balance)?;
-    let mut train_after = [0usize; garm_taxonomy::N_GARMENTS];
-    for c in 0..garm_taxonomy::N_GARMENTS {
-        train_after[c] = train_before[c] * factors[c] as usize;
-    }
+    let factors = config.balance.factors(&train_before, &classes)?;
+    check_factors(&factors, &train_before, &config.balance, &classes)?;
+    let train_after = balance::balanced_counts(&train_before, &factors);
     let jobs: Vec<(&SampleRecord, u32)> = train
         .iter()
         .flat_map(|s| (0..factors[s.garment_id]).map(move |copy| (*s, copy)))
@@ -213,6 +217,7 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         &samples,
         BundleKind::Augmented,
         src.image_size_px(),
+        &src.taxonomy,
     )?;
     match &src.split_info {
         // The split's description travels with it (same validation samples).
@@ -222,6 +227,7 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
         None => bundle::write_split(&writer.dir().join(bundle::SPLIT_FILE), &split)?,
     }
     let summary = AugmentSummary {
+        classes: classes.iter().map(|c| c.to_string()).collect(),
         train_before,
         factors,
         train_after,
@@ -231,10 +237,10 @@ pub fn augment_bundle(config: &AugmentBundleConfig) -> Result<AugmentSummary, Da
     let record = AugmentRecord {
         source_bundle: &config.bundle_dir,
         balance: config.balance.describe(),
-        factors: garm_taxonomy::GARMENT_NAMES
+        factors: classes
             .iter()
             .copied()
-            .zip(factors)
+            .zip(summary.factors.clone())
             .collect(),
         noise_sigma: config.augment.noise_sigma,
         hue_mode: hue_mode_name(config.augment.hue_mode),
@@ -287,9 +293,10 @@ pub fn check_parameters(a: &AugmentConfig) -> Result<(), DataError> {
 /// Checks the repeat factors (explicit or `auto`) against
 /// [`balance::MAX_FACTOR`] and that they leave at least one training copy.
 fn check_factors(
-    factors: &[u32; garm_taxonomy::N_GARMENTS],
-    counts: &[usize; garm_taxonomy::N_GARMENTS],
+    factors: &[u32],
+    counts: &[usize],
     balance: &Balance,
+    classes: &[&str],
 ) -> Result<(), DataError> {
     for (c, &f) in factors.iter().enumerate() {
         if f > balance::MAX_FACTOR {
@@ -298,7 +305,7 @@ fn check_factors(
                 reason: format!(
                     "{} balancing gives class {} ({} training samples) the repeat factor {f}, above the maximum {} (allowed 0..={}); pass explicit factors",
                     balance.describe(),
-                    garm_taxonomy::GARMENT_NAMES[c],
+                    classes[c],
                     counts[c],
                     balance::MAX_FACTOR,
                     balance::MAX_FACTOR
@@ -306,9 +313,7 @@ fn check_factors(
             });
         }
     }
-    let copies: usize = (0..garm_taxonomy::N_GARMENTS)
-        .map(|c| counts[c] * factors[c] as usize)
-        .sum();
+    let copies: usize = balance::balanced_counts(counts, factors).iter().sum();
     if copies == 0 {
         return Err(DataError::InvalidParameter {
             what: "balance factors",
@@ -339,7 +344,7 @@ fn augment_one(
     let (w, h) = image.dimensions();
     let (landmarks_img, _) = s.to_image_frame(w, h);
     let (out_image, out_landmarks, flipped) =
-        augment_sample(&image, &landmarks_img, config, &s.id, copy);
+        augment_sample(&image, &landmarks_img, &src.taxonomy, config, &s.id, copy);
     if out_landmarks.len() != s.landmarks.len() {
         return Err(DataError::InvalidBundle {
             reason: format!(
@@ -402,9 +407,7 @@ mod tests {
     }
 
     fn config(bundle_dir: &Path, out_dir: &Path, flip_prob: f32) -> AugmentBundleConfig {
-        let mut factors = [1; garm_taxonomy::N_GARMENTS];
-        factors[0] = 3; // pants
-        factors[1] = 2; // polo
+        let factors = vec![("pants".to_string(), 3), ("polo".to_string(), 2)];
         AugmentBundleConfig {
             bundle_dir: bundle_dir.to_path_buf(),
             out_dir: out_dir.to_path_buf(),
@@ -589,7 +592,7 @@ mod tests {
                 assert_eq!(q.y_px, p.y_px);
                 assert_eq!(
                     q.landmark_id,
-                    garm_taxonomy::mirrored_landmark_id(p.landmark_id)
+                    src.taxonomy.mirrored_landmark_id(p.landmark_id)
                 );
             }
             let [x1, y1, x2, y2] = s.box_px;
@@ -648,7 +651,12 @@ mod tests {
         assert_eq!(err, "invalid hue sigma: must be in [0, 255], got 300");
         bad.augment.hue_sigma = 0.0;
         crate::split::split_bundle(&src_dir, 1, 0, false, false).unwrap();
-        bad.balance = Balance::Factors([0; garm_taxonomy::N_GARMENTS]);
+        bad.balance = Balance::Factors(
+            garm_taxonomy::GARMENT_NAMES
+                .iter()
+                .map(|n| (n.to_string(), 0))
+                .collect(),
+        );
         let err = augment_bundle(&bad).unwrap_err().to_string();
         assert!(err.contains("leave no training copy"), "{err}");
         assert!(!tmp.path().join("aug4").exists());

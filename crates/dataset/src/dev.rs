@@ -115,6 +115,7 @@ pub fn carve_dev(config: &DevConfig) -> Result<DevRecord, DataError> {
         &samples,
         BundleKind::Imported,
         src.image_size_px(),
+        &src.taxonomy,
     )?;
     let info = SplitInfo {
         kind: SplitKind::Random,
@@ -160,6 +161,7 @@ fn link_or_copy(from: &Path, to: &Path) -> Result<(), DataError> {
 mod tests {
     use super::*;
     use crate::sample::{Facing, LandmarkPoint, Shape, box_of};
+    use garm_taxonomy::Taxonomy;
 
     /// A bundle of `n` 8-px samples (class `i % 9`, two landmarks each) with a random
     /// split of `n_val` validation samples.
@@ -201,7 +203,7 @@ mod tests {
                 }
             })
             .collect();
-        bundle::write_samples(dir, &samples, BundleKind::Imported, 8).unwrap();
+        bundle::write_samples(dir, &samples, BundleKind::Imported, 8, &Taxonomy::ctu()).unwrap();
         crate::split::split_bundle(dir, n_val, 0, false, false).unwrap();
     }
 

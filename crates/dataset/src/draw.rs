@@ -99,9 +99,10 @@ fn glyph(c: char) -> [u8; 7] {
     }
 }
 
-/// The colour of a landmark class id, the same in every overlay (`garm_layout::landmark_rgb`).
-pub fn landmark_colour(landmark_id: usize) -> Rgb<u8> {
-    Rgb(garm_layout::landmark_rgb(landmark_id))
+/// The colour of a landmark class id of `taxonomy`, the same in every overlay
+/// (`garm_layout::class_rgb`).
+pub fn landmark_colour(taxonomy: &garm_taxonomy::Taxonomy, landmark_id: usize) -> Rgb<u8> {
+    Rgb(garm_layout::class_rgb(taxonomy, landmark_id))
 }
 
 fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {
@@ -223,7 +224,8 @@ mod tests {
 
     #[test]
     fn landmark_colours_are_distinct() {
-        let colours: Vec<Rgb<u8>> = (1..=27).map(landmark_colour).collect();
+        let ctu = garm_taxonomy::Taxonomy::ctu();
+        let colours: Vec<Rgb<u8>> = (1..=27).map(|id| landmark_colour(&ctu, id)).collect();
         for i in 0..27 {
             for j in i + 1..27 {
                 assert_ne!(colours[i], colours[j], "ids {} and {}", i + 1, j + 1);

@@ -247,6 +247,10 @@ pub enum DataError {
     /// A staged output could not be created, committed or checked (see `garm-io`).
     #[error(transparent)]
     Output(#[from] garm_io::IoError),
+    /// A bundle's `taxonomy.json` (or a taxonomy given on the command line) cannot be
+    /// read or breaks a rule.
+    #[error(transparent)]
+    Taxonomy(#[from] garm_taxonomy::TaxonomyError),
     /// A third-party reader panicked on damaged input; the panic was caught.
     #[error("cannot {action} (the reader panicked: {message}) {path}")]
     ReaderPanic {

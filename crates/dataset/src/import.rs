@@ -17,6 +17,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use garm_taxonomy::Taxonomy;
 use image::imageops::FilterType;
 use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -172,7 +173,13 @@ pub fn import_ctu(config: &ImportConfig) -> Result<ImportReport, DataError> {
     check_instances(&samples, &config.ctu_dir.join(WARDROBE_FILE))?;
     skipped.sort_by(|a: &SkippedFile, b| a.file.cmp(&b.file));
 
-    bundle::write_samples(writer.dir(), &samples, BundleKind::Imported, config.size_px)?;
+    bundle::write_samples(
+        writer.dir(),
+        &samples,
+        BundleKind::Imported,
+        config.size_px,
+        &Taxonomy::ctu(),
+    )?;
     let report = report_of(
         config,
         files.len() + is_duplicate.iter().filter(|d| **d).count(),
@@ -259,9 +266,9 @@ fn check_instances(samples: &[SampleRecord], path: &Path) -> Result<(), DataErro
             return Err(DataError::InvalidWardrobe {
                 reason: format!(
                     "garment instance {instance} is a {} in {} and a {} in {}",
-                    seen.garment_name(),
+                    seen.garment_name(&Taxonomy::ctu()),
                     seen.id,
-                    s.garment_name(),
+                    s.garment_name(&Taxonomy::ctu()),
                     s.id
                 ),
                 path: path.to_path_buf(),
@@ -373,8 +380,11 @@ fn report_of(
         .map(|s| (s.as_str().to_string(), 0))
         .collect();
     let mut per_group: BTreeMap<String, usize> = BTreeMap::new();
+    let ctu = Taxonomy::ctu();
     for s in samples {
-        *per_class.entry(s.garment_name().to_string()).or_default() += 1;
+        *per_class
+            .entry(s.garment_name(&ctu).to_string())
+            .or_default() += 1;
         *per_shape.entry(s.shape.as_str().to_string()).or_default() += 1;
         *per_group.entry(s.group.clone()).or_default() += 1;
     }
@@ -459,7 +469,10 @@ mod tests {
         assert_eq!(ids, vec!["cloA00023", "cloA01158", "cloA02321"]);
 
         let pants = &b.samples[0];
-        assert_eq!((pants.garment_name(), pants.shape), ("pants", Shape::Flat));
+        assert_eq!(
+            (pants.garment_name(&Taxonomy::ctu()), pants.shape),
+            ("pants", Shape::Flat)
+        );
         assert_eq!(pants.source_image, "FlatAndWrinkled/cloC00023.png");
         assert_eq!((pants.source_width_px, pants.source_height_px), (320, 256));
         assert_eq!(names(pants), garm_taxonomy::garment_landmarks(0));
@@ -479,13 +492,16 @@ mod tests {
         );
 
         let polo = &b.samples[1];
-        assert_eq!((polo.garment_name(), polo.shape), ("polo", Shape::Wrinkled));
+        assert_eq!(
+            (polo.garment_name(&Taxonomy::ctu()), polo.shape),
+            ("polo", Shape::Wrinkled)
+        );
         assert_eq!(polo.landmarks.len(), 14);
         assert_eq!(names(polo), garm_taxonomy::garment_landmarks(1));
 
         let folded = &b.samples[2];
         assert_eq!(
-            (folded.garment_name(), folded.group.as_str()),
+            (folded.garment_name(&Taxonomy::ctu()), folded.group.as_str()),
             ("pants", "Folded")
         );
         let n = names(folded);

@@ -253,8 +253,8 @@ fn run_stats(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-fn print_counts(label: &str, counts: &[usize; garm_taxonomy::N_GARMENTS]) {
-    let cells: Vec<String> = garm_taxonomy::GARMENT_NAMES
+fn print_counts(label: &str, classes: &[String], counts: &[usize]) {
+    let cells: Vec<String> = classes
         .iter()
         .zip(counts)
         .map(|(n, c)| format!("{n}={c}"))
@@ -295,17 +295,17 @@ fn run_augment(config: &AugmentBundleConfig) -> Result<()> {
     })?;
     let secs = start.elapsed().as_secs_f64();
     let copies: usize = s.train_after.iter().sum();
-    print_counts("before", &s.train_before);
+    print_counts("before", &s.classes, &s.train_before);
     println!(
         "factors {}",
-        garm_taxonomy::GARMENT_NAMES
+        s.classes
             .iter()
-            .zip(s.factors)
+            .zip(&s.factors)
             .map(|(n, f)| format!("{n}={f}"))
             .collect::<Vec<_>>()
             .join(",")
     );
-    print_counts("after", &s.train_after);
+    print_counts("after", &s.classes, &s.train_after);
     println!(
         "wrote {copies} training copies ({} flipped) and {} validation samples to {} in {secs:.1} s ({:.1} images/s)",
         s.flipped,
@@ -342,10 +342,11 @@ fn run_show(
     let n = landmarks.len();
     let caption = format!(
         "{}, box {x1},{y1} - {x2},{y2} px, {n} landmark{}",
-        sample.garment_name(),
+        sample.garment_name(&b.taxonomy),
         if n == 1 { "" } else { "s" }
     );
-    let picture = garm_data::overlay::draw_overlay(&image, &landmarks, box_px, &caption, labels);
+    let picture =
+        garm_data::overlay::draw_overlay(&image, &landmarks, &b.taxonomy, box_px, &caption, labels);
     let staged = garm_io::Staged::file(out, force, &[dir])?;
     bundle::save_png(&picture, staged.path())?;
     staged.commit()?;

@@ -7,6 +7,7 @@
 //! `LSO` for `left-sleeve-outer`), the same on every image and in the Foxglove
 //! annotations, so that one legend reads them all. Placement is `garm_layout`'s.
 
+use garm_taxonomy::Taxonomy;
 use image::{Rgb, RgbImage};
 
 use crate::draw::{draw_rect, draw_text, fill_disc, fill_rect, landmark_colour, text_size};
@@ -24,10 +25,12 @@ pub fn font_scale(width: u32, height: u32) -> u32 {
 /// class colour with a black rim and its label, and below the image a legend strip: the
 /// `caption` (garment class, score, box) on its first line, then one entry per landmark
 /// class present (its disc, key and name). Returns a new image as wide as the image (or
-/// the widest legend entry) and taller by the legend.
+/// the widest legend entry) and taller by the legend. Names and colours are those of
+/// `taxonomy`.
 pub fn draw_overlay(
     image: &RgbImage,
     landmarks: &[LandmarkPoint],
+    taxonomy: &Taxonomy,
     box_px: [f32; 4],
     caption: &str,
     labels: Labels,
@@ -37,13 +40,14 @@ pub fn draw_overlay(
     let r = point_radius_px(w, h);
     let mut picture = image.clone();
     draw_rect(&mut picture, box_px, Rgb([255, 220, 0]), (r / 2.0).max(1.0));
-    draw_points_and_labels(&mut picture, landmarks, r, s, labels);
-    with_legend(&picture, landmarks, caption, s)
+    draw_points_and_labels(&mut picture, landmarks, taxonomy, r, s, labels);
+    with_legend(&picture, landmarks, taxonomy, caption, s)
 }
 
 fn draw_points_and_labels(
     img: &mut RgbImage,
     landmarks: &[LandmarkPoint],
+    taxonomy: &Taxonomy,
     r: f32,
     s: u32,
     labels: Labels,
@@ -54,7 +58,7 @@ fn draw_points_and_labels(
         let texts: Vec<String> = landmarks
             .iter()
             .map(|p| {
-                let name = garm_taxonomy::landmark_name(p.landmark_id).unwrap_or("?");
+                let name = taxonomy.landmark_name(p.landmark_id).unwrap_or("?");
                 labels
                     .text(&garm_taxonomy::landmark_key(name), name)
                     .to_string()
@@ -71,7 +75,7 @@ fn draw_points_and_labels(
         let boxes = place_labels(&points, &sizes, r, img.dimensions(), &[]);
         for ((b, text), p) in boxes.iter().zip(&texts).zip(landmarks) {
             if let Some(b) = b {
-                let colour = landmark_colour(p.landmark_id);
+                let colour = landmark_colour(taxonomy, p.landmark_id);
                 fill_rect(img, b.x, b.y, b.w, b.h, Rgb([20, 20, 20]));
                 draw_text(img, b.x + s as i64, b.y + s as i64, text, s, colour, None);
             }
@@ -80,19 +84,25 @@ fn draw_points_and_labels(
     let rim = (r / 3.0).max(1.0);
     for (c, p) in points.iter().zip(landmarks) {
         fill_disc(img, *c, r + rim, black);
-        fill_disc(img, *c, r, landmark_colour(p.landmark_id));
+        fill_disc(img, *c, r, landmark_colour(taxonomy, p.landmark_id));
     }
 }
 
 /// `picture` above a white legend strip: `caption`, then `key name` entries in columns.
-fn with_legend(picture: &RgbImage, landmarks: &[LandmarkPoint], caption: &str, s: u32) -> RgbImage {
+fn with_legend(
+    picture: &RgbImage,
+    landmarks: &[LandmarkPoint],
+    taxonomy: &Taxonomy,
+    caption: &str,
+    s: u32,
+) -> RgbImage {
     let mut classes: Vec<usize> = landmarks.iter().map(|p| p.landmark_id).collect();
     classes.sort_unstable();
     classes.dedup();
     let entries: Vec<String> = classes
         .iter()
         .map(|&id| {
-            let name = garm_taxonomy::landmark_name(id).unwrap_or("?");
+            let name = taxonomy.landmark_name(id).unwrap_or("?");
             format!("{} {name}", garm_taxonomy::landmark_key(name))
         })
         .collect();
@@ -134,7 +144,7 @@ fn with_legend(picture: &RgbImage, landmarks: &[LandmarkPoint], caption: &str, s
         ];
         let r = (crate::draw::GLYPH_H * s) as f32 / 2.0;
         fill_disc(&mut out, c, r + 1.0, black);
-        fill_disc(&mut out, c, r, landmark_colour(id));
+        fill_disc(&mut out, c, r, landmark_colour(taxonomy, id));
         draw_text(&mut out, x + swatch as i64, y, entry, s, black, None);
     }
     out
@@ -161,9 +171,11 @@ mod tests {
                 y_px: 100.5,
             },
         ];
+        let ctu = Taxonomy::ctu();
         let out = draw_overlay(
             &img,
             &pts,
+            &ctu,
             [20.0, 30.0, 110.0, 120.0],
             "pants 0.93",
             Labels::Short,
@@ -173,7 +185,7 @@ mod tests {
         for p in &pts {
             assert_eq!(
                 *out.get_pixel(p.x_px as u32, p.y_px as u32),
-                landmark_colour(p.landmark_id)
+                landmark_colour(&ctu, p.landmark_id)
             );
         }
         // The legend strip is white where nothing is written (its right end).
@@ -186,6 +198,7 @@ mod tests {
         let none = draw_overlay(
             &img,
             &pts,
+            &ctu,
             [20.0, 30.0, 110.0, 120.0],
             "pants 0.93",
             Labels::None,

@@ -1,5 +1,6 @@
 //! In-memory types shared by every stage of the dataset crate.
 
+use garm_taxonomy::Taxonomy;
 use serde::{Deserialize, Serialize};
 
 /// One landmark point of one sample.
@@ -9,7 +10,8 @@ use serde::{Deserialize, Serialize};
 /// `x_px` to `W - x_px`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LandmarkPoint {
-    /// Landmark class id, 1..=27 (see `garm_taxonomy::LANDMARK_NAMES`).
+    /// Landmark class id, 1-based into the bundle's taxonomy (CTU's: 1..=27,
+    /// `garm_taxonomy::LANDMARK_NAMES`).
     pub landmark_id: usize,
     /// Horizontal coordinate in pixels.
     pub x_px: f32,
@@ -131,7 +133,8 @@ pub struct SampleRecord {
     pub shape: Shape,
     /// Front or back.
     pub facing: Facing,
-    /// Garment class id, 0..9 (`garm_taxonomy::GARMENT_NAMES`).
+    /// Garment class id, an index into the bundle's taxonomy (CTU's: 0..9,
+    /// `garm_taxonomy::GARMENT_NAMES`).
     pub garment_id: usize,
     /// The bundle's image, relative to the bundle directory (`images/<id>.png`).
     pub image: String,
@@ -160,12 +163,10 @@ pub struct SampleRecord {
 }
 
 impl SampleRecord {
-    /// The canonical class name of the garment.
-    pub fn garment_name(&self) -> &'static str {
-        garm_taxonomy::GARMENT_NAMES
-            .get(self.garment_id)
-            .copied()
-            .unwrap_or("unknown")
+    /// The garment's class name in `taxonomy` (the bundle's; `unknown` for an id
+    /// outside it, which a bundle read with [`crate::bundle::Bundle::open`] never has).
+    pub fn garment_name<'t>(&self, taxonomy: &'t Taxonomy) -> &'t str {
+        taxonomy.garment_name(self.garment_id).unwrap_or("unknown")
     }
 
     /// Scale factors `(sx, sy)` from source pixels to an image of `width_px x height_px`.
@@ -252,7 +253,7 @@ mod tests {
         assert_eq!((lm[0].x_px, lm[0].y_px), (112.0, 56.0));
         assert!((b[0] - 22.4).abs() < 1e-4);
         assert_eq!(&b[1..], &[112.0, 112.0, 224.0]);
-        assert_eq!(rec.garment_name(), "pants");
+        assert_eq!(rec.garment_name(&Taxonomy::ctu()), "pants");
     }
 
     #[test]

@@ -169,7 +169,8 @@ pub fn split_garments(
         }
         entry.1.push(id);
     }
-    let mut train_garments = [0usize; garm_taxonomy::N_GARMENTS];
+    let n_classes = garments.values().map(|(c, _)| c + 1).max().unwrap_or(0);
+    let mut train_garments = vec![0usize; n_classes];
     for (class, _) in garments.values() {
         train_garments[*class] += 1;
     }

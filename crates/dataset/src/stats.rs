@@ -10,16 +10,17 @@ use crate::bundle::Bundle;
 use crate::error::DataError;
 use crate::sample::{Shape, Split};
 
-/// One row per garment class (all nine, class-id order) plus a `total` row;
+/// One row per garment class of the bundle's taxonomy (class-id order) plus a `total` row;
 /// columns `garment`, `flat`, `wrinkled`, `folded`, `total`, and `train`, `val`
 /// when the bundle has a split.
 pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
-    let n_rows = garm_taxonomy::N_GARMENTS + 1;
+    let n_garments = bundle.taxonomy.n_garments();
+    let n_rows = n_garments + 1;
     let mut shape_counts = vec![[0u32; 3]; n_rows];
     let mut split_counts = vec![[0u32; 2]; n_rows];
     for s in &bundle.samples {
         let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(0);
-        for row in [s.garment_id, garm_taxonomy::N_GARMENTS] {
+        for row in [s.garment_id, n_garments] {
             shape_counts[row][shape] += 1;
             match bundle.split_of(&s.id) {
                 Some(Split::Train) => split_counts[row][0] += 1,
@@ -28,7 +29,7 @@ pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
             }
         }
     }
-    let mut names: Vec<&str> = garm_taxonomy::GARMENT_NAMES.to_vec();
+    let mut names: Vec<&str> = bundle.taxonomy.garment_names();
     names.push("total");
     let col = |f: &dyn Fn(usize) -> u32| -> Vec<u32> { (0..n_rows).map(f).collect() };
     let mut columns = vec![
@@ -54,7 +55,8 @@ pub fn garment_table(bundle: &Bundle) -> Result<Option<DataFrame>, DataError> {
     if !bundle.has_garment_instances() {
         return Ok(None);
     }
-    let n_rows = garm_taxonomy::N_GARMENTS + 1;
+    let n_garments = bundle.taxonomy.n_garments();
+    let n_rows = n_garments + 1;
     // Per row: all instances, those with training samples, those with validation ones.
     let mut instances: Vec<[BTreeSet<&str>; 3]> = vec![Default::default(); n_rows];
     let mut photos = vec![0u32; n_rows];
@@ -62,7 +64,7 @@ pub fn garment_table(bundle: &Bundle) -> Result<Option<DataFrame>, DataError> {
         let Some(g) = s.garment_instance.as_deref() else {
             continue;
         };
-        for row in [s.garment_id, garm_taxonomy::N_GARMENTS] {
+        for row in [s.garment_id, n_garments] {
             photos[row] += 1;
             instances[row][0].insert(g);
             match bundle.split_of(&s.id) {
@@ -72,7 +74,7 @@ pub fn garment_table(bundle: &Bundle) -> Result<Option<DataFrame>, DataError> {
             };
         }
     }
-    let mut names: Vec<&str> = garm_taxonomy::GARMENT_NAMES.to_vec();
+    let mut names: Vec<&str> = bundle.taxonomy.garment_names();
     names.push("total");
     let count = |k: usize| -> Vec<u32> { instances.iter().map(|i| i[k].len() as u32).collect() };
     let per: Vec<f64> = photos
@@ -177,6 +179,7 @@ mod tests {
             samples,
             split: None,
             split_info: None,
+            taxonomy: garm_taxonomy::Taxonomy::ctu(),
         };
         let t = class_table(&bundle).unwrap();
         assert_eq!(t.height(), 10);

@@ -379,7 +379,7 @@ fn the_wardrobe_flows_from_synth_to_an_unseen_garments_split() {
     for rec in &b.samples {
         let instance = rec.garment_instance.as_deref().unwrap();
         assert_eq!(listed[&rec.id], instance, "{}", rec.id);
-        let name = rec.garment_name();
+        let name = rec.garment_name(&b.taxonomy);
         assert!(
             instance == format!("{name}-01") || instance == format!("{name}-02"),
             "{} is a {name} but shows {instance}",
@@ -887,7 +887,7 @@ fn export_writes_coco_and_yolo_pose_that_read_back_as_the_bundle() {
             let sample = b.sample(id).unwrap();
             assert_eq!(b.split_of(id).unwrap().as_str(), split);
             let cat = &categories[(ann["category_id"].as_u64().unwrap() - 1) as usize];
-            assert_eq!(cat["name"], sample.garment_name());
+            assert_eq!(cat["name"], sample.garment_name(&b.taxonomy));
             let kp_names: Vec<&str> = cat["keypoints"]
                 .as_array()
                 .unwrap()

@@ -51,7 +51,23 @@ pub enum EvalError {
         /// The file.
         file: String,
     },
-    /// A garment class that is not in `garm_taxonomy::GARMENT_NAMES`.
+    /// The file's taxonomy breaks a rule.
+    #[error("invalid taxonomy ({reason}) in {file}")]
+    BadTaxonomy {
+        /// The rule broken.
+        reason: String,
+        /// The file.
+        file: String,
+    },
+    /// Predictions name other classes than their ground truth.
+    #[error("the predictions' classes are not the ground truth's: {reason}; {file}")]
+    TaxonomyMismatch {
+        /// The first class that differs.
+        reason: String,
+        /// The prediction file.
+        file: String,
+    },
+    /// A garment class that is not in the set's taxonomy.
     #[error("unknown garment class \"{class}\" in image \"{id}\" in {file}")]
     UnknownGarmentClass {
         /// The class as written.
@@ -61,7 +77,7 @@ pub enum EvalError {
         /// The file.
         file: String,
     },
-    /// A landmark class that is not in `garm_taxonomy::LANDMARK_NAMES`.
+    /// A landmark class that is not in the set's taxonomy.
     #[error("unknown landmark class \"{class}\" in image \"{id}\" in {file}")]
     UnknownLandmarkClass {
         /// The class as written.

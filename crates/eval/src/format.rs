@@ -3,6 +3,7 @@
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
+use garm_taxonomy::Taxonomy;
 use serde::{Deserialize, Serialize};
 
 use crate::EvalError;
@@ -18,6 +19,10 @@ pub struct EvalSet {
     pub decoding: Option<DecodingRecord>,
     /// The images, in file order (the order breaks ties between equal scores).
     pub images: Vec<ImageRecord>,
+    /// The garment and landmark classes the names are from; absent: CTU's
+    /// ([`EvalSet::taxonomy`]). A prediction file without one takes its ground truth's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub taxonomy: Option<Taxonomy>,
 }
 
 /// `{"mode": "per-class", "min_distance_px": 13.0}`: which decoded landmarks a
@@ -58,7 +63,7 @@ pub struct ImageRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GarmentRecord {
-    /// Canonical garment class name (`garm_taxonomy::GARMENT_NAMES`).
+    /// Garment class name, of the set's taxonomy (CTU's: `garm_taxonomy::GARMENT_NAMES`).
     pub class: String,
     /// Box corners `[x1, y1, x2, y2]` in pixels, `x1 <= x2`, `y1 <= y2`.
     #[serde(rename = "box")]
@@ -72,7 +77,7 @@ pub struct GarmentRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LandmarkRecord {
-    /// Canonical landmark class name (`garm_taxonomy::LANDMARK_NAMES`).
+    /// Landmark class name, of the set's taxonomy (CTU's: `garm_taxonomy::LANDMARK_NAMES`).
     pub class: String,
     /// Horizontal position in pixels.
     pub x: f64,
@@ -144,6 +149,11 @@ impl ImageRecord {
 }
 
 impl EvalSet {
+    /// The classes the names are from: the file's `taxonomy`, or CTU's.
+    pub fn taxonomy(&self) -> &Taxonomy {
+        self.taxonomy.as_ref().unwrap_or(Taxonomy::ctu_ref())
+    }
+
     /// Reads and [validates](Self::validate) a JSON file; errors name `path`.
     pub fn from_json_file(path: impl AsRef<Path>) -> Result<EvalSet, EvalError> {
         let path = path.as_ref();
@@ -161,12 +171,23 @@ impl EvalSet {
         Ok(set)
     }
 
-    /// Checks what holds for both ground truth and predictions: non-empty unique ids,
-    /// canonical class names, finite coordinates and scores, `x1 <= x2` and `y1 <= y2`,
-    /// scores in `[0, 1]`, and a plausible frame where one is given. `source` (a path or
-    /// label) is named in the error.
+    /// Checks what holds for both ground truth and predictions: a valid taxonomy where the
+    /// file gives one, non-empty unique ids, class names of [`EvalSet::taxonomy`], finite
+    /// coordinates and scores, `x1 <= x2` and `y1 <= y2`, scores in `[0, 1]`, and a
+    /// plausible frame where one is given. `source` (a path or label) is named in the error.
     pub fn validate(&self, source: &str) -> Result<(), EvalError> {
+        self.validate_in(self.taxonomy(), source)
+    }
+
+    /// [`validate`](Self::validate) with the class names checked against `taxonomy`.
+    fn validate_in(&self, taxonomy: &Taxonomy, source: &str) -> Result<(), EvalError> {
         let file = || source.to_string();
+        if let Some(own) = &self.taxonomy {
+            own.check().map_err(|e| EvalError::BadTaxonomy {
+                reason: e.to_string(),
+                file: file(),
+            })?;
+        }
         let mut seen = HashSet::new();
         for (index, image) in self.images.iter().enumerate() {
             let id = || image.id.clone();
@@ -205,7 +226,7 @@ impl EvalSet {
                 _ => Ok(()),
             };
             if let Some(garment) = &image.garment {
-                if garm_taxonomy::garment_id(&garment.class).is_none() {
+                if taxonomy.garment_id(&garment.class).is_none() {
                     return Err(EvalError::UnknownGarmentClass {
                         class: garment.class.clone(),
                         id: id(),
@@ -229,7 +250,7 @@ impl EvalSet {
                 check_score(&|| "garment score".into(), garment.score)?;
             }
             for (i, lm) in image.landmarks.iter().enumerate() {
-                if garm_taxonomy::landmark_id(&lm.class).is_none() {
+                if taxonomy.landmark_id(&lm.class).is_none() {
                     return Err(EvalError::UnknownLandmarkClass {
                         class: lm.class.clone(),
                         id: id(),
@@ -292,10 +313,19 @@ impl EvalSet {
     }
 
     /// Checks what predictions need beyond [`validate`](Self::validate) against the ground
-    /// truth `gt`: every image id exists in `gt`, every landmark has a score, and where both
+    /// truth `gt`: the same classes (a prediction file without a taxonomy takes the ground
+    /// truth's), every image id exists in `gt`, every landmark has a score, and where both
     /// files give an image's frame, it is the same frame.
     pub fn validate_predictions(&self, gt: &EvalSet, source: &str) -> Result<(), EvalError> {
-        self.validate(source)?;
+        if let Some(own) = &self.taxonomy
+            && let Some(reason) = own.mismatch(gt.taxonomy())
+        {
+            return Err(EvalError::TaxonomyMismatch {
+                reason,
+                file: source.to_string(),
+            });
+        }
+        self.validate_in(gt.taxonomy(), source)?;
         let gt_images = gt.by_id();
         for image in &self.images {
             let Some(truth) = gt_images.get(image.id.as_str()) else {
@@ -382,6 +412,7 @@ mod tests {
                 }),
                 landmarks: vec![],
             }],
+            taxonomy: None,
         };
         let text = serde_json::to_string(&set).unwrap();
         assert_eq!(

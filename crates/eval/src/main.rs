@@ -31,7 +31,7 @@ fn run(args: &Args) -> anyhow::Result<String> {
     Ok(if args.json {
         serde_json::to_string_pretty(&metrics)? + "\n"
     } else {
-        table::render(&metrics)
+        table::render(&metrics, gt.taxonomy())
     })
 }
 
@@ -54,7 +54,10 @@ fn run_original(
         classification_error,
         cls_loc_error: cls_loc_error(gt, pred),
         map: map.as_ref().map(|m| m.map),
-        ap: map.as_ref().map(|m| m.ap_by_name()).unwrap_or_default(),
+        ap: map
+            .as_ref()
+            .map(|m| m.ap_by_name(gt.taxonomy()))
+            .unwrap_or_default(),
     };
     if args.json {
         return Ok(serde_json::to_string_pretty(&metrics)? + "\n");

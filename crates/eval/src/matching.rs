@@ -3,8 +3,6 @@
 
 use std::collections::BTreeMap;
 
-use garm_taxonomy::{LANDMARK_NAMES, N_LANDMARKS};
-
 use crate::EvalSet;
 use crate::ap::{ap_11pt, ap_all, precision_recall};
 use crate::iou::{iou, landmark_box};
@@ -95,13 +93,15 @@ pub struct ClassAp {
 ///
 /// Expects validated sets; a landmark of an unknown class or a predicted image missing
 /// from `gt` is ignored, a predicted landmark without a score ranks as score 0.
-pub fn landmark_ap(
-    gt: &EvalSet,
+pub fn landmark_ap<'a>(
+    gt: &'a EvalSet,
     pred: &EvalSet,
     landmark_box_px: f64,
-) -> BTreeMap<&'static str, ClassAp> {
-    let class_index = |name: &str| garm_taxonomy::landmark_id(name).map(|id| id - 1);
-    let mut gt_boxes = vec![vec![Vec::new(); gt.images.len()]; N_LANDMARKS];
+) -> BTreeMap<&'a str, ClassAp> {
+    let taxonomy = gt.taxonomy();
+    let n_landmarks = taxonomy.n_landmarks();
+    let class_index = |name: &str| taxonomy.landmark_id(name).map(|id| id - 1);
+    let mut gt_boxes = vec![vec![Vec::new(); gt.images.len()]; n_landmarks];
     let mut image_index = std::collections::HashMap::new();
     for (i, image) in gt.images.iter().enumerate() {
         image_index.insert(image.id.as_str(), i);
@@ -111,7 +111,7 @@ pub fn landmark_ap(
             }
         }
     }
-    let mut detections = vec![Vec::new(); N_LANDMARKS];
+    let mut detections = vec![Vec::new(); n_landmarks];
     for image in &pred.images {
         let Some(&i) = image_index.get(image.id.as_str()) else {
             continue;
@@ -127,7 +127,7 @@ pub fn landmark_ap(
         }
     }
     let mut out = BTreeMap::new();
-    for (c, name) in LANDMARK_NAMES.iter().enumerate() {
+    for (c, name) in taxonomy.landmark_names().into_iter().enumerate() {
         let n_gt: usize = gt_boxes[c].iter().map(Vec::len).sum();
         if n_gt == 0 {
             continue;
@@ -135,7 +135,7 @@ pub fn landmark_ap(
         let tp = voc_match(&detections[c], &gt_boxes[c], LANDMARK_IOU_THRESHOLD);
         let (precision, recall) = precision_recall(&tp, n_gt);
         out.insert(
-            *name,
+            name,
             ClassAp {
                 n_gt,
                 n_pred: tp.len(),

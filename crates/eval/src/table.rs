@@ -48,10 +48,11 @@ pub fn summary_table(m: &Metrics) -> String {
     out
 }
 
-/// The per-landmark table: a `mean AP` row, then one row per landmark class in the
-/// paper's order with its label, AP 11-point and AP all-point in percent; `-` for a class
-/// without ground truth.
-pub fn landmark_table(m: &Metrics) -> String {
+/// The per-landmark table: a `mean AP` row, then one row per landmark class with its
+/// label, AP 11-point and AP all-point in percent; `-` for a class without ground truth.
+/// The classes are `taxonomy`'s: CTU's in the paper's order and with its labels, another's
+/// in id order by name.
+pub fn landmark_table(m: &Metrics, taxonomy: &garm_taxonomy::Taxonomy) -> String {
     let mut out = String::new();
     writeln!(
         out,
@@ -67,7 +68,16 @@ pub fn landmark_table(m: &Metrics) -> String {
         percent(m.map_all)
     )
     .unwrap();
-    for (name, label) in garm_taxonomy::PAPER_LANDMARK_ROWS {
+    let rows: Vec<(&str, &str)> = if taxonomy.is_ctu() {
+        garm_taxonomy::PAPER_LANDMARK_ROWS.to_vec()
+    } else {
+        taxonomy
+            .landmark_names()
+            .into_iter()
+            .map(|n| (n, n))
+            .collect()
+    };
+    for (name, label) in rows {
         let ap11 = percent(m.ap_11pt.get(name).copied());
         let ap_all = percent(m.ap_all.get(name).copied());
         writeln!(out, "{label:<20}  {ap11:>9}  {ap_all:>9}").unwrap();
@@ -75,9 +85,9 @@ pub fn landmark_table(m: &Metrics) -> String {
     out
 }
 
-/// [`summary_table`], a blank line, then [`landmark_table`].
-pub fn render(m: &Metrics) -> String {
-    format!("{}\n{}", summary_table(m), landmark_table(m))
+/// [`summary_table`], a blank line, then [`landmark_table`] of `taxonomy`'s classes.
+pub fn render(m: &Metrics, taxonomy: &garm_taxonomy::Taxonomy) -> String {
+    format!("{}\n{}", summary_table(m), landmark_table(m, taxonomy))
 }
 
 #[cfg(test)]
@@ -121,7 +131,7 @@ mod tests {
 
     #[test]
     fn landmark_rows_follow_the_paper_order_with_dashes_for_absent_classes() {
-        let t = landmark_table(&metrics());
+        let t = landmark_table(&metrics(), garm_taxonomy::Taxonomy::ctu_ref());
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(lines.len(), 2 + 27);
         assert_eq!(
@@ -141,5 +151,26 @@ mod tests {
             ["Crotch", "34.3", "35.1"]
         );
         assert!(lines[28].starts_with("Fold 2"));
+    }
+
+    /// Another taxonomy's rows are its classes in id order, by name.
+    #[test]
+    fn another_taxonomy_lists_its_own_classes() {
+        let mut t = garm_taxonomy::Taxonomy::ctu();
+        t.name = "two".into();
+        t.landmarks.truncate(3);
+        t.landmarks.swap(0, 2);
+        t.landmarks.iter_mut().for_each(|l| l.twin = None);
+        let table = landmark_table(&metrics(), &t);
+        let names: Vec<&str> = table
+            .lines()
+            .skip(2)
+            .map(|l| l.split_whitespace().next().unwrap())
+            .collect();
+        assert_eq!(names, ["crotch", "left-leg-inner", "left-leg-outer"]);
+        assert!(
+            table.lines().nth(2).unwrap().ends_with("34.3       35.1"),
+            "{table}"
+        );
     }
 }

@@ -16,6 +16,16 @@ pub fn landmark_rgb(landmark_id: usize) -> [u8; 3] {
     hsv(h, 0.85, v).map(|u| u.round() as u8)
 }
 
+/// The colour of landmark class `landmark_id` of `taxonomy`: the class's own `colour`
+/// when the taxonomy gives one, else [`landmark_rgb`] of the id.
+pub fn class_rgb(taxonomy: &garm_taxonomy::Taxonomy, landmark_id: usize) -> [u8; 3] {
+    landmark_id
+        .checked_sub(1)
+        .and_then(|i| taxonomy.landmarks.get(i))
+        .and_then(|l| l.colour)
+        .unwrap_or_else(|| landmark_rgb(landmark_id))
+}
+
 /// HSV (each in `[0, 1]`, hue wrapping) to RGB in 0-255 units.
 pub fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
     let h6 = (h - h.floor()) * 6.0;
@@ -36,6 +46,16 @@ pub fn hsv(h: f32, s: f32, v: f32) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A taxonomy's own colour wins; a class without one gets the id's hue.
+    #[test]
+    fn a_class_colour_comes_from_the_taxonomy_first() {
+        let mut t = garm_taxonomy::Taxonomy::ctu();
+        t.landmarks[1].colour = Some([1, 2, 3]);
+        assert_eq!(class_rgb(&t, 2), [1, 2, 3]);
+        assert_eq!(class_rgb(&t, 1), landmark_rgb(1));
+        assert_eq!(class_rgb(&t, 0), landmark_rgb(0), "background: the id's");
+    }
 
     /// By hand: id 1 has hue 0.618 (x 6 = 3.708, the blue-cyan sextant 3), value 0.85:
     /// c = 0.7225, x = c (1 - |3.708 mod 2 - 1|) = 0.7225 x 0.292 = 0.211, m = 0.1275;

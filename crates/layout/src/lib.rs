@@ -9,6 +9,6 @@ mod colour;
 mod labels;
 mod place;
 
-pub use colour::{hsv, landmark_rgb};
+pub use colour::{class_rgb, hsv, landmark_rgb};
 pub use labels::Labels;
 pub use place::{LabelBox, place_labels, point_radius_px};

@@ -93,15 +93,17 @@ pub fn target_predictions(grid: &AnchorGrid, samples: &[InputSample]) -> Vec<Pre
         .collect()
 }
 
-/// Scores [`target_predictions`] with the paper's settings.
+/// Scores [`target_predictions`] with the paper's settings, classes named by `taxonomy`.
 pub fn ceiling_metrics(
     grid: &AnchorGrid,
     samples: &[InputSample],
+    taxonomy: &garm_taxonomy::Taxonomy,
 ) -> Result<Metrics, garm_eval::EvalError> {
     score(
         samples,
         &target_predictions(grid, samples),
         grid.image_size_px,
+        taxonomy,
     )
 }
 
@@ -119,16 +121,18 @@ pub fn landmark_samples(
         .collect())
 }
 
-/// The ceiling of `model` on `samples` (already in that model's input frame).
+/// The ceiling of `model` on `samples` (already in that model's input frame), whose
+/// classes are `taxonomy`'s.
 pub fn ceiling(
     profile: &str,
     model: &GarmNetConfig,
     samples: &[InputSample],
+    taxonomy: &garm_taxonomy::Taxonomy,
 ) -> Result<Option<Ceiling>, garm_eval::EvalError> {
     let Some(grid) = model.anchor_grid() else {
         return Ok(None);
     };
-    let m = ceiling_metrics(&grid, samples)?;
+    let m = ceiling_metrics(&grid, samples, taxonomy)?;
     Ok(Some(Ceiling {
         profile: profile.to_string(),
         image_size_px: model.image_size,
@@ -176,7 +180,7 @@ mod tests {
         // AP = 1 for both classes and nothing is duplicated.
         let grid = AnchorGrid::new(224, 16, 26.0).unwrap();
         let s = [sample(&[(1, 67.0, 49.0), (2, 157.0, 157.0)])];
-        let m = ceiling_metrics(&grid, &s).unwrap();
+        let m = ceiling_metrics(&grid, &s, garm_taxonomy::Taxonomy::ctu_ref()).unwrap();
         assert_eq!(m.map_11pt, Some(1.0));
         assert_eq!(m.classification_error, 0.0);
         assert_eq!(m.cls_loc_error, 0.0);
@@ -194,7 +198,7 @@ mod tests {
         let x = 13.0 + grid.stride_px / 2.0;
         let s = [sample(&[(3, x, 13.0)])];
         assert_eq!(target_predictions(&grid, &s)[0].landmarks.len(), 2);
-        let m = ceiling_metrics(&grid, &s).unwrap();
+        let m = ceiling_metrics(&grid, &s, garm_taxonomy::Taxonomy::ctu_ref()).unwrap();
         assert_eq!(m.map_11pt, Some(1.0));
         assert_eq!(m.duplicates, 1);
         assert_eq!(m.duplicates_per_image, 1.0);
@@ -227,7 +231,7 @@ mod tests {
         // therefore never predicted: AP(1) = 1, AP(2) = 0, mAP = 0.5.
         let grid = AnchorGrid::new(64, 16, 26.0).unwrap();
         let s = [sample(&[(1, 13.0, 13.0), (2, 15.0, 13.0)])];
-        let m = ceiling_metrics(&grid, &s).unwrap();
+        let m = ceiling_metrics(&grid, &s, garm_taxonomy::Taxonomy::ctu_ref()).unwrap();
         assert_eq!(m.ap_11pt["left-leg-outer"], 1.0);
         assert_eq!(m.ap_11pt["left-leg-inner"], 0.0);
         assert_eq!(m.map_11pt, Some(0.5));

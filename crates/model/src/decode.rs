@@ -67,8 +67,8 @@ pub enum DecodeMode {
     #[default]
     All,
     /// Per landmark class at most as many points as the predicted garment can have of it
-    /// (`garm_taxonomy::max_landmark_instances`: one for most, two for each fold line,
-    /// none for a landmark the garment does not have), the best-scoring ones.
+    /// (`Taxonomy::max_landmark_instances`: one for most, two for each of CTU's fold
+    /// lines, none for a landmark the garment does not have), the best-scoring ones.
     PerClass,
 }
 
@@ -96,8 +96,8 @@ impl Selection {
     /// Keeps what `self` keeps of `p.landmarks`, in their cell order: per class, the
     /// points by descending score (ties: cell order), each kept unless it lies within
     /// `min_distance_px` of a kept point of its class or, with [`DecodeMode::PerClass`],
-    /// its class has as many points as the garment can have.
-    pub fn apply(&self, p: &mut Prediction) {
+    /// its class has as many points as the garment can have in `taxonomy` (the run's).
+    pub fn apply(&self, p: &mut Prediction, taxonomy: &garm_taxonomy::Taxonomy) {
         if self.mode == DecodeMode::All && self.min_distance_px <= 0.0 {
             return;
         }
@@ -117,8 +117,7 @@ impl Selection {
                 class_points.clear();
             }
             if self.mode == DecodeMode::PerClass
-                && class_points.len()
-                    >= garm_taxonomy::max_landmark_instances(p.garment_id, l.class_id)
+                && class_points.len() >= taxonomy.max_landmark_instances(p.garment_id, l.class_id)
             {
                 continue;
             }
@@ -249,6 +248,7 @@ pub fn decode(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use garm_taxonomy::Taxonomy;
 
     fn point(name: &str, x_px: f32, score: f32) -> LandmarkPrediction {
         LandmarkPrediction {
@@ -289,7 +289,7 @@ mod tests {
             mode: DecodeMode::PerClass,
             min_distance_px: 0.0,
         }
-        .apply(&mut per_class);
+        .apply(&mut per_class, Taxonomy::ctu_ref());
         let kept: Vec<(usize, f32)> = per_class
             .landmarks
             .iter()
@@ -303,12 +303,12 @@ mod tests {
             mode: DecodeMode::All,
             min_distance_px: 10.0,
         }
-        .apply(&mut spaced);
+        .apply(&mut spaced, Taxonomy::ctu_ref());
         let scores: Vec<f32> = spaced.landmarks.iter().map(|l| l.score).collect();
         assert_eq!(scores, vec![0.9, 0.3, 0.95, 0.8, 0.7, 0.6]);
 
         let mut all = pants_with(points.clone());
-        Selection::default().apply(&mut all);
+        Selection::default().apply(&mut all, Taxonomy::ctu_ref());
         assert_eq!(all.landmarks, points, "the default keeps everything");
     }
 

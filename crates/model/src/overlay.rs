@@ -6,13 +6,19 @@
 use garm_data::LandmarkPoint;
 use garm_data::overlay::draw_overlay;
 use garm_layout::Labels;
-use garm_taxonomy::GARMENT_NAMES;
+use garm_taxonomy::Taxonomy;
 use image::RgbImage;
 
 use crate::decode::Prediction;
 
-/// The image with the predicted landmarks, box and, below it, the legend and caption.
-pub fn draw_prediction(image: &RgbImage, p: &Prediction, labels: Labels) -> RgbImage {
+/// The image with the predicted landmarks, box and, below it, the legend and caption,
+/// classes named and coloured as `taxonomy` (the run's) names them.
+pub fn draw_prediction(
+    image: &RgbImage,
+    p: &Prediction,
+    taxonomy: &Taxonomy,
+    labels: Labels,
+) -> RgbImage {
     let points: Vec<LandmarkPoint> = p
         .landmarks
         .iter()
@@ -22,16 +28,23 @@ pub fn draw_prediction(image: &RgbImage, p: &Prediction, labels: Labels) -> RgbI
             y_px: l.y_px,
         })
         .collect();
-    draw_overlay(image, &points, p.box_px, &caption(p), labels)
+    draw_overlay(
+        image,
+        &points,
+        taxonomy,
+        p.box_px,
+        &caption(p, taxonomy),
+        labels,
+    )
 }
 
 /// `pants 0.93, box 12,30 - 101,118 px, 9 landmarks`.
-pub fn caption(p: &Prediction) -> String {
+pub fn caption(p: &Prediction, taxonomy: &Taxonomy) -> String {
     let [x1, y1, x2, y2] = p.box_px.map(|v| v.round() as i64);
     let n = p.landmarks.len();
     format!(
         "{} {:.2}, box {x1},{y1} - {x2},{y2} px, {n} landmark{}",
-        GARMENT_NAMES[p.garment_id],
+        taxonomy.garment_name(p.garment_id).unwrap_or("?"),
         p.garment_score,
         if n == 1 { "" } else { "s" }
     )
@@ -51,7 +64,7 @@ mod tests {
             anchors: Vec::new(),
         };
         assert_eq!(
-            caption(&p),
+            caption(&p, Taxonomy::ctu_ref()),
             "pants 0.93, box 12,30 - 101,118 px, 0 landmarks"
         );
     }

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use burn::prelude::*;
+use garm_taxonomy::Taxonomy;
 use image::RgbImage;
 
 use crate::anchors::AnchorGrid;
@@ -32,6 +33,19 @@ pub enum PredictError {
     /// An image could not be read or decoded.
     #[error(transparent)]
     Image(#[from] garm_data::DataError),
+    /// The run's `taxonomy.json` cannot be read.
+    #[error(transparent)]
+    Taxonomy(#[from] garm_taxonomy::TaxonomyError),
+    /// The run's taxonomy does not size its config's heads.
+    #[error("the run's config has {config} but its taxonomy {taxonomy}: {}", run.display())]
+    TaxonomyConfig {
+        /// The config's class counts.
+        config: String,
+        /// The taxonomy's.
+        taxonomy: String,
+        /// The run folder.
+        run: PathBuf,
+    },
     /// The run's model cannot be held in this machine's memory.
     #[error("refusing to load the run: {message}: {}", run.display())]
     TooLarge {
@@ -51,6 +65,8 @@ pub struct Predictor {
     pub fused: FusedGarmNet,
     /// Its configuration.
     pub config: TrainConfig,
+    /// The classes it was trained on (`RUN/taxonomy.json`; CTU's for a run without one).
+    pub taxonomy: Taxonomy,
     /// The anchor grid.
     pub grid: AnchorGrid,
     /// The device.
@@ -64,6 +80,20 @@ impl Predictor {
     /// Loads the run's final weights, or its last checkpoint when training is unfinished.
     pub fn load(run: &Path, device: &Device) -> Result<Self, PredictError> {
         let config = TrainConfig::from_file(&run.join("config.json"))?;
+        let taxonomy = run_taxonomy(run)?;
+        let counts = |l: usize, g: usize| format!("{l} landmark and {g} garment classes");
+        let (l, g) = (config.model.n_landmarks, config.model.n_garments);
+        if (l, g) != (taxonomy.n_landmarks(), taxonomy.n_garments()) {
+            return Err(PredictError::TaxonomyConfig {
+                config: counts(l, g),
+                taxonomy: format!(
+                    "{:?} {}",
+                    taxonomy.name,
+                    counts(taxonomy.n_landmarks(), taxonomy.n_garments())
+                ),
+                run: run.to_path_buf(),
+            });
+        }
         let weights = [
             run.join("model.bpk"),
             checkpoint::dir(run).join("model.bpk"),
@@ -91,6 +121,7 @@ impl Predictor {
             fused: FusedGarmNet::new(model.clone()),
             model,
             config,
+            taxonomy,
             grid,
             device: device.clone(),
             selection: Selection::default(),
@@ -125,9 +156,20 @@ impl Predictor {
                 l.x_px *= sx;
                 l.y_px *= sy;
             }
-            self.selection.apply(p);
+            self.selection.apply(p, &self.taxonomy);
         }
         predictions
+    }
+}
+
+/// The taxonomy a run was trained on: `RUN/taxonomy.json`, or CTU's for a run written
+/// before runs recorded it.
+pub fn run_taxonomy(run: &Path) -> Result<Taxonomy, garm_taxonomy::TaxonomyError> {
+    let path = run.join(crate::train::TAXONOMY_FILE);
+    if path.symlink_metadata().is_ok() {
+        Taxonomy::read(&path)
+    } else {
+        Ok(Taxonomy::ctu())
     }
 }
 

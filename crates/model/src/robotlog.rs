@@ -175,7 +175,9 @@ pub fn predict_mcap(
     let started = Instant::now();
     let path = &options.input;
     let mut reader = RobotLogReader::open(path)?;
-    let mut writer = AnnotatedLogWriter::create(&options.output)?.with_labels(options.labels);
+    let mut writer = AnnotatedLogWriter::create(&options.output)?
+        .with_labels(options.labels)
+        .with_taxonomy(predictor.taxonomy.clone());
     let chosen: BTreeSet<&str> = options.topics.iter().map(String::as_str).collect();
     let total_bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let bar = if options.progress {
@@ -368,7 +370,7 @@ fn flush(
                 frame_id: p.frame.frame_id.clone(),
                 width_px: image.width(),
                 height_px: image.height(),
-                prediction: runlog_prediction(prediction),
+                prediction: runlog_prediction(prediction, &predictor.taxonomy),
             },
         )?;
         *summary

@@ -5,7 +5,7 @@
 use polars::prelude::*;
 
 use garm_runlog::ValMetrics;
-use garm_taxonomy::PAPER_LANDMARK_ROWS;
+use garm_taxonomy::{PAPER_LANDMARK_ROWS, Taxonomy};
 
 use crate::ablation::Ablation;
 use crate::error::ReportError;
@@ -67,9 +67,10 @@ impl Interpolation {
 #[derive(Debug, Clone, PartialEq)]
 pub struct AppendixRow {
     /// The landmark name, or `None` for the mean AP row.
-    pub landmark: Option<&'static str>,
-    /// The row label (`mean AP`, or `garm_taxonomy::PAPER_LANDMARK_ROWS`' label).
-    pub label: &'static str,
+    pub landmark: Option<String>,
+    /// The row label (`mean AP`, `garm_taxonomy::PAPER_LANDMARK_ROWS`' label for CTU's
+    /// classes, the class name for another taxonomy's).
+    pub label: String,
     /// Our AP per ablation ([`Ablation::index`]), fraction: over the runs whose last epoch has
     /// the class; `None` when no run has it (no ground truth of the class in our validation
     /// set, or no run of the ablation).
@@ -78,11 +79,13 @@ pub struct AppendixRow {
     /// epoch has it (`ValMetrics::original`: `map` for the mean row, `ap` for a landmark);
     /// `None` without such runs, and always in the all-point table.
     pub original: [Option<Spread>; 4],
-    /// The paper's AP, percent, per ablation.
-    pub paper_pct: [f64; 4],
+    /// The paper's AP, percent, per ablation; `None` for a class the paper has not (another
+    /// taxonomy's).
+    pub paper_pct: Option<[f64; 4]>,
 }
 
-/// The appendix table: the mean AP row, then 27 landmark rows in the paper's order.
+/// The appendix table: the mean AP row, then one row per landmark class: CTU's 27 in the
+/// paper's order, or another taxonomy's in id order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Appendix {
     /// The interpolation of our AP values.
@@ -93,8 +96,14 @@ pub struct Appendix {
     pub runs: [usize; 4],
 }
 
-/// Builds the appendix table from the final epoch's `/val/metrics` of every run.
-pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
+/// Builds the appendix table from the final epoch's `/val/metrics` of every run, whose
+/// classes are `taxonomy`'s. The paper's column is filled for CTU's classes only: another
+/// taxonomy's mean AP is not the paper's measure either.
+pub fn appendix(
+    runs: &[RunSummary],
+    interpolation: Interpolation,
+    taxonomy: &Taxonomy,
+) -> Appendix {
     let finals: [Vec<&ValMetrics>; 4] = Ablation::ALL.map(|a| {
         runs_of(runs, a)
             .filter_map(RunSummary::final_metrics)
@@ -117,31 +126,47 @@ pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
             Spread::of(&v)
         })
     };
-    let mut rows = Vec::with_capacity(1 + PAPER_LANDMARK_ROWS.len());
+    let ctu = taxonomy.is_ctu();
+    let rows_of_taxonomy: Vec<(String, String, Option<[f64; 4]>)> = if ctu {
+        PAPER_LANDMARK_ROWS
+            .iter()
+            .zip(&PAPER_APPENDIX)
+            .map(|((name, label), paper)| {
+                debug_assert_eq!(*name, paper.landmark);
+                (name.to_string(), label.to_string(), Some(paper.ap_pct))
+            })
+            .collect()
+    } else {
+        taxonomy
+            .landmark_names()
+            .into_iter()
+            .map(|n| (n.to_string(), n.to_string(), None))
+            .collect()
+    };
+    let mut rows = Vec::with_capacity(1 + rows_of_taxonomy.len());
     rows.push(AppendixRow {
         landmark: None,
-        label: "mean AP",
+        label: "mean AP".to_string(),
         ours: std::array::from_fn(|i| {
             let v: Vec<f64> = finals[i].iter().map(|m| interpolation.map(m)).collect();
             Spread::of(&v)
         }),
         original: original(None),
-        paper_pct: PAPER_MEAN_AP_PCT,
+        paper_pct: ctu.then_some(PAPER_MEAN_AP_PCT),
     });
-    for ((name, label), paper) in PAPER_LANDMARK_ROWS.iter().zip(&PAPER_APPENDIX) {
-        debug_assert_eq!(*name, paper.landmark);
+    for (name, label, paper_pct) in rows_of_taxonomy {
         rows.push(AppendixRow {
-            landmark: Some(name),
-            label,
             ours: std::array::from_fn(|i| {
                 let v: Vec<f64> = finals[i]
                     .iter()
-                    .filter_map(|m| interpolation.ap(m, name))
+                    .filter_map(|m| interpolation.ap(m, &name))
                     .collect();
                 Spread::of(&v)
             }),
-            original: original(Some(name)),
-            paper_pct: paper.ap_pct,
+            original: original(Some(&name)),
+            landmark: Some(name),
+            label,
+            paper_pct,
         });
     }
     Appendix {
@@ -154,7 +179,7 @@ pub fn appendix(runs: &[RunSummary], interpolation: Interpolation) -> Appendix {
 impl Appendix {
     /// The row of `landmark`, or the mean row for `None`.
     pub fn row(&self, landmark: Option<&str>) -> Option<&AppendixRow> {
-        self.rows.iter().find(|r| r.landmark == landmark)
+        self.rows.iter().find(|r| r.landmark.as_deref() == landmark)
     }
 
     /// The table as formatted cells (percent, one decimal, `-` for no value): per ablation
@@ -177,13 +202,13 @@ impl Appendix {
             .rows
             .iter()
             .map(|r| {
-                let mut cells = vec![r.label.to_owned()];
+                let mut cells = vec![r.label.clone()];
                 for a in Ablation::ALL {
                     cells.push(spread_cell(r.ours[a.index()]));
                     if with_original {
                         cells.push(spread_cell(r.original[a.index()]));
                     }
-                    cells.push(fixed1(r.paper_pct[a.index()]));
+                    cells.push(r.paper_pct.map_or("-".to_owned(), |p| fixed1(p[a.index()])));
                 }
                 cells
             })
@@ -206,12 +231,15 @@ impl Appendix {
                 "landmark".into(),
                 self.rows
                     .iter()
-                    .map(|r| r.landmark.unwrap_or("mean"))
+                    .map(|r| r.landmark.as_deref().unwrap_or("mean"))
                     .collect::<Vec<_>>(),
             ),
             Column::new(
                 "label".into(),
-                self.rows.iter().map(|r| r.label).collect::<Vec<_>>(),
+                self.rows
+                    .iter()
+                    .map(|r| r.label.as_str())
+                    .collect::<Vec<_>>(),
             ),
         ];
         for a in Ablation::ALL {
@@ -247,7 +275,10 @@ impl Appendix {
             }
             columns.push(Column::new(
                 format!("{id}_paper_ap_pct").into(),
-                self.rows.iter().map(|r| r.paper_pct[i]).collect::<Vec<_>>(),
+                self.rows
+                    .iter()
+                    .map(|r| r.paper_pct.map(|p| p[i]))
+                    .collect::<Vec<_>>(),
             ));
         }
         frame(columns, table)
@@ -348,19 +379,41 @@ mod tests {
 
     #[test]
     fn rows_are_mean_then_paper_order() {
-        let t = appendix(&runs(), Interpolation::ElevenPoint);
+        let t = appendix(&runs(), Interpolation::ElevenPoint, Taxonomy::ctu_ref());
         assert_eq!(t.rows.len(), 28);
         assert_eq!(t.rows[0].label, "mean AP");
-        assert_eq!(t.rows[0].paper_pct, [37.8, 35.7, 34.5, 36.1]);
-        assert_eq!(t.rows[5].landmark, Some("right-leg-outer"));
+        assert_eq!(t.rows[0].paper_pct, Some([37.8, 35.7, 34.5, 36.1]));
+        assert_eq!(t.rows[5].landmark.as_deref(), Some("right-leg-outer"));
         assert_eq!(t.rows[5].label, "Right leg outer");
-        assert_eq!(t.rows[10].landmark, Some("left-sleeve-inner"));
+        assert_eq!(t.rows[10].landmark.as_deref(), Some("left-sleeve-inner"));
         assert_eq!(t.runs, [1, 2, 0, 0]);
+    }
+
+    /// Another taxonomy's rows are its classes in id order, by name, without the paper.
+    #[test]
+    fn another_taxonomy_gets_its_classes_and_no_paper_column() {
+        let mut towels = Taxonomy::ctu();
+        towels.name = "towels".into();
+        towels.landmarks.truncate(3);
+        towels.landmarks.iter_mut().for_each(|l| l.twin = None);
+        let t = appendix(&runs(), Interpolation::ElevenPoint, &towels);
+        let labels: Vec<&str> = t.rows.iter().map(|r| r.label.as_str()).collect();
+        assert_eq!(
+            labels,
+            ["mean AP", "left-leg-outer", "left-leg-inner", "crotch"]
+        );
+        assert!(t.rows.iter().all(|r| r.paper_pct.is_none()));
+        let table = t.text_table();
+        assert!(
+            table.rows[3].last().is_some_and(|c| c == "-"),
+            "{:?}",
+            table.rows[3]
+        );
     }
 
     #[test]
     fn values_are_means_over_seeds_and_absent_classes_are_dashes() {
-        let t = appendix(&runs(), Interpolation::ElevenPoint);
+        let t = appendix(&runs(), Interpolation::ElevenPoint, Taxonomy::ctu_ref());
         let crotch = t.row(Some("crotch")).unwrap();
         let sc = crotch.ours[Ablation::Sc.index()].unwrap();
         assert!((sc.mean - 0.5).abs() < 1e-12);
@@ -393,7 +446,7 @@ mod tests {
 
     #[test]
     fn all_point_uses_the_other_maps() {
-        let t = appendix(&runs(), Interpolation::AllPoint);
+        let t = appendix(&runs(), Interpolation::AllPoint, Taxonomy::ctu_ref());
         let base = t.row(Some("top-left")).unwrap().ours[Ablation::Base.index()].unwrap();
         assert_eq!(base.mean, 0.13);
         assert_eq!(t.row(None).unwrap().ours[0].unwrap().mean, 0.26);
@@ -435,7 +488,11 @@ mod tests {
         // sc original mAP 0.2 and 0.3: mean 0.25; deviations ∓0.05; variance 0.005 / 1;
         // std 0.070711 -> "25.0 ± 7.1". Crotch 0.1 and 0.0: "5.0 ± 7.1". Hood top (no
         // ground truth, 0 in the original's AP) 0.0 and 0.0: "0.0 ± 0.0", where ours is "-".
-        let t = appendix(&runs_with_original(), Interpolation::ElevenPoint);
+        let t = appendix(
+            &runs_with_original(),
+            Interpolation::ElevenPoint,
+            Taxonomy::ctu_ref(),
+        );
         let mean = t.row(None).unwrap().original[Ablation::Sc.index()].unwrap();
         assert!((mean.mean - 0.25).abs() < 1e-12);
         assert!((mean.std.unwrap() - 0.005_f64.sqrt()).abs() < 1e-12);
@@ -456,14 +513,22 @@ mod tests {
         );
         assert!(t.note().contains(ORIGINAL_NOTE));
         // The all-point table ignores the original protocol.
-        let all = appendix(&runs_with_original(), Interpolation::AllPoint);
+        let all = appendix(
+            &runs_with_original(),
+            Interpolation::AllPoint,
+            Taxonomy::ctu_ref(),
+        );
         assert!(all.rows.iter().all(|r| r.original == [None; 4]));
     }
 
     #[test]
     fn csv_has_four_ablations_and_paper_columns() {
-        let csv = String::from_utf8(appendix(&runs(), Interpolation::ElevenPoint).csv().unwrap())
-            .unwrap();
+        let csv = String::from_utf8(
+            appendix(&runs(), Interpolation::ElevenPoint, Taxonomy::ctu_ref())
+                .csv()
+                .unwrap(),
+        )
+        .unwrap();
         let header = csv.lines().next().unwrap();
         assert!(header.starts_with(
             "landmark,label,base_ap_pct,base_ap_std_pct,base_runs,base_original_ap_pct,\
@@ -481,8 +546,12 @@ mod tests {
              34.300"
         );
         // The all-point file keeps its four columns per ablation.
-        let all =
-            String::from_utf8(appendix(&runs(), Interpolation::AllPoint).csv().unwrap()).unwrap();
+        let all = String::from_utf8(
+            appendix(&runs(), Interpolation::AllPoint, Taxonomy::ctu_ref())
+                .csv()
+                .unwrap(),
+        )
+        .unwrap();
         assert!(all.lines().next().unwrap().starts_with(
             "landmark,label,base_ap_pct,base_ap_std_pct,base_runs,base_paper_ap_pct,sc_ap_pct"
         ));

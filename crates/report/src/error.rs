@@ -35,6 +35,27 @@ pub enum ReportError {
         #[source]
         source: garm_runlog::RunLogError,
     },
+    /// A run log's taxonomy attachment is not a valid taxonomy.
+    #[error("{reason} in {path}")]
+    Taxonomy {
+        /// What is wrong with it.
+        reason: String,
+        /// The `run.mcap` file.
+        path: PathBuf,
+    },
+    /// Two runs of one report trained on different classes: their tables cannot be read
+    /// side by side.
+    #[error(
+        "runs {first} and {other} trained on different classes ({reason}); report them from separate runs folders"
+    )]
+    MixedTaxonomies {
+        /// The first run (its folder name).
+        first: String,
+        /// The run that differs.
+        other: String,
+        /// The first class that differs.
+        reason: String,
+    },
     /// The `run` metadata record names an ablation the report does not know.
     #[error("unknown ablation {ablation:?} (expected base, sc, bridge or ad) in {path}")]
     UnknownAblation {

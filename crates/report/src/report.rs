@@ -125,9 +125,20 @@ pub fn build_report(
             ));
         }
     }
+    let taxonomy = crate::runs::common_taxonomy(all_runs)?;
+    if !taxonomy.is_ctu() {
+        warnings.push(format!(
+            "the runs trained on the classes of taxonomy {:?} ({} garment and {} landmark \
+             classes), not CTU's: the paper's columns are its CTU figures, for reference \
+             only, and the appendix lists this taxonomy's landmarks without them",
+            taxonomy.name,
+            taxonomy.n_garments(),
+            taxonomy.n_landmarks()
+        ));
+    }
     let t1 = table1(runs);
-    let ap11 = appendix(runs, Interpolation::ElevenPoint);
-    let ap_all = appendix(runs, Interpolation::AllPoint);
+    let ap11 = appendix(runs, Interpolation::ElevenPoint, &taxonomy);
+    let ap_all = appendix(runs, Interpolation::AllPoint, &taxonomy);
     let judged = claims(runs);
     let mut files: BTreeMap<&'static str, Vec<u8>> = BTreeMap::new();
     files.insert("table1.md", t1.markdown().into_bytes());

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use garm_runlog::{ClassCounts, RunLog, TrainLoss, ValMetrics, ValSample};
+use garm_taxonomy::Taxonomy;
 
 use crate::ablation::Ablation;
 use crate::augmentation::Augmentation;
@@ -60,6 +61,8 @@ pub struct RunSummary {
     /// ([`crate::augmentation::Augmentation::departures`] of its `augment.json`); empty for
     /// runs on plain data and for logs written before the attachment existed.
     pub augment_departures: Vec<String>,
+    /// The classes the run trained on (the log's `taxonomy.json`; CTU's for older logs).
+    pub taxonomy: Taxonomy,
 }
 
 impl RunSummary {
@@ -77,6 +80,7 @@ impl RunSummary {
             split: None,
             departures: Vec::new(),
             augment_departures: Vec::new(),
+            taxonomy: Taxonomy::ctu(),
         }
     }
 
@@ -138,6 +142,10 @@ impl RunSummary {
                     })?
                     .departures(),
             },
+            taxonomy: log.taxonomy().map_err(|reason| ReportError::Taxonomy {
+                reason,
+                path: path.to_path_buf(),
+            })?,
         })
     }
 
@@ -252,6 +260,24 @@ pub fn load_runs(runs_dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>), Repo
     }
     sort_runs(&mut runs);
     Ok((runs, warnings))
+}
+
+/// The classes every one of `runs` trained on: CTU's for no runs; runs of different
+/// classes are an error naming the first run and the one that differs.
+pub fn common_taxonomy(runs: &[RunSummary]) -> Result<Taxonomy, ReportError> {
+    let Some(first) = runs.first() else {
+        return Ok(Taxonomy::ctu());
+    };
+    for other in &runs[1..] {
+        if let Some(reason) = first.taxonomy.mismatch(&other.taxonomy) {
+            return Err(ReportError::MixedTaxonomies {
+                first: first.name.clone(),
+                other: other.name.clone(),
+                reason,
+            });
+        }
+    }
+    Ok(first.taxonomy.clone())
 }
 
 /// The order every table and plot iterates runs in: ablation, then seed, then name.

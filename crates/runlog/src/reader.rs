@@ -12,8 +12,9 @@ use crate::error::{Result, RunLogError};
 use crate::foxglove::{CompressedImage, ImageAnnotations};
 use crate::messages::{ClassCounts, RunMeta, TrainLoss, ValMetrics, ValSample};
 use crate::schema::{
-    ATTACHMENT_AUGMENT, ATTACHMENT_CONFIG, METADATA_CONFIG, METADATA_RUN, TOPIC_CLASS_COUNTS,
-    TOPIC_TRAIN_LOSS, TOPIC_VAL_ANNOTATIONS, TOPIC_VAL_IMAGE, TOPIC_VAL_METRICS, TOPIC_VAL_SAMPLE,
+    ATTACHMENT_AUGMENT, ATTACHMENT_CONFIG, ATTACHMENT_TAXONOMY, METADATA_CONFIG, METADATA_RUN,
+    TOPIC_CLASS_COUNTS, TOPIC_TRAIN_LOSS, TOPIC_VAL_ANNOTATIONS, TOPIC_VAL_IMAGE,
+    TOPIC_VAL_METRICS, TOPIC_VAL_SAMPLE,
 };
 
 /// A schema record.
@@ -212,6 +213,21 @@ impl RunLog {
     /// The `augment.json` of the augmented bundle the run trained on, if attached and UTF-8.
     pub fn augment_json(&self) -> Option<&str> {
         self.attachment_text(ATTACHMENT_AUGMENT)
+    }
+
+    /// The classes the run trained on (the `taxonomy.json` attachment); CTU's for a log
+    /// without one (written before runs recorded it). An attachment that is not a valid
+    /// taxonomy is an error naming the problem.
+    pub fn taxonomy(&self) -> Result<garm_taxonomy::Taxonomy, String> {
+        let Some(text) = self.attachment_text(ATTACHMENT_TAXONOMY) else {
+            return Ok(garm_taxonomy::Taxonomy::ctu());
+        };
+        let taxonomy: garm_taxonomy::Taxonomy = serde_json::from_str(text)
+            .map_err(|e| format!("its taxonomy.json attachment is malformed: {e}"))?;
+        taxonomy
+            .check()
+            .map_err(|e| format!("its taxonomy.json attachment is invalid: {e}"))?;
+        Ok(taxonomy)
     }
 
     /// The last finished epoch: the highest epoch with a `/val/metrics` message.

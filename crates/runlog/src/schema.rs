@@ -44,6 +44,10 @@ pub const CONFIG_MEDIA_TYPE: &str = "application/json";
 /// Name of the attachment holding the `augment.json` of the augmented bundle a run trained
 /// on (absent for runs on plain bundles).
 pub const ATTACHMENT_AUGMENT: &str = "augment.json";
+/// Name of the attachment holding the taxonomy (`garm_taxonomy::Taxonomy` as JSON) of the
+/// bundle a run trained on: the classes its names are from. Logs written before runs
+/// recorded it are CTU runs.
+pub const ATTACHMENT_TAXONOMY: &str = "taxonomy.json";
 
 /// A message type with its own topic and schema.
 pub trait Topic: Serialize + DeserializeOwned {

@@ -1,8 +1,10 @@
-//! Garment and landmark classes of the CTU garment dataset: names, ids, the
-//! landmarks each garment has, the left/right mirror table and the paper's row order;
-//! and the paper's four ablations ([`Ablation`], `ablation.rs`).
+//! Garment and landmark classes: [`Taxonomy`] (`taxonomy.rs`), the classes a bundle
+//! and a run carry in `taxonomy.json`, with CTU's as the built-in default
+//! ([`Taxonomy::ctu`]); CTU's names, ids, the landmarks each garment has, the
+//! left/right mirror table and the paper's row order as constants; twins read off names
+//! (`twins.rs`); and the paper's four ablations ([`Ablation`], `ablation.rs`).
 //!
-//! This crate has no dependencies so that every other crate (dataset, model, eval,
+//! This crate depends only on serde so that every other crate (dataset, model, eval,
 //! report) can share one definition of the classes.
 //!
 //! * Garment ids `0..9` follow the original GarmNet code:
@@ -14,8 +16,14 @@
 #![deny(missing_docs)]
 
 pub mod ablation;
+mod taxonomy;
+mod twins;
 
 pub use ablation::Ablation;
+pub use taxonomy::{
+    GarmentClass, LandmarkClass, MAX_CLASSES, TAXONOMY_FORMAT_VERSION, Taxonomy, TaxonomyError,
+};
+pub use twins::twin_by_name;
 
 /// Number of garment classes.
 pub const N_GARMENTS: usize = 9;

@@ -1,7 +1,7 @@
 //! Class balancing by repetition: per-class repeat factors, computed from a class
 //! histogram (`auto`) or parsed from `pants=1,polo=2,...`.
 
-use garm_taxonomy::{GARMENT_NAMES, N_GARMENTS};
+use garm_taxonomy::N_GARMENTS;
 
 /// The repeat factors of the original GarmNet code, in class-id order
 /// (`pants, polo, hoody, tshirt, tshirt-long, polo-long, towel, skirt, bluse`).
@@ -23,7 +23,7 @@ pub enum BalanceError {
         /// The offending entry.
         entry: String,
     },
-    /// The class name is not one of the nine garment classes.
+    /// The class name is not one of the bundle's garment classes.
     #[error("unknown garment class \"{name}\" in repeat factors (known: {known})")]
     UnknownClass {
         /// The unknown name.
@@ -61,45 +61,39 @@ pub enum BalanceError {
 /// with `n_c > 0` samples gets `max(1, round(n_max / n_c))`, the whole number that
 /// brings `f * n_c` closest to the largest class count `n_max` (ties round half
 /// up). A class with no sample gets 1 (repeating nothing changes nothing, and 1 is
-/// the neutral factor for explicit lists too).
-pub fn auto_factors(counts: &[usize; N_GARMENTS]) -> [u32; N_GARMENTS] {
+/// the neutral factor for explicit lists too). `counts` is in class-id order.
+pub fn auto_factors(counts: &[usize]) -> Vec<u32> {
     let max = counts.iter().copied().max().unwrap_or(0);
-    counts.map(|n| {
-        if n == 0 {
-            1
-        } else {
-            ((max as f64 / n as f64).round() as u32).max(1)
-        }
-    })
+    counts
+        .iter()
+        .map(|&n| {
+            if n == 0 {
+                1
+            } else {
+                ((max as f64 / n as f64).round() as u32).max(1)
+            }
+        })
+        .collect()
 }
 
 /// Parses `class=factor` entries separated by commas (spaces allowed), e.g.
-/// `pants=1,polo=2,hoody=5`. Classes not listed get factor 1. A factor of 0 drops
+/// `pants=1,polo=2,hoody=5`, into `(class, factor)` pairs in the order given; which
+/// classes exist is the bundle's to say ([`resolve_factors`]). A factor of 0 drops
 /// the class from the augmented set; factors above [`MAX_FACTOR`] are refused.
-pub fn parse_factors(s: &str) -> Result<[u32; N_GARMENTS], BalanceError> {
-    let mut factors = [1u32; N_GARMENTS];
-    let mut seen = [false; N_GARMENTS];
-    let mut any = false;
+pub fn parse_factors(s: &str) -> Result<Vec<(String, u32)>, BalanceError> {
+    let mut factors: Vec<(String, u32)> = Vec::new();
     for entry in s.split(',').map(str::trim).filter(|e| !e.is_empty()) {
-        any = true;
         let Some((name, value)) = entry.split_once('=') else {
             return Err(BalanceError::Malformed {
                 entry: entry.to_string(),
             });
         };
         let (name, value) = (name.trim(), value.trim());
-        let Some(id) = garm_taxonomy::garment_id(name) else {
-            return Err(BalanceError::UnknownClass {
-                name: name.to_string(),
-                known: GARMENT_NAMES.join(", "),
-            });
-        };
-        if seen[id] {
+        if factors.iter().any(|(n, _)| n == name) {
             return Err(BalanceError::Duplicate {
                 class: name.to_string(),
             });
         }
-        seen[id] = true;
         let factor: u64 = value.parse().map_err(|_| BalanceError::BadFactor {
             class: name.to_string(),
             value: value.to_string(),
@@ -111,20 +105,40 @@ pub fn parse_factors(s: &str) -> Result<[u32; N_GARMENTS], BalanceError> {
                 max: MAX_FACTOR,
             });
         }
-        factors[id] = factor as u32;
+        factors.push((name.to_string(), factor as u32));
     }
-    if !any {
+    if factors.is_empty() {
         return Err(BalanceError::Empty);
     }
     Ok(factors)
 }
 
+/// The factor of every class of `classes` (the bundle's garment names, in id order):
+/// the one `named` gives it, else 1; a name in `named` that is not a class is an error.
+pub fn resolve_factors(
+    named: &[(String, u32)],
+    classes: &[&str],
+) -> Result<Vec<u32>, BalanceError> {
+    let mut factors = vec![1u32; classes.len()];
+    for (name, factor) in named {
+        let Some(id) = classes.iter().position(|c| c == name) else {
+            return Err(BalanceError::UnknownClass {
+                name: name.clone(),
+                known: classes.join(", "),
+            });
+        };
+        factors[id] = *factor;
+    }
+    Ok(factors)
+}
+
 /// Class counts after repeating each class `factors[c]` times.
-pub fn balanced_counts(
-    counts: &[usize; N_GARMENTS],
-    factors: &[u32; N_GARMENTS],
-) -> [usize; N_GARMENTS] {
-    std::array::from_fn(|c| counts[c] * factors[c] as usize)
+pub fn balanced_counts(counts: &[usize], factors: &[u32]) -> Vec<usize> {
+    counts
+        .iter()
+        .zip(factors)
+        .map(|(&n, &f)| n * f as usize)
+        .collect()
 }
 
 #[cfg(test)]
@@ -143,6 +157,7 @@ mod tests {
         // 201/99 = 2.03 -> 2; 201/150 = 1.34 -> 1; 201/60 = 3.35 -> 3.
         assert_eq!(auto_factors(&counts), [20, 1, 1, 1, 2, 2, 1, 3, 1]);
         assert_eq!(auto_factors(&[0; 9]), [1; 9]);
+        assert_eq!(auto_factors(&[]), Vec::<u32>::new());
     }
 
     #[test]
@@ -155,10 +170,15 @@ mod tests {
         }
     }
 
+    /// `text` parsed and resolved against CTU's classes.
+    fn ctu_factors(text: &str) -> Result<Vec<u32>, BalanceError> {
+        resolve_factors(&parse_factors(text)?, &garm_taxonomy::GARMENT_NAMES)
+    }
+
     #[test]
     fn explicit_factors_parse() {
         assert_eq!(
-            parse_factors(
+            ctu_factors(
                 "pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8"
             )
             .unwrap(),
@@ -166,16 +186,27 @@ mod tests {
         );
         // Missing classes default to 1, spaces are allowed, 0 drops a class.
         assert_eq!(
-            parse_factors(" skirt = 4 , towel=0 ").unwrap(),
+            ctu_factors(" skirt = 4 , towel=0 ").unwrap(),
             [1, 1, 1, 1, 1, 1, 0, 4, 1]
+        );
+        // Another taxonomy's classes are its own.
+        let named = parse_factors("shorts=3").unwrap();
+        assert_eq!(
+            resolve_factors(&named, &["towel", "shorts"]).unwrap(),
+            [1, 3]
         );
     }
 
     #[test]
     fn bad_factor_lists_are_rejected_with_the_culprit_named() {
-        let e = parse_factors("pants=1,blouse=2").unwrap_err();
+        let e = ctu_factors("pants=1,blouse=2").unwrap_err();
         assert!(matches!(&e, BalanceError::UnknownClass { name, .. } if name == "blouse"));
         assert!(e.to_string().contains("\"blouse\""));
+        let e = resolve_factors(&parse_factors("pants=2").unwrap(), &["towel", "shorts"]);
+        assert_eq!(
+            e.unwrap_err().to_string(),
+            "unknown garment class \"pants\" in repeat factors (known: towel, shorts)"
+        );
         assert!(matches!(
             parse_factors("pants"),
             Err(BalanceError::Malformed { .. })
@@ -197,7 +228,7 @@ mod tests {
 
     #[test]
     fn factors_above_the_maximum_are_refused_with_the_range() {
-        assert_eq!(parse_factors("pants=100").unwrap()[0], MAX_FACTOR);
+        assert_eq!(ctu_factors("pants=100").unwrap()[0], MAX_FACTOR);
         let e = parse_factors("pants=1000000").unwrap_err();
         assert_eq!(
             e.to_string(),

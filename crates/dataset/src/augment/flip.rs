@@ -1,7 +1,8 @@
 //! Horizontal flip of an image and of its landmarks: `x_px -> W - x_px` in
-//! continuous pixel coordinates, and left/right landmark classes swapped through
-//! the one mirror table of `garm_taxonomy`.
+//! continuous pixel coordinates, and left/right landmark classes swapped to their
+//! twins in the bundle's taxonomy.
 
+use garm_taxonomy::Taxonomy;
 use image::RgbImage;
 
 use crate::sample::LandmarkPoint;
@@ -13,13 +14,17 @@ pub fn flip_horizontal(img: &RgbImage) -> RgbImage {
 
 /// Landmarks of an image of width `width_px` after a left-right flip: coordinates
 /// mirrored (`x -> width_px - x`, `y` kept) and classes swapped
-/// (`left-sleeve-outer` <-> `right-sleeve-outer`, `top-left` <-> `top-right`, ...).
-/// Vertex order is kept.
-pub fn flip_landmarks(points: &[LandmarkPoint], width_px: u32) -> Vec<LandmarkPoint> {
+/// to their twins in `taxonomy` (`left-sleeve-outer` <-> `right-sleeve-outer`,
+/// `top-left` <-> `top-right`, ...). Vertex order is kept.
+pub fn flip_landmarks(
+    points: &[LandmarkPoint],
+    width_px: u32,
+    taxonomy: &Taxonomy,
+) -> Vec<LandmarkPoint> {
     points
         .iter()
         .map(|p| LandmarkPoint {
-            landmark_id: garm_taxonomy::mirrored_landmark_id(p.landmark_id),
+            landmark_id: taxonomy.mirrored_landmark_id(p.landmark_id),
             x_px: width_px as f32 - p.x_px,
             y_px: p.y_px,
         })
@@ -48,11 +53,39 @@ mod tests {
             lm("crotch", 112.0, 100.0),
             lm("fold_1", 50.0, 60.0),
         ];
-        let f = flip_landmarks(&pts, 224);
+        let f = flip_landmarks(&pts, 224, &Taxonomy::ctu());
         assert_eq!(f[0], lm("right-sleeve-outer", 213.75, 30.0));
         assert_eq!(f[1], lm("top-left", 224.0, 5.5));
         assert_eq!(f[2], lm("crotch", 112.0, 100.0));
         assert_eq!(f[3], lm("fold_1", 174.0, 60.0));
+    }
+
+    /// Another taxonomy's twins are its own: `l_corner` <-> `r_corner`; `tag` stays.
+    #[test]
+    fn twins_come_from_the_taxonomy() {
+        let mut t = Taxonomy::ctu();
+        t.name = "towels".into();
+        t.landmarks = vec![
+            garm_taxonomy::LandmarkClass {
+                twin: Some("r_corner".into()),
+                ..garm_taxonomy::LandmarkClass::new("l_corner")
+            },
+            garm_taxonomy::LandmarkClass {
+                twin: Some("l_corner".into()),
+                ..garm_taxonomy::LandmarkClass::new("r_corner")
+            },
+            garm_taxonomy::LandmarkClass::new("tag"),
+        ];
+        let pts = [1, 2, 3].map(|landmark_id| LandmarkPoint {
+            landmark_id,
+            x_px: 1.0,
+            y_px: 0.0,
+        });
+        let ids: Vec<usize> = flip_landmarks(&pts, 4, &t)
+            .iter()
+            .map(|p| p.landmark_id)
+            .collect();
+        assert_eq!(ids, [2, 1, 3]);
     }
 
     #[test]
@@ -70,14 +103,18 @@ mod tests {
                 y_px: 3.0,
             })
             .collect();
-        assert_eq!(flip_landmarks(&flip_landmarks(&pts, 224), 224), pts);
+        let ctu = Taxonomy::ctu();
+        assert_eq!(
+            flip_landmarks(&flip_landmarks(&pts, 224, &ctu), 224, &ctu),
+            pts
+        );
     }
 
     #[test]
     fn a_pixel_centre_landmark_follows_its_pixel() {
         // A landmark at the centre of pixel (1, 0) of a 7-wide image (x = 1.5) must
         // land on the centre of the pixel it moves to, (5, 0): x = 5.5 = 7 - 1.5.
-        let f = flip_landmarks(&[lm("crotch", 1.5, 0.5)], 7);
+        let f = flip_landmarks(&[lm("crotch", 1.5, 0.5)], 7, &Taxonomy::ctu());
         assert_eq!(f[0].x_px, 5.5);
     }
 }

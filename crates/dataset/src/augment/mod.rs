@@ -11,6 +11,7 @@ pub mod noise;
 use std::cell::RefCell;
 use std::sync::Arc;
 
+use garm_taxonomy::Taxonomy;
 use image::RgbImage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -96,10 +97,12 @@ fn noise_sampler(sigma: f32) -> Arc<GaussianNoise> {
 /// Draw order from [`sample_rng`]`(config.seed, source_id, copy)`: one uniform for the
 /// flip decision, the hue draw(s) (one angle for `hsv`, three offsets for
 /// `channel-offset`), then the pixel noise. Applied in the order flip, hue, noise.
-/// Returns the new image, the new landmarks and whether the image was flipped.
+/// A flip swaps each landmark to its twin in `taxonomy`. Returns the new image, the new
+/// landmarks and whether the image was flipped.
 pub fn augment_sample(
     image: &RgbImage,
     landmarks: &[LandmarkPoint],
+    taxonomy: &Taxonomy,
     config: &AugmentConfig,
     source_id: &str,
     copy: u32,
@@ -109,7 +112,7 @@ pub fn augment_sample(
     let (mut out, points) = if flipped {
         (
             flip::flip_horizontal(image),
-            flip::flip_landmarks(landmarks, image.width()),
+            flip::flip_landmarks(landmarks, image.width(), taxonomy),
         )
     } else {
         (image.clone(), landmarks.to_vec())
@@ -148,10 +151,10 @@ mod tests {
     fn the_same_key_gives_the_same_image_and_other_keys_differ() {
         let img = test_image();
         let cfg = AugmentConfig::default();
-        let (a, _, _) = augment_sample(&img, &[], &cfg, "cloA00001", 0);
-        let (b, _, _) = augment_sample(&img, &[], &cfg, "cloA00001", 0);
-        let (c, _, _) = augment_sample(&img, &[], &cfg, "cloA00001", 1);
-        let (d, _, _) = augment_sample(&img, &[], &cfg, "cloA00002", 0);
+        let (a, _, _) = augment_sample(&img, &[], &Taxonomy::ctu(), &cfg, "cloA00001", 0);
+        let (b, _, _) = augment_sample(&img, &[], &Taxonomy::ctu(), &cfg, "cloA00001", 0);
+        let (c, _, _) = augment_sample(&img, &[], &Taxonomy::ctu(), &cfg, "cloA00001", 1);
+        let (d, _, _) = augment_sample(&img, &[], &Taxonomy::ctu(), &cfg, "cloA00002", 0);
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
@@ -172,7 +175,7 @@ mod tests {
             flip_prob: 0.0,
             ..AugmentConfig::default()
         };
-        let (out, p, flipped) = augment_sample(&img, &pts, &cfg, "x", 0);
+        let (out, p, flipped) = augment_sample(&img, &pts, &Taxonomy::ctu(), &cfg, "x", 0);
         assert_eq!(out, img);
         assert_eq!(p, pts);
         assert!(!flipped);
@@ -192,7 +195,7 @@ mod tests {
             flip_prob: 1.0,
             ..AugmentConfig::default()
         };
-        let (out, p, flipped) = augment_sample(&img, &pts, &cfg, "x", 3);
+        let (out, p, flipped) = augment_sample(&img, &pts, &Taxonomy::ctu(), &cfg, "x", 3);
         assert!(flipped);
         assert_eq!(out, flip::flip_horizontal(&img));
         assert_eq!(p[0].x_px, 37.0);
@@ -213,7 +216,7 @@ mod tests {
             hue_sigma: 10.0,
             ..AugmentConfig::default()
         };
-        let (out, _, _) = augment_sample(&img, &[], &cfg, "id", 0);
+        let (out, _, _) = augment_sample(&img, &[], &Taxonomy::ctu(), &cfg, "id", 0);
         let d0 = out.get_pixel(0, 0).0[0] as i32 - 100;
         let d7 = out.get_pixel(7, 0).0[0] as i32 - 107;
         assert_eq!(d0, d7);

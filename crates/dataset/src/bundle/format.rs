@@ -22,6 +22,9 @@ pub const SPLIT_FILE: &str = "split.parquet";
 pub const SPLIT_INFO_FILE: &str = "split.json";
 /// The folder of resized images.
 pub const IMAGES_DIR: &str = "images";
+/// The bundle's garment and landmark classes ([`garm_taxonomy::Taxonomy`]); a bundle
+/// without it (written before it existed) has CTU's.
+pub const TAXONOMY_FILE: &str = "taxonomy.json";
 /// Import counts and skipped files.
 pub const IMPORT_REPORT_FILE: &str = "import-report.json";
 /// Options of the augmentation that made a bundle.
@@ -182,7 +185,7 @@ impl FileCheck {
 }
 
 /// The files of a bundle that [`BundleMeta::tables`] may name.
-const CHECKED_TABLES: [&str; 2] = [MANIFEST_FILE, LANDMARKS_FILE];
+const CHECKED_TABLES: [&str; 3] = [MANIFEST_FILE, LANDMARKS_FILE, TAXONOMY_FILE];
 
 /// The [`FileCheck`]s of `dir/manifest.parquet` and `dir/landmarks.parquet`,
 /// for [`BundleMeta::tables`] (call after [`write_tables`]).

@@ -6,6 +6,9 @@
 //!
 //! ```text
 //! BUNDLE/
+//!   taxonomy.json        the garment and landmark classes the ids mean
+//!                        (`garm_taxonomy::Taxonomy`; since COCO imports; a bundle
+//!                        without it has CTU's)
 //!   bundle.json          {"format_version": 1, "kind": "imported"|"augmented",
 //!                         "image_size_px": 224, "samples": N,
 //!                         "tables": {"manifest.parquet": {"bytes", "fnv1a64"},
@@ -71,6 +74,7 @@ pub use writer::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use garm_taxonomy::Taxonomy;
 use image::RgbImage;
 
 use crate::error::DataError;
@@ -89,6 +93,8 @@ pub struct Bundle {
     pub split: Option<BTreeMap<String, Split>>,
     /// `split.json`, if the bundle has one (bundles split before it existed do not).
     pub split_info: Option<SplitInfo>,
+    /// `taxonomy.json`: the classes the ids mean; CTU's for a bundle without the file.
+    pub taxonomy: Taxonomy,
 }
 
 impl Bundle {
@@ -161,9 +167,10 @@ impl Bundle {
             });
         }
         verify_tables(&dir, &meta.tables)?;
+        let taxonomy = read_taxonomy(&dir)?;
         let augmented = meta.kind == BundleKind::Augmented;
-        let mut samples = read_manifest(&dir.join(MANIFEST_FILE), augmented)?;
-        attach_landmarks(&dir.join(LANDMARKS_FILE), &mut samples)?;
+        let mut samples = read_manifest(&dir.join(MANIFEST_FILE), augmented, &taxonomy)?;
+        attach_landmarks(&dir.join(LANDMARKS_FILE), &mut samples, &taxonomy)?;
         if samples.len() != meta.samples {
             return Err(DataError::InvalidBundle {
                 reason: format!(
@@ -180,6 +187,7 @@ impl Bundle {
             samples,
             split: None,
             split_info: None,
+            taxonomy,
         })
     }
 
@@ -252,6 +260,17 @@ impl Bundle {
             });
         }
         Ok(image)
+    }
+}
+
+/// The bundle's `taxonomy.json`, or CTU's when it has none (bundles written before the
+/// file existed are CTU imports).
+pub fn read_taxonomy(dir: &Path) -> Result<Taxonomy, DataError> {
+    let path = dir.join(TAXONOMY_FILE);
+    if path.symlink_metadata().is_ok() {
+        Ok(Taxonomy::read(&path)?)
+    } else {
+        Ok(Taxonomy::ctu())
     }
 }
 

@@ -8,7 +8,7 @@ use super::files::read_json;
 use super::format::{
     AUGMENT_FILE, BundleKind, BundleMeta, EXPORT_FILE, ExportFormat, ExportRecord, FORMAT_VERSION,
     GROUPS, IMAGES_DIR, IMPORT_REPORT_FILE, LANDMARKS_FILE, MANIFEST_FILE, META_FILE, SPLIT_FILE,
-    SPLIT_INFO_FILE, WARDROBE_FILE,
+    SPLIT_INFO_FILE, TAXONOMY_FILE, WARDROBE_FILE,
 };
 
 /// The record `garm-data dev` writes beside a development bundle's tables.
@@ -44,8 +44,9 @@ impl OutputKind {
 }
 
 /// Every file or folder a bundle writer puts at a bundle's top.
-const BUNDLE_ENTRIES: [&str; 9] = [
+const BUNDLE_ENTRIES: [&str; 10] = [
     META_FILE,
+    TAXONOMY_FILE,
     MANIFEST_FILE,
     LANDMARKS_FILE,
     SPLIT_FILE,

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::Path;
 
+use garm_taxonomy::Taxonomy;
 use polars::prelude::*;
 
 use super::format::{IMAGES_DIR, LANDMARKS_FILE, MANIFEST_FILE};
@@ -13,19 +14,21 @@ use crate::sample::{Facing, LandmarkPoint, SampleRecord, Shape, Split};
 
 /// Writes `manifest.parquet` and `landmarks.parquet` of `samples` into `dir`
 /// (rows in the order given; callers pass samples sorted by id). With
-/// `augmented`, the manifest gets the `source_id`, `copy` and `flipped` columns.
+/// `augmented`, the manifest gets the `source_id`, `copy` and `flipped` columns. The
+/// name columns (`garment`, `landmark`) come from `taxonomy`.
 pub fn write_tables(
     dir: &Path,
     samples: &[SampleRecord],
     augmented: bool,
+    taxonomy: &Taxonomy,
 ) -> Result<(), DataError> {
     let manifest_path = dir.join(MANIFEST_FILE);
-    let mut manifest = manifest_frame(samples, augmented)
+    let mut manifest = manifest_frame(samples, augmented, taxonomy)
         .map_err(|e| DataError::parquet("build", &manifest_path, e))?;
     write_parquet(&manifest_path, &mut manifest)?;
     let landmarks_path = dir.join(LANDMARKS_FILE);
-    let mut landmarks =
-        landmarks_frame(samples).map_err(|e| DataError::parquet("build", &landmarks_path, e))?;
+    let mut landmarks = landmarks_frame(samples, taxonomy)
+        .map_err(|e| DataError::parquet("build", &landmarks_path, e))?;
     write_parquet(&landmarks_path, &mut landmarks)
 }
 
@@ -90,7 +93,11 @@ pub(super) fn check_split_covers(
     Ok(())
 }
 
-fn manifest_frame(samples: &[SampleRecord], augmented: bool) -> PolarsResult<DataFrame> {
+fn manifest_frame(
+    samples: &[SampleRecord],
+    augmented: bool,
+    taxonomy: &Taxonomy,
+) -> PolarsResult<DataFrame> {
     let strs = |f: &dyn Fn(&SampleRecord) -> &str| -> Vec<String> {
         samples.iter().map(|s| f(s).to_string()).collect()
     };
@@ -101,7 +108,13 @@ fn manifest_frame(samples: &[SampleRecord], augmented: bool) -> PolarsResult<Dat
         Column::new("group".into(), strs(&|s| &s.group)),
         Column::new("shape".into(), strs(&|s| s.shape.as_str())),
         Column::new("facing".into(), strs(&|s| s.facing.as_str())),
-        Column::new("garment".into(), strs(&|s| s.garment_name())),
+        Column::new(
+            "garment".into(),
+            samples
+                .iter()
+                .map(|s| s.garment_name(taxonomy).to_string())
+                .collect::<Vec<String>>(),
+        ),
         Column::new("garment_id".into(), u32s(&|s| s.garment_id as u32)),
         Column::new("image".into(), strs(&|s| &s.image)),
         Column::new("source_image".into(), strs(&|s| &s.source_image)),
@@ -130,7 +143,7 @@ fn manifest_frame(samples: &[SampleRecord], augmented: bool) -> PolarsResult<Dat
     DataFrame::new(samples.len(), columns)
 }
 
-fn landmarks_frame(samples: &[SampleRecord]) -> PolarsResult<DataFrame> {
+fn landmarks_frame(samples: &[SampleRecord], taxonomy: &Taxonomy) -> PolarsResult<DataFrame> {
     let n: usize = samples.iter().map(|s| s.landmarks.len()).sum();
     let mut ids = Vec::with_capacity(n);
     let mut index = Vec::with_capacity(n);
@@ -142,7 +155,7 @@ fn landmarks_frame(samples: &[SampleRecord]) -> PolarsResult<DataFrame> {
         for (i, p) in s.landmarks.iter().enumerate() {
             ids.push(s.id.as_str());
             index.push(i as u32);
-            names.push(garm_taxonomy::landmark_name(p.landmark_id).unwrap_or("unknown"));
+            names.push(taxonomy.landmark_name(p.landmark_id).unwrap_or("unknown"));
             landmark_ids.push(p.landmark_id as u32);
             xs.push(p.x_px);
             ys.push(p.y_px);
@@ -158,7 +171,12 @@ fn landmarks_frame(samples: &[SampleRecord]) -> PolarsResult<DataFrame> {
     )
 }
 
-pub(super) fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRecord>, DataError> {
+/// Reads `manifest.parquet`; a `garment_id` outside `taxonomy` is an error naming it.
+pub(super) fn read_manifest(
+    path: &Path,
+    augmented: bool,
+    taxonomy: &Taxonomy,
+) -> Result<Vec<SampleRecord>, DataError> {
     let df = read_parquet(path)?;
     let ids = str_column(&df, "id", path)?;
     let groups = str_column(&df, "group", path)?;
@@ -198,7 +216,7 @@ pub(super) fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRe
             path: path.to_path_buf(),
         };
         let garment_id = garment_ids[i] as usize;
-        if garment_id >= garm_taxonomy::N_GARMENTS {
+        if garment_id >= taxonomy.n_garments() {
             return Err(invalid("garment_id", &garment_id.to_string()));
         }
         // The image must lie in the bundle's own images/ folder: a manifest
@@ -239,7 +257,13 @@ pub(super) fn read_manifest(path: &Path, augmented: bool) -> Result<Vec<SampleRe
     Ok(samples)
 }
 
-pub(super) fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Result<(), DataError> {
+/// Reads `landmarks.parquet` into `samples`; a `landmark_id` outside `taxonomy` is an
+/// error naming it.
+pub(super) fn attach_landmarks(
+    path: &Path,
+    samples: &mut [SampleRecord],
+    taxonomy: &Taxonomy,
+) -> Result<(), DataError> {
     let df = read_parquet(path)?;
     let ids = str_column(&df, "id", path)?;
     let index = u32_column(&df, "index", path)?;
@@ -263,7 +287,7 @@ pub(super) fn attach_landmarks(path: &Path, samples: &mut [SampleRecord]) -> Res
             });
         }
         let landmark_id = landmark_ids[r] as usize;
-        if garm_taxonomy::landmark_name(landmark_id).is_none() {
+        if taxonomy.landmark_name(landmark_id).is_none() {
             return Err(DataError::InvalidValue {
                 field: "landmark_id",
                 value: landmark_id.to_string(),

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::sample::{Facing, LandmarkPoint, Shape};
+use garm_taxonomy::Taxonomy;
 
 fn record(id: &str, n_points: usize) -> SampleRecord {
     let landmarks: Vec<LandmarkPoint> = (0..n_points)
@@ -32,7 +33,14 @@ fn record(id: &str, n_points: usize) -> SampleRecord {
 
 fn write_bundle(dir: &Path, samples: &[SampleRecord], kind: BundleKind) {
     std::fs::create_dir_all(dir).unwrap();
-    write_tables(dir, samples, kind == BundleKind::Augmented).unwrap();
+    Taxonomy::ctu().write(&dir.join(TAXONOMY_FILE)).unwrap();
+    write_tables(
+        dir,
+        samples,
+        kind == BundleKind::Augmented,
+        &Taxonomy::ctu(),
+    )
+    .unwrap();
     let meta = BundleMeta {
         format_version: FORMAT_VERSION,
         kind,
@@ -183,7 +191,7 @@ fn writing_the_same_tables_twice_gives_the_same_bytes() {
     for sub in ["one", "two"] {
         let d = tmp.path().join(sub);
         std::fs::create_dir_all(&d).unwrap();
-        write_tables(&d, &samples, false).unwrap();
+        write_tables(&d, &samples, false, &Taxonomy::ctu()).unwrap();
     }
     for f in [MANIFEST_FILE, LANDMARKS_FILE] {
         let a = std::fs::read(tmp.path().join("one").join(f)).unwrap();
@@ -205,7 +213,14 @@ fn writer_is_atomic_and_refuses_overwrites() {
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
 
     let w = BundleWriter::create(&out, false, &[], OutputKind::ImportedBundle).unwrap();
-    write_samples(w.dir(), &[record("a", 2)], BundleKind::Imported, 64).unwrap();
+    write_samples(
+        w.dir(),
+        &[record("a", 2)],
+        BundleKind::Imported,
+        64,
+        &Taxonomy::ctu(),
+    )
+    .unwrap();
     w.finish().unwrap();
     assert!(out.join(META_FILE).is_file());
 

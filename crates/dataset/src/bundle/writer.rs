@@ -4,11 +4,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use garm_io::IoError;
+use garm_taxonomy::Taxonomy;
 
 use super::files::{write_json, write_json_atomic};
 use super::format::{
     BundleKind, BundleMeta, FORMAT_VERSION, IMAGES_DIR, META_FILE, SPLIT_FILE, SPLIT_INFO_FILE,
-    SplitInfo, file_check, table_checks,
+    SplitInfo, TAXONOMY_FILE, file_check, table_checks,
 };
 use super::ownership::{OutputKind, identify};
 use super::tables::{write_split, write_tables};
@@ -80,14 +81,17 @@ impl BundleWriter {
 /// Writes the tables of `samples` (sorted by id) and their `bundle.json`, with the
 /// tables' checks, into `dir` (a [`BundleWriter`]'s directory): how every command that
 /// makes a bundle finishes its contents. An augmented bundle's manifest has the
-/// `source_id`, `copy` and `flipped` columns.
+/// `source_id`, `copy` and `flipped` columns. `taxonomy` names the ids of `samples` and
+/// is written beside them ([`TAXONOMY_FILE`], checked in `bundle.json` with the tables).
 pub fn write_samples(
     dir: &Path,
     samples: &[SampleRecord],
     kind: BundleKind,
     image_size_px: u32,
+    taxonomy: &Taxonomy,
 ) -> Result<BundleMeta, DataError> {
-    write_tables(dir, samples, kind == BundleKind::Augmented)?;
+    taxonomy.write(&dir.join(TAXONOMY_FILE))?;
+    write_tables(dir, samples, kind == BundleKind::Augmented, taxonomy)?;
     let meta = BundleMeta {
         format_version: FORMAT_VERSION,
         kind,

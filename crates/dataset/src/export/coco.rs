@@ -7,6 +7,7 @@
 
 use std::path::Path;
 
+use garm_taxonomy::Taxonomy;
 use serde::{Deserialize, Serialize};
 
 use super::slots::KeypointLayout;
@@ -95,13 +96,13 @@ fn keypoint_triples(slots: &[Option<[f32; 2]>]) -> Vec<f64> {
 }
 
 /// The categories: every garment class of the taxonomy, ids from 1.
-pub fn categories() -> Vec<CocoCategory> {
-    (0..garm_taxonomy::N_GARMENTS)
+pub fn categories(taxonomy: &Taxonomy) -> Vec<CocoCategory> {
+    (0..taxonomy.n_garments())
         .map(|g| CocoCategory {
             id: g as u64 + 1,
-            name: garm_taxonomy::GARMENT_NAMES[g].to_string(),
+            name: taxonomy.garments[g].name.clone(),
             supercategory: "garment".to_string(),
-            keypoints: KeypointLayout::garment(g).names(),
+            keypoints: KeypointLayout::garment(taxonomy, g).names(),
             skeleton: Vec::new(),
         })
         .collect()
@@ -110,8 +111,8 @@ pub fn categories() -> Vec<CocoCategory> {
 /// The COCO file of one split (checks every sample, writes nothing).
 pub fn split_file(b: &Bundle, split: &SplitSamples<'_>) -> Result<CocoFile, DataError> {
     let side = b.image_size_px();
-    let layouts: Vec<KeypointLayout> = (0..garm_taxonomy::N_GARMENTS)
-        .map(KeypointLayout::garment)
+    let layouts: Vec<KeypointLayout> = (0..b.taxonomy.n_garments())
+        .map(|g| KeypointLayout::garment(&b.taxonomy, g))
         .collect();
     let mut images = Vec::with_capacity(split.samples.len());
     let mut annotations = Vec::with_capacity(split.samples.len());
@@ -150,7 +151,7 @@ pub fn split_file(b: &Bundle, split: &SplitSamples<'_>) -> Result<CocoFile, Data
         },
         images,
         annotations,
-        categories: categories(),
+        categories: categories(&b.taxonomy),
     })
 }
 
@@ -199,29 +200,32 @@ pub struct CocoResult {
     pub bbox: [f64; 4],
 }
 
-/// The COCO result of one prediction: garment `class` (a name) with its `score` and
-/// `box_px` (`[x1, y1, x2, y2]`), and the decoded `landmarks` (name, x, y), pixels of the
-/// image, written in the class's keypoints ([`KeypointLayout::garment`]). Errors name an
+/// The COCO result of one prediction: garment `class` (a name in `taxonomy`) with its
+/// `score` and `box_px` (`[x1, y1, x2, y2]`), and the decoded `landmarks` (name, x, y),
+/// pixels of the image, written in the class's keypoints ([`KeypointLayout::garment`]). Errors name an
 /// unknown class or landmark, a landmark the garment does not have, or more points of a
 /// class than its keypoints (decode one point per class first).
 pub fn result(
+    taxonomy: &Taxonomy,
     image_id: u64,
     class: &str,
     score: f64,
     box_px: [f64; 4],
     landmarks: &[(&str, f64, f64)],
 ) -> Result<CocoResult, String> {
-    let garment_id = garm_taxonomy::garment_id(class)
+    let garment_id = taxonomy
+        .garment_id(class)
         .ok_or_else(|| format!("unknown garment class {class:?}"))?;
     let points = landmarks
         .iter()
         .map(|&(name, x, y)| {
-            garm_taxonomy::landmark_id(name)
+            taxonomy
+                .landmark_id(name)
                 .map(|id| (id, [x as f32, y as f32]))
                 .ok_or_else(|| format!("unknown landmark class {name:?}"))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let slots = KeypointLayout::garment(garment_id).assign(&points)?;
+    let slots = KeypointLayout::garment(taxonomy, garment_id).assign(&points)?;
     let keypoints = keypoint_triples(&slots);
     let [x1, y1, x2, y2] = box_px;
     let r = |v: f64| (v * 1000.0).round() / 1000.0;
@@ -242,7 +246,9 @@ mod tests {
     fn a_result_writes_the_points_in_the_category_keypoints() {
         // A towel (garment id 6, category 7): keypoints bottom-left, bottom-right,
         // top-right, top-left, fold_1-a, fold_1-b, fold_2-a, fold_2-b.
+        let ctu = Taxonomy::ctu();
         let r = result(
+            &ctu,
             4,
             "towel",
             0.9,
@@ -263,12 +269,12 @@ mod tests {
             12.0, 40.0, 2.0,  60.5, 70.0, 2.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0,
         ];
         assert_eq!(r.keypoints, want);
-        let err = result(1, "towel", 0.5, [0.0; 4], &[("crotch", 1.0, 1.0)]).unwrap_err();
+        let err = result(&ctu, 1, "towel", 0.5, [0.0; 4], &[("crotch", 1.0, 1.0)]).unwrap_err();
         assert!(err.contains("crotch"), "{err}");
         let twice = [("top-left", 1.0, 1.0), ("top-left", 2.0, 2.0)];
-        assert!(result(1, "towel", 0.5, [0.0; 4], &twice).is_err());
+        assert!(result(&ctu, 1, "towel", 0.5, [0.0; 4], &twice).is_err());
         assert!(
-            result(1, "sock", 0.5, [0.0; 4], &[])
+            result(&ctu, 1, "sock", 0.5, [0.0; 4], &[])
                 .unwrap_err()
                 .contains("sock")
         );

@@ -10,6 +10,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use garm_taxonomy::Taxonomy;
 use serde::{Deserialize, Serialize};
 
 use super::slots::KeypointLayout;
@@ -38,9 +39,10 @@ pub struct DataYaml {
     pub kpt_names: Vec<String>,
 }
 
-/// The `data.yaml` of an export at `root` whose splits are named `splits`.
-pub fn data_yaml(root: &Path, splits: &[SplitSamples<'_>]) -> DataYaml {
-    let layout = KeypointLayout::all();
+/// The `data.yaml` of an export at `root` of a bundle of `taxonomy` whose splits are
+/// named `splits`.
+pub fn data_yaml(root: &Path, taxonomy: &Taxonomy, splits: &[SplitSamples<'_>]) -> DataYaml {
+    let layout = KeypointLayout::all(taxonomy);
     let val = splits
         .iter()
         .map(|s| s.name)
@@ -52,8 +54,9 @@ pub fn data_yaml(root: &Path, splits: &[SplitSamples<'_>]) -> DataYaml {
         val: format!("images/{val}"),
         kpt_shape: [layout.len(), 3],
         flip_idx: layout.flip_idx(),
-        names: garm_taxonomy::GARMENT_NAMES
-            .iter()
+        names: taxonomy
+            .garment_names()
+            .into_iter()
             .enumerate()
             .map(|(i, n)| (i, n.to_string()))
             .collect(),
@@ -64,7 +67,7 @@ pub fn data_yaml(root: &Path, splits: &[SplitSamples<'_>]) -> DataYaml {
 /// The label line of every sample of a split, in order (checks, writes nothing).
 pub fn split_labels(b: &Bundle, split: &SplitSamples<'_>) -> Result<Vec<String>, DataError> {
     let side = b.image_size_px();
-    let layout = KeypointLayout::all();
+    let layout = KeypointLayout::all(&b.taxonomy);
     // A millionth of the side: 0.0001 px at 128 px.
     let norm = |v: f32| (f64::from(v) / f64::from(side) * 1e6).round() / 1e6;
     split
@@ -105,7 +108,7 @@ pub fn write(
         .map(|s| split_labels(b, s))
         .collect::<Result<Vec<_>, _>>()?;
     let yaml_path = dir.join("data.yaml");
-    let yaml = serde_norway::to_string(&data_yaml(root, splits)).map_err(|e| {
+    let yaml = serde_norway::to_string(&data_yaml(root, &b.taxonomy, splits)).map_err(|e| {
         DataError::InvalidParameter {
             what: "data.yaml",
             reason: e.to_string(),

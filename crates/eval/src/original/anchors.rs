@@ -124,7 +124,8 @@ impl AnchorSet {
     }
 
     /// Checks the grid (1..=[`MAX_CELLS`] cells, positive finite stride and box), every
-    /// image (`cells * cells` anchors, class within `0..=N_LANDMARKS`, score in [0, 1],
+    /// image (`cells * cells` anchors, class within `0..=n` for the `n` landmark classes of
+    /// the ground truth's taxonomy, or of [`garm_taxonomy::MAX_CLASSES`], score in [0, 1],
     /// finite offsets, unique non-empty ids) and, with a ground truth, that the ids are
     /// exactly its images. `file` is named in the error.
     pub fn validate(&self, gt: Option<&EvalSet>, file: &str) -> Result<(), EvalError> {
@@ -143,6 +144,7 @@ impl AnchorSet {
                 ),
             ));
         }
+        let n_landmarks = gt.map_or(garm_taxonomy::MAX_CLASSES, |g| g.taxonomy().n_landmarks());
         let mut seen = HashSet::new();
         for image in &self.images {
             if image.id.is_empty() || !seen.insert(image.id.as_str()) {
@@ -161,7 +163,7 @@ impl AnchorSet {
                 ));
             }
             for (cell, a) in image.anchors.iter().enumerate() {
-                if a.class > garm_taxonomy::N_LANDMARKS
+                if a.class > n_landmarks
                     || !(a.score.is_finite() && (0.0..=1.0).contains(&a.score))
                     || a.offset_px.iter().any(|v| !v.is_finite())
                 {
@@ -169,11 +171,7 @@ impl AnchorSet {
                         &image.id,
                         format!(
                             "anchor {cell} is [{}, {}, {}, {}]: the class must be 0..={}, the score in [0, 1], the offsets finite",
-                            a.class,
-                            a.score,
-                            a.offset_px[0],
-                            a.offset_px[1],
-                            garm_taxonomy::N_LANDMARKS
+                            a.class, a.score, a.offset_px[0], a.offset_px[1], n_landmarks
                         ),
                     ));
                 }
@@ -240,10 +238,15 @@ mod tests {
                 && e.contains("/x/a.json"),
             "{e}"
         );
+        // Without a ground truth the bound is the most classes a taxonomy may have (1000);
+        // with one, its taxonomy's count (CTU's 27, below).
         let e = check(
-            r#"{"grid":{"cells":1,"stride_px":18,"box_px":26},"images":[{"id":"a","anchors":[[28,0.5,0,0]]}]}"#,
+            r#"{"grid":{"cells":1,"stride_px":18,"box_px":26},"images":[{"id":"a","anchors":[[1001,0.5,0,0]]}]}"#,
         );
-        assert!(e.contains("anchor 0 is [28"), "{e}");
+        assert!(
+            e.contains("anchor 0 is [1001") && e.contains("0..=1000"),
+            "{e}"
+        );
         let e = check(
             r#"{"grid":{"cells":1,"stride_px":18,"box_px":26},"images":[{"id":"a","anchors":[[1,1.5,0,0]]}]}"#,
         );
@@ -265,5 +268,11 @@ mod tests {
         .unwrap();
         let e = set.validate(Some(&gt), "f").unwrap_err().to_string();
         assert!(e.contains("\"b\"") && e.contains("has no anchors"), "{e}");
+        let ctu_28: AnchorSet = serde_json::from_str(
+            r#"{"grid":{"cells":1,"stride_px":18,"box_px":26},"images":[{"id":"a","anchors":[[28,0.5,0,0]]}]}"#,
+        )
+        .unwrap();
+        let e = ctu_28.validate(Some(&gt), "f").unwrap_err().to_string();
+        assert!(e.contains("anchor 0 is [28") && e.contains("0..=27"), "{e}");
     }
 }

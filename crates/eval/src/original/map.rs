@@ -82,13 +82,13 @@ pub struct OriginalMap {
 }
 
 impl OriginalMap {
-    /// The AP per class keyed by canonical landmark name.
-    pub fn ap_by_name(&self) -> BTreeMap<String, f64> {
+    /// The AP per class keyed by its name in `taxonomy` (the ground truth's).
+    pub fn ap_by_name(&self, taxonomy: &garm_taxonomy::Taxonomy) -> BTreeMap<String, f64> {
         self.ap
             .iter()
             .enumerate()
             .map(|(i, ap)| {
-                let name = garm_taxonomy::landmark_name(i + 1).unwrap_or("?");
+                let name = taxonomy.landmark_name(i + 1).unwrap_or("?");
                 (name.to_string(), *ap)
             })
             .collect()
@@ -162,7 +162,7 @@ pub fn map_of_targets(
 }
 
 /// The original mAP of an anchor file against a ground truth (224 frame): every
-/// ground-truth image needs its anchors; the classes are CTU's 27.
+/// ground-truth image needs its anchors; the classes are the ground truth's taxonomy's.
 pub fn original_map(
     gt: &EvalSet,
     anchors: &AnchorSet,
@@ -181,7 +181,7 @@ pub fn original_map(
             .landmarks
             .iter()
             .map(|l| GtLandmark {
-                class: garm_taxonomy::landmark_id(&l.class).unwrap_or(0),
+                class: gt.taxonomy().landmark_id(&l.class).unwrap_or(0),
                 x_px: l.x,
                 y_px: l.y,
             })
@@ -192,7 +192,7 @@ pub fn original_map(
     Ok(map_of_targets(
         &targets,
         &preds,
-        garm_taxonomy::N_LANDMARKS,
+        gt.taxonomy().n_landmarks(),
         anchors.grid.box_px,
     ))
 }

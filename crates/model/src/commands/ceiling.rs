@@ -36,7 +36,7 @@ pub fn run(args: CeilingArgs) -> Result<()> {
             .unwrap_or_default();
         let samples =
             garm_model::ceiling::landmark_samples(&bundle, split, cfg.model.image_size as u32)?;
-        let c = garm_model::ceiling::ceiling(&profile, &cfg.model, &samples)?
+        let c = garm_model::ceiling::ceiling(&profile, &cfg.model, &samples, &bundle.taxonomy)?
             .with_context(|| format!("no anchor grid in {}", path.display()))?;
         println!(
             "profile={} detector_map={} image_size_px={} grid={} stride_px={:.3} \

@@ -1,7 +1,7 @@
 //! `garm export`: the ground truth, predictions and (optionally) per-anchor predictions of
 //! a bundle split, in the paper frame, for `garm-eval`.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use burn::prelude::Device;
 use garm_model::predict::Predictor;
 use garm_model::train::validate::{ground_truth_set, predict_samples, prediction_set};
@@ -31,6 +31,14 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
     let predictor = Predictor::load(&run, &device)
         .with_context(|| format!("cannot load run {}", run.display()))?;
     let bundle = garm_data::bundle::Bundle::open(&data)?;
+    if let Some(reason) = predictor.taxonomy.mismatch(&bundle.taxonomy) {
+        bail!(
+            "run {} was trained on other classes than bundle {} has ({reason}); export a \
+             bundle of the run's taxonomy",
+            run.display(),
+            data.display()
+        );
+    }
     let split = split_of(split);
     let size = predictor.config.model.image_size;
     let samples = garm_model::train::data::load_split(&bundle, split, size as u32)?;
@@ -45,13 +53,14 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
     // The least distance is given in the paper frame; the predictions are in input pixels.
     let selection = decoding.selection(size as f32 / garm_model::train::validate::PAPER_FRAME_PX);
     for p in &mut predictions {
-        selection.apply(p);
+        selection.apply(p, &predictor.taxonomy);
     }
-    let mut pred_set = prediction_set(&samples, &predictions, size as f32);
+    let taxonomy = &predictor.taxonomy;
+    let mut pred_set = prediction_set(&samples, &predictions, size as f32, taxonomy);
     pred_set.decoding = Some(decoding.record());
     let gt_file = stage_text(
         &gt,
-        &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32))?,
+        &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32, taxonomy))?,
         force,
         &inputs,
     )?;

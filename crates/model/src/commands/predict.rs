@@ -10,7 +10,8 @@ use garm_eval::EvalSet;
 use garm_eval::ImageRecord;
 use garm_io::Staged;
 use garm_model::predict::{Predictor, read_image};
-use garm_model::train::validate::prediction_record;
+use garm_model::train::validate::{prediction_record, recorded_taxonomy};
+use garm_taxonomy::Taxonomy;
 
 use super::stage_text;
 use crate::cli::{DecodeArg, PredictArgs, PredictFormat};
@@ -131,22 +132,25 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
     let mut predictor = Predictor::load(&run, &device)
         .with_context(|| format!("cannot load run {}", run.display()))?;
     predictor.selection = decoding.selection(1.0);
+    let taxonomy = &predictor.taxonomy;
     let mut set = EvalSet {
         decoding: Some(decoding.record()),
         images: Vec::new(),
+        taxonomy: recorded_taxonomy(taxonomy),
     };
     for (path, id) in images.iter().zip(image_ids(&images)) {
         let image = read_image(path)?;
         let p = predictor.predict(&[&image]).remove(0);
         if let Some(dir) = &overlay_dir {
-            let drawn = garm_model::overlay::draw_prediction(&image, &p, labels);
+            let drawn = garm_model::overlay::draw_prediction(&image, &p, taxonomy, labels);
             let file = dir.path().join(format!("{id}.png"));
             drawn
                 .save_with_format(&file, image::ImageFormat::Png)
                 .with_context(|| format!("cannot write {}", file.display()))?;
         }
         let frame_px = (f64::from(image.width()), f64::from(image.height()));
-        set.images.push(prediction_record(&id, &p, 1.0, frame_px));
+        set.images
+            .push(prediction_record(&id, &p, 1.0, frame_px, taxonomy));
     }
     let json = match format {
         PredictFormat::Json => serde_json::to_string_pretty(&set)?,
@@ -158,7 +162,7 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
                 .enumerate()
                 .map(|(i, (record, path))| {
                     let image_id = coco_ids.as_ref().map_or(i as u64 + 1, |ids| ids[i]);
-                    coco_result(image_id, record)
+                    coco_result(taxonomy, image_id, record)
                         .with_context(|| format!("cannot write {} as COCO", path.display()))
                 })
                 .collect::<Result<Vec<_>>>()?;
@@ -182,8 +186,8 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
     Ok(())
 }
 
-/// The COCO result of one prediction record.
-fn coco_result(image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
+/// The COCO result of one prediction record, in the categories of `taxonomy`.
+fn coco_result(taxonomy: &Taxonomy, image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
     let garment = record
         .garment
         .as_ref()
@@ -194,6 +198,7 @@ fn coco_result(image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
         .map(|l| (l.class.as_str(), l.x, l.y))
         .collect();
     coco::result(
+        taxonomy,
         image_id,
         &garment.class,
         garment.score.unwrap_or(0.0),

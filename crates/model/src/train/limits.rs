@@ -150,19 +150,13 @@ pub const RULES: &[FieldRule] = &[
     },
     FieldRule {
         key: "model.n_landmarks",
-        allowed: int(
-            garm_taxonomy::N_LANDMARKS as u64,
-            garm_taxonomy::N_LANDMARKS as u64,
-        ),
-        why: "the CTU landmark classes every bundle has",
+        allowed: int(1, garm_taxonomy::MAX_CLASSES as u64),
+        why: "set from the bundle's taxonomy when a run starts; CTU: 27",
     },
     FieldRule {
         key: "model.n_garments",
-        allowed: int(
-            garm_taxonomy::N_GARMENTS as u64,
-            garm_taxonomy::N_GARMENTS as u64,
-        ),
-        why: "the CTU garment classes every bundle has",
+        allowed: int(1, garm_taxonomy::MAX_CLASSES as u64),
+        why: "set from the bundle's taxonomy when a run starts; CTU: 9",
     },
     FieldRule {
         key: "model.detector_stride",
@@ -435,8 +429,8 @@ mod tests {
         );
         let unknown = check_fields(&json!({"momentum": 0.9})).unwrap_err();
         assert_eq!(unknown.key, "momentum");
-        let exact = check_fields(&json!({"model": {"n_landmarks": 5}})).unwrap_err();
-        assert_eq!(exact.allowed, "exactly 27");
+        let none = check_fields(&json!({"model": {"n_landmarks": 0}})).unwrap_err();
+        assert_eq!(none.allowed, "an integer in [1, 1000]");
     }
 
     #[test]

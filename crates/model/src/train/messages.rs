@@ -6,19 +6,28 @@ use std::collections::BTreeMap;
 use garm_runlog::{
     BoxPx, ClassCounts, CountStage, GroundTruth, GtLandmark, PredLandmark, ValMetrics, ValSample,
 };
-use garm_taxonomy::{GARMENT_NAMES, landmark_name};
+use garm_taxonomy::Taxonomy;
 
 use crate::batch::InputSample;
 use crate::decode::Prediction;
 
-/// The garment classes of `samples`, counted for the run log's `stage`.
-pub fn class_counts(samples: &[InputSample], stage: CountStage) -> ClassCounts {
-    let mut counts: BTreeMap<String, u32> =
-        GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+/// The garment classes of `samples` (every class of `taxonomy`, 0 included), counted
+/// for the run log's `stage`.
+pub fn class_counts(
+    samples: &[InputSample],
+    stage: CountStage,
+    taxonomy: &Taxonomy,
+) -> ClassCounts {
+    let mut counts: BTreeMap<String, u32> = taxonomy
+        .garment_names()
+        .iter()
+        .map(|n| (n.to_string(), 0))
+        .collect();
     for s in samples {
-        *counts
-            .get_mut(GARMENT_NAMES[s.garment_id])
-            .expect("known class") += 1;
+        let name = taxonomy
+            .garment_name(s.garment_id)
+            .expect("a bundle's ids are its classes");
+        *counts.get_mut(name).expect("known class") += 1;
     }
     ClassCounts { stage, counts }
 }
@@ -68,16 +77,25 @@ fn box_px(b: [f32; 4]) -> BoxPx {
     }
 }
 
-/// The logged view of one validation sample (input-frame pixels).
-pub fn val_sample_message(epoch: u32, s: &InputSample, p: &Prediction) -> ValSample {
-    let name = |id: usize| landmark_name(id).unwrap_or("?").to_string();
+/// The logged view of one validation sample (input-frame pixels), classes named by
+/// `taxonomy`.
+pub fn val_sample_message(
+    epoch: u32,
+    s: &InputSample,
+    p: &Prediction,
+    taxonomy: &Taxonomy,
+) -> ValSample {
+    let name = |id: usize| taxonomy.landmark_name(id).unwrap_or("?").to_string();
     ValSample {
         epoch,
         id: s.id.clone(),
         width_px: s.image.width(),
         height_px: s.image.height(),
         gt: GroundTruth {
-            class: GARMENT_NAMES[s.garment_id].to_string(),
+            class: taxonomy
+                .garment_name(s.garment_id)
+                .unwrap_or("?")
+                .to_string(),
             box_px: box_px(s.box_px),
             landmarks: s
                 .landmarks
@@ -89,21 +107,28 @@ pub fn val_sample_message(epoch: u32, s: &InputSample, p: &Prediction) -> ValSam
                 })
                 .collect(),
         },
-        pred: runlog_prediction(p),
+        pred: runlog_prediction(p, taxonomy),
     }
 }
 
-/// A decoded prediction as the run-log message type (the same pixels).
-pub fn runlog_prediction(p: &Prediction) -> garm_runlog::Prediction {
+/// A decoded prediction as the run-log message type (the same pixels), classes named by
+/// `taxonomy`.
+pub fn runlog_prediction(p: &Prediction, taxonomy: &Taxonomy) -> garm_runlog::Prediction {
     garm_runlog::Prediction {
-        class: GARMENT_NAMES[p.garment_id].to_string(),
+        class: taxonomy
+            .garment_name(p.garment_id)
+            .unwrap_or("?")
+            .to_string(),
         score: p.garment_score as f64,
         box_px: box_px(p.box_px),
         landmarks: p
             .landmarks
             .iter()
             .map(|l| PredLandmark {
-                class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                class: taxonomy
+                    .landmark_name(l.class_id)
+                    .unwrap_or("?")
+                    .to_string(),
                 x_px: l.x_px as f64,
                 y_px: l.y_px as f64,
                 score: l.score as f64,

@@ -15,4 +15,8 @@ pub mod trainer;
 pub mod validate;
 
 pub use config::{Ablation, LrSchedule, OptimizerConfig, TrainConfig};
+
+/// The run folder's copy of the bundle's taxonomy (`RUN/taxonomy.json`), and the run
+/// log's attachment of the same name: the classes the run's ids mean.
+pub const TAXONOMY_FILE: &str = "taxonomy.json";
 pub use trainer::{TrainOptions, TrainSummary, train};

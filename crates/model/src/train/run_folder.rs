@@ -1,5 +1,5 @@
-//! The run folder: a fresh one gets its `config.json` and the run log's header (metadata,
-//! class counts, the augmentation), a resumed one its weights and optimizer back and the
+//! The run folder: a fresh one gets its `config.json`, its `taxonomy.json` and the run
+//! log's header (metadata, the taxonomy, class counts, the augmentation), a resumed one its weights and optimizer back and the
 //! log reopened after its last epoch; then a checkpoint after every epoch and the final
 //! weights. A fresh folder is removed again until its first checkpoint exists.
 
@@ -10,7 +10,6 @@ use burn::optim::ModuleOptimizer;
 use garm_data::bundle::Bundle;
 use garm_data::sample::Split;
 use garm_runlog::{ClassCounts, CountStage, RunLogWriter, RunMeta};
-use garm_taxonomy::GARMENT_NAMES;
 
 use super::checkpoint::{self, LoopState};
 use super::config::TrainConfig;
@@ -71,26 +70,36 @@ fn log_data_header(
     train_samples: &[InputSample],
     val_samples: &[InputSample],
 ) -> Result<(), TrainError> {
-    writer.log_class_counts(&class_counts(train_samples, CountStage::Train))?;
-    writer.log_class_counts(&class_counts(val_samples, CountStage::Val))?;
+    let taxonomy = &bundle.taxonomy;
+    writer.log_class_counts(&class_counts(train_samples, CountStage::Train, taxonomy))?;
+    writer.log_class_counts(&class_counts(val_samples, CountStage::Val, taxonomy))?;
     if bundle.is_augmented() {
         let path = bundle.dir.join(garm_data::bundle::AUGMENT_FILE);
         let augment_json = garm_io::read::read_bounded(&path, garm_io::read::METADATA_LIMIT_BYTES)
             .map_err(|source| TrainError::Io { source, path })?;
         writer.attach_json(garm_runlog::schema::ATTACHMENT_AUGMENT, &augment_json)?;
-        let mut before: BTreeMap<String, u32> =
-            GARMENT_NAMES.iter().map(|n| (n.to_string(), 0)).collect();
+        let mut before: BTreeMap<String, u32> = taxonomy
+            .garment_names()
+            .iter()
+            .map(|n| (n.to_string(), 0))
+            .collect();
         let mut seen = std::collections::BTreeSet::new();
         for r in bundle.samples_in(Split::Train)? {
             if seen.insert(r.source_id.clone().unwrap_or_else(|| r.id.clone())) {
-                *before.get_mut(r.garment_name()).expect("known class") += 1;
+                *before
+                    .get_mut(r.garment_name(taxonomy))
+                    .expect("known class") += 1;
             }
         }
         writer.log_class_counts(&ClassCounts {
             stage: CountStage::BeforeBalance,
             counts: before,
         })?;
-        writer.log_class_counts(&class_counts(train_samples, CountStage::AfterBalance))?;
+        writer.log_class_counts(&class_counts(
+            train_samples,
+            CountStage::AfterBalance,
+            taxonomy,
+        ))?;
     }
     Ok(())
 }
@@ -151,8 +160,16 @@ impl RunFolder {
                 let path = out.join("config.json");
                 std::fs::write(&path, &config_json)
                     .map_err(|source| TrainError::Io { source, path })?;
+                let taxonomy_json = bundle.taxonomy.to_json();
+                let path = out.join(super::TAXONOMY_FILE);
+                std::fs::write(&path, &taxonomy_json)
+                    .map_err(|source| TrainError::Io { source, path })?;
                 let mut writer =
                     RunLogWriter::create(&log_path, &meta, &config_json, &config.flatten())?;
+                writer.attach_json(
+                    garm_runlog::schema::ATTACHMENT_TAXONOMY,
+                    taxonomy_json.as_bytes(),
+                )?;
                 log_data_header(&mut writer, bundle, train_samples, val_samples)?;
                 writer.flush()?;
                 let state = LoopState {

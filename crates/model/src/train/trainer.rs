@@ -8,7 +8,9 @@
 //! A run folder holds:
 //!
 //! ```text
-//! RUN/config.json        the exact configuration (ablation switches applied, seed set)
+//! RUN/config.json        the exact configuration (ablation switches applied, seed set,
+//!                        heads sized for the bundle's taxonomy)
+//! RUN/taxonomy.json      the bundle's classes the run was trained on
 //! RUN/run.mcap           the run log (topics in the garm-runlog crate)
 //! RUN/checkpoint/        model, optimizer and loop state after the last epoch
 //! RUN/model.bpk          final weights, for `garm predict`
@@ -115,17 +117,26 @@ pub struct TrainSummary {
     pub train_images_per_sec: f64,
 }
 
-/// The configuration a run actually uses: the ablation's switches applied.
-pub fn effective_config(config: &TrainConfig, ablation: Ablation) -> TrainConfig {
+/// The configuration a run actually uses: the ablation's switches applied and the heads
+/// sized for `taxonomy` (the bundle's: `model.n_landmarks`, `model.n_garments`).
+pub fn effective_config(
+    config: &TrainConfig,
+    ablation: Ablation,
+    taxonomy: &garm_taxonomy::Taxonomy,
+) -> TrainConfig {
     let mut c = config.clone();
     c.model = super::config::apply_ablation(ablation, c.model.clone());
+    c.model.n_landmarks = taxonomy.n_landmarks();
+    c.model.n_garments = taxonomy.n_garments();
     c
 }
 
 /// Trains one run; see the module docs.
 pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
     let started = Instant::now();
-    let config = effective_config(&options.config, options.ablation);
+    // The bundle's classes size the heads; a bundle that is not one fails in the checks.
+    let taxonomy = garm_data::bundle::read_taxonomy(&options.data)?;
+    let config = effective_config(&options.config, options.ablation, &taxonomy);
     let (bundle, resume_state) = check_run(options, &config)?;
     // Held until this invocation ends: a second `train` (or `--resume`) of the same folder
     // is refused by name instead of writing into this one's log and checkpoint.
@@ -155,7 +166,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
 
     let schedule = Schedule::new(&config, train_samples.len(), options, run.state);
     let bar = progress_bar(options, &schedule, run.state);
-    let plan = validation_plan(&config, &grid, &device);
+    let plan = validation_plan(&config, &grid, &device, &bundle.taxonomy);
     let mut throughput = Throughput {
         images_seen: 0,
         started: Instant::now(),
@@ -228,6 +239,7 @@ fn validation_plan<'a>(
     config: &TrainConfig,
     grid: &'a AnchorGrid,
     device: &'a Device,
+    taxonomy: &'a garm_taxonomy::Taxonomy,
 ) -> ValidationPlan<'a> {
     ValidationPlan {
         grid,
@@ -238,6 +250,7 @@ fn validation_plan<'a>(
         batch_size: config.batch_size,
         logged_images: config.logged_val_images,
         device,
+        taxonomy,
     }
 }
 

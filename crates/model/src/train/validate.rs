@@ -9,7 +9,7 @@ use garm_eval::original::{
     AnchorGridSpec, AnchorImage, AnchorPrediction, AnchorSet, OriginalMetrics,
 };
 use garm_eval::{EvalConfig, EvalSet, GarmentRecord, ImageRecord, LandmarkRecord, Metrics};
-use garm_taxonomy::{GARMENT_NAMES, landmark_name};
+use garm_taxonomy::Taxonomy;
 
 use garm_runlog::{RunLogWriter, ValMetrics};
 
@@ -48,10 +48,17 @@ fn to_paper_frame(v: f32, size_px: f32) -> f64 {
     (v * PAPER_FRAME_PX / size_px) as f64
 }
 
-/// The ground truth of `samples` in the paper frame.
-pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
+/// The taxonomy an eval set records: `None` for CTU's (the files stay as they were
+/// before sets carried one), else a copy.
+pub fn recorded_taxonomy(taxonomy: &Taxonomy) -> Option<Taxonomy> {
+    (!taxonomy.is_ctu()).then(|| taxonomy.clone())
+}
+
+/// The ground truth of `samples` in the paper frame, named as `taxonomy` names the ids.
+pub fn ground_truth_set(samples: &[InputSample], size_px: f32, taxonomy: &Taxonomy) -> EvalSet {
     EvalSet {
         decoding: None,
+        taxonomy: recorded_taxonomy(taxonomy),
         images: samples
             .iter()
             .map(|s| ImageRecord {
@@ -59,7 +66,10 @@ pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
                 width_px: Some(PAPER_FRAME_PX as f64),
                 height_px: Some(PAPER_FRAME_PX as f64),
                 garment: Some(GarmentRecord {
-                    class: GARMENT_NAMES[s.garment_id].to_string(),
+                    class: taxonomy
+                        .garment_name(s.garment_id)
+                        .unwrap_or("?")
+                        .to_string(),
                     r#box: s.box_px.map(|v| to_paper_frame(v, size_px)),
                     score: None,
                 }),
@@ -67,7 +77,10 @@ pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
                     .landmarks
                     .iter()
                     .map(|l| LandmarkRecord {
-                        class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                        class: taxonomy
+                            .landmark_name(l.class_id)
+                            .unwrap_or("?")
+                            .to_string(),
                         x: to_paper_frame(l.x_px, size_px),
                         y: to_paper_frame(l.y_px, size_px),
                         score: None,
@@ -78,32 +91,37 @@ pub fn ground_truth_set(samples: &[InputSample], size_px: f32) -> EvalSet {
     }
 }
 
-/// Predictions as an eval set in the paper frame (ids from `samples`).
+/// Predictions as an eval set in the paper frame (ids from `samples`), named as
+/// `taxonomy` names the ids.
 pub fn prediction_set(
     samples: &[InputSample],
     predictions: &[Prediction],
     size_px: f32,
+    taxonomy: &Taxonomy,
 ) -> EvalSet {
     EvalSet {
         decoding: None,
+        taxonomy: recorded_taxonomy(taxonomy),
         images: samples
             .iter()
             .zip(predictions)
             .map(|(s, p)| {
                 let frame = (PAPER_FRAME_PX as f64, PAPER_FRAME_PX as f64);
-                prediction_record(&s.id, p, PAPER_FRAME_PX / size_px, frame)
+                prediction_record(&s.id, p, PAPER_FRAME_PX / size_px, frame, taxonomy)
             })
             .collect(),
     }
 }
 
 /// One prediction as an eval record, coordinates multiplied by `scale`, in the frame
-/// `frame_px` (`(width, height)`, pixels) that scaling puts them in.
+/// `frame_px` (`(width, height)`, pixels) that scaling puts them in, classes named by
+/// `taxonomy`.
 pub fn prediction_record(
     id: &str,
     p: &Prediction,
     scale: f32,
     frame_px: (f64, f64),
+    taxonomy: &Taxonomy,
 ) -> ImageRecord {
     let s = |v: f32| (v * scale) as f64;
     ImageRecord {
@@ -111,7 +129,10 @@ pub fn prediction_record(
         width_px: Some(frame_px.0),
         height_px: Some(frame_px.1),
         garment: Some(GarmentRecord {
-            class: GARMENT_NAMES[p.garment_id].to_string(),
+            class: taxonomy
+                .garment_name(p.garment_id)
+                .unwrap_or("?")
+                .to_string(),
             r#box: p.box_px.map(s),
             score: Some(p.garment_score as f64),
         }),
@@ -119,7 +140,10 @@ pub fn prediction_record(
             .landmarks
             .iter()
             .map(|l| LandmarkRecord {
-                class: landmark_name(l.class_id).unwrap_or("?").to_string(),
+                class: taxonomy
+                    .landmark_name(l.class_id)
+                    .unwrap_or("?")
+                    .to_string(),
                 x: s(l.x_px),
                 y: s(l.y_px),
                 score: Some(l.score as f64),
@@ -169,9 +193,10 @@ pub fn score_original(
     predictions: &[Prediction],
     grid: &AnchorGrid,
     voc: &Metrics,
+    taxonomy: &Taxonomy,
 ) -> Result<OriginalMetrics, garm_eval::EvalError> {
-    let gt = ground_truth_set(samples, grid.image_size_px);
-    let pred = prediction_set(samples, predictions, grid.image_size_px);
+    let gt = ground_truth_set(samples, grid.image_size_px, taxonomy);
+    let pred = prediction_set(samples, predictions, grid.image_size_px, taxonomy);
     let anchors = anchor_set(samples, predictions, grid);
     let map = garm_eval::original::original_map(&gt, &anchors, "<validation anchors>")?;
     Ok(OriginalMetrics {
@@ -180,7 +205,7 @@ pub fn score_original(
         classification_error: voc.classification_error,
         cls_loc_error: garm_eval::original::cls_loc_error(&gt, &pred),
         map: Some(map.map),
-        ap: map.ap_by_name(),
+        ap: map.ap_by_name(taxonomy),
     })
 }
 
@@ -189,9 +214,10 @@ pub fn score(
     samples: &[InputSample],
     predictions: &[Prediction],
     size_px: f32,
+    taxonomy: &Taxonomy,
 ) -> Result<Metrics, garm_eval::EvalError> {
-    let gt = ground_truth_set(samples, size_px);
-    let pred = prediction_set(samples, predictions, size_px);
+    let gt = ground_truth_set(samples, size_px, taxonomy);
+    let pred = prediction_set(samples, predictions, size_px, taxonomy);
     garm_eval::evaluate(&gt, &pred, &EvalConfig::paper())
 }
 
@@ -201,6 +227,7 @@ pub fn score_per_class(
     samples: &[InputSample],
     predictions: &[Prediction],
     size_px: f32,
+    taxonomy: &Taxonomy,
 ) -> Result<Metrics, garm_eval::EvalError> {
     let selection = Selection {
         mode: DecodeMode::PerClass,
@@ -210,11 +237,11 @@ pub fn score_per_class(
         .iter()
         .map(|p| {
             let mut p = p.clone();
-            selection.apply(&mut p);
+            selection.apply(&mut p, taxonomy);
             p
         })
         .collect();
-    score(samples, &kept, size_px)
+    score(samples, &kept, size_px, taxonomy)
 }
 
 /// What the validation of an epoch needs besides the model and the samples.
@@ -230,6 +257,8 @@ pub struct ValidationPlan<'a> {
     pub logged_images: usize,
     /// The (non-autodiff) device.
     pub device: &'a Device,
+    /// The classes, for the names of the scored sets and the logged samples.
+    pub taxonomy: &'a Taxonomy,
 }
 
 /// Validation after epoch `epoch` (numbered from 1): every sample predicted and scored
@@ -252,13 +281,17 @@ pub fn validate_epoch(
         plan.batch_size,
         plan.device,
     );
-    let metrics = score(samples, &predictions, plan.grid.image_size_px)?;
-    let original = score_original(samples, &predictions, plan.grid, &metrics)?;
-    let per_class = score_per_class(samples, &predictions, plan.grid.image_size_px)?;
+    let size_px = plan.grid.image_size_px;
+    let metrics = score(samples, &predictions, size_px, plan.taxonomy)?;
+    let original = score_original(samples, &predictions, plan.grid, &metrics, plan.taxonomy)?;
+    let per_class = score_per_class(samples, &predictions, size_px, plan.taxonomy)?;
     let message = val_metrics_message(epoch, &metrics, Some(&original), Some(&per_class));
     writer.log_val_metrics(&message)?;
     for (s, p) in samples.iter().zip(&predictions).take(plan.logged_images) {
-        writer.log_val_image(&val_sample_message(epoch, s, p), &encode_png(&s.image))?;
+        writer.log_val_image(
+            &val_sample_message(epoch, s, p, plan.taxonomy),
+            &encode_png(&s.image),
+        )?;
     }
     Ok(message)
 }

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use garm_runlog::CountStage;
-use garm_taxonomy::GARMENT_NAMES;
+use garm_taxonomy::Taxonomy;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
@@ -33,6 +33,8 @@ pub struct ClassBalancePlot {
     pub before: Option<Histogram>,
     /// After balancing.
     pub after: Option<Histogram>,
+    /// The classes, for the order of the x axis (the runs' taxonomy).
+    pub taxonomy: Taxonomy,
 }
 
 fn stage_counts(run: &RunSummary, stage: CountStage) -> Option<&BTreeMap<String, u32>> {
@@ -73,18 +75,26 @@ impl ClassBalancePlot {
             });
         let after = first_with(runs_of(runs, Ablation::Ad), CountStage::AfterBalance)
             .or_else(|| first_with(runs_of(runs, Ablation::Ad), CountStage::Train));
-        Self { before, after }
+        Self {
+            before,
+            after,
+            taxonomy: runs
+                .first()
+                .map_or_else(Taxonomy::ctu, |r| r.taxonomy.clone()),
+        }
     }
 
-    /// The classes on the x axis: `garm_taxonomy::GARMENT_NAMES` order, then any other
-    /// names found in the counts, sorted.
+    /// The classes on the x axis: the runs' taxonomy's garment classes in id order
+    /// (CTU's: `garm_taxonomy::GARMENT_NAMES`), then any other names found in the counts,
+    /// sorted.
     pub fn classes(&self) -> Vec<String> {
-        let mut classes: Vec<String> = GARMENT_NAMES.iter().map(|s| (*s).to_owned()).collect();
+        let known = self.taxonomy.garment_names();
+        let mut classes: Vec<String> = known.iter().map(|s| (*s).to_owned()).collect();
         let mut extra: Vec<&String> = [&self.before, &self.after]
             .into_iter()
             .flatten()
             .flat_map(|h| h.counts.keys())
-            .filter(|k| !GARMENT_NAMES.contains(&k.as_str()))
+            .filter(|k| !known.contains(&k.as_str()))
             .collect();
         extra.sort();
         extra.dedup();
@@ -229,10 +239,20 @@ mod tests {
                 counts: BTreeMap::from([("zebra".to_owned(), 1), ("pants".to_owned(), 2)]),
             }),
             after: None,
+            taxonomy: Taxonomy::ctu(),
         };
         let classes = plot.classes();
         assert_eq!(classes.len(), 10);
         assert_eq!(classes[0], "pants");
         assert_eq!(classes[9], "zebra");
+        // Another taxonomy's classes come first, in its order.
+        let mut two = Taxonomy::ctu();
+        two.garments.truncate(2);
+        two.garments.swap(0, 1);
+        let plot = ClassBalancePlot {
+            taxonomy: two,
+            ..plot
+        };
+        assert_eq!(plot.classes(), ["polo", "pants", "zebra"]);
     }
 }

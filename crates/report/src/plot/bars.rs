@@ -286,11 +286,11 @@ impl Plot for Table1Plot {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LandmarkApPlot {
     /// Row labels, top to bottom.
-    pub labels: Vec<&'static str>,
+    pub labels: Vec<String>,
     /// Our AP per row and ablation, percent (mean over seeds); `None` where undefined.
     pub ours_pct: Vec<[Option<f64>; 4]>,
-    /// The paper's AP per row and ablation, percent.
-    pub paper_pct: Vec<[f64; 4]>,
+    /// The paper's AP per row and ablation, percent; `None` for a class the paper has not.
+    pub paper_pct: Vec<Option<[f64; 4]>>,
     /// The interpolation of our values, for the panel title.
     pub interpolation: &'static str,
 }
@@ -299,7 +299,7 @@ impl LandmarkApPlot {
     /// The bars of `table`.
     pub fn from_appendix(table: &Appendix) -> Self {
         Self {
-            labels: table.rows.iter().map(|r| r.label).collect(),
+            labels: table.rows.iter().map(|r| r.label.clone()).collect(),
             ours_pct: table
                 .rows
                 .iter()
@@ -315,7 +315,7 @@ fn draw_landmark_panel<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     area: &DrawingArea<DB, Shift>,
     title: &str,
-    labels: Option<&[&'static str]>,
+    labels: Option<&[String]>,
     values: &[[Option<f64>; 4]],
 ) -> DrawResult<DB> {
     let rows = values.len();
@@ -403,7 +403,11 @@ impl Plot for LandmarkApPlot {
         root.fill(&WHITE)?;
         let body = root.titled("landmark AP per landmark class", text(TITLE_PX))?;
         let (left, right) = body.split_horizontally(720);
-        let paper: Vec<[Option<f64>; 4]> = self.paper_pct.iter().map(|r| r.map(Some)).collect();
+        let paper: Vec<[Option<f64>; 4]> = self
+            .paper_pct
+            .iter()
+            .map(|r| r.map_or([None; 4], |r| r.map(Some)))
+            .collect();
         draw_landmark_panel(
             root,
             &left,
@@ -493,11 +497,15 @@ mod tests {
             1,
             &[metrics_with_ap(1, 0.5, 0.5, &[("crotch", 0.25, 0.3)])],
         )];
-        let plot = LandmarkApPlot::from_appendix(&appendix(&runs, Interpolation::ElevenPoint));
+        let plot = LandmarkApPlot::from_appendix(&appendix(
+            &runs,
+            Interpolation::ElevenPoint,
+            garm_taxonomy::Taxonomy::ctu_ref(),
+        ));
         assert_eq!(plot.labels.len(), 28);
         assert_eq!(plot.labels[3], "Crotch");
         assert_eq!(plot.ours_pct[3], [None, None, None, Some(25.0)]);
         assert_eq!(plot.ours_pct[0][3], Some(50.0));
-        assert_eq!(plot.paper_pct[3], [46.4, 42.5, 43.7, 34.3]);
+        assert_eq!(plot.paper_pct[3], Some([46.4, 42.5, 43.7, 34.3]));
     }
 }

@@ -21,7 +21,7 @@ use plotters::style::text_anchor::{HPos, VPos};
 
 use garm_eval::iou;
 use garm_runlog::BoxPx;
-use garm_taxonomy::landmark_id;
+use garm_taxonomy::Taxonomy;
 
 use crate::ablation::Ablation;
 use crate::error::ReportError;
@@ -76,6 +76,8 @@ pub struct ValGrid<'a> {
     pub ids: Vec<&'a str>,
     /// The rows, top to bottom.
     pub rows: Vec<GridRow<'a>>,
+    /// The classes the samples name (the top row's run's; a report's runs share theirs).
+    pub taxonomy: &'a Taxonomy,
 }
 
 impl<'a> ValGrid<'a> {
@@ -101,6 +103,7 @@ impl<'a> ValGrid<'a> {
             return Self {
                 ids: Vec::new(),
                 rows: Vec::new(),
+                taxonomy: Taxonomy::ctu_ref(),
             };
         };
         let ids: Vec<&str> = first
@@ -130,7 +133,11 @@ impl<'a> ValGrid<'a> {
             epoch: epoch(first),
             cells: cells(first),
         });
-        Self { ids, rows }
+        Self {
+            ids,
+            rows,
+            taxonomy: &first.taxonomy,
+        }
     }
 
     /// Width and height of the picture, pixels.
@@ -168,7 +175,9 @@ impl<'a> ValGrid<'a> {
                             .map(|l| l.class.as_str())
                             .collect(),
                     };
-                    landmarks.into_iter().filter_map(landmark_id)
+                    landmarks
+                        .into_iter()
+                        .filter_map(|name| self.taxonomy.landmark_id(name))
                 })
             })
             .collect();
@@ -275,7 +284,8 @@ pub fn render_val_grid(
     for (r, row) in grid.rows.iter().enumerate() {
         for (c, cell) in row.cells.iter().enumerate() {
             if let Some(vs) = cell {
-                draw_cell_shapes(&mut rgb, w, cell_origin(r, c), row.kind, vs)?;
+                let at = cell_origin(r, c);
+                draw_cell_shapes(&mut rgb, w, at, row.kind, vs, grid.taxonomy)?;
             }
         }
     }
@@ -302,6 +312,7 @@ fn draw_cell_shapes(
     at: (u32, u32),
     kind: RowKind,
     vs: &VisualSample,
+    taxonomy: &Taxonomy,
 ) -> Result<(), ReportError> {
     let (s, w, h) = cell_scale(vs.sample.width_px, vs.sample.height_px);
     let row_bytes = w as usize * 3;
@@ -349,7 +360,7 @@ fn draw_cell_shapes(
         root.draw(&Rectangle::new(corners(box_px), color.stroke_width(2)))
             .and_then(|()| {
                 dots.iter()
-                    .try_for_each(|&(at, class)| draw_dot(&root, at, class))
+                    .try_for_each(|&(at, class)| draw_dot(&root, at, class, taxonomy))
             })
             .and_then(|()| draw_keys(&root, &dots, (w, h)))
             .and_then(|()| root.present())
@@ -454,10 +465,10 @@ fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
         ))?;
     }
     for (k, &id) in classes.iter().enumerate() {
-        let name = garm_taxonomy::landmark_name(id).unwrap_or("?");
+        let name = grid.taxonomy.landmark_name(id).unwrap_or("?");
         let x = (PAD + (k % columns) as u32 * LEGEND_W) as i32;
         let y = (footer_top + FOOTER_H + 8 + (k / columns) as u32 * LEGEND_H) as i32 - 4;
-        draw_dot(root, (x + DOT_R + 1, y), name)?;
+        draw_dot(root, (x + DOT_R + 1, y), name, grid.taxonomy)?;
         root.draw(&Text::new(
             format!("{} {name}", garm_taxonomy::landmark_key(name)),
             (x + 2 * DOT_R + 6, y),
@@ -510,8 +521,15 @@ fn draw_keys<'b>(
     Ok(())
 }
 
-fn draw_dot<'b>(root: &Root<'b>, at: (i32, i32), class: &str) -> BitmapResult<'b> {
-    let color = landmark_id(class).map_or(RGBColor(128, 128, 128), |id| landmark_color(id - 1));
+fn draw_dot<'b>(
+    root: &Root<'b>,
+    at: (i32, i32),
+    class: &str,
+    taxonomy: &Taxonomy,
+) -> BitmapResult<'b> {
+    let color = taxonomy
+        .landmark_id(class)
+        .map_or(RGBColor(128, 128, 128), |id| landmark_color(taxonomy, id));
     root.draw(&Circle::new(at, DOT_R, color.filled()))?;
     root.draw(&Circle::new(at, DOT_R, BLACK.stroke_width(1)))
 }
@@ -581,7 +599,7 @@ mod tests {
             ..RunSummary::empty("base", Ablation::Base, 1)
         }];
         let grid = ValGrid::choose(&runs, 5);
-        let id = |n| landmark_id(n).unwrap();
+        let id = |n| garm_taxonomy::landmark_id(n).unwrap();
         let mut expected = vec![
             id("left-sleeve-outer"),
             id("crotch"),

@@ -52,10 +52,10 @@ pub fn no_data<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, message: &str)
     ))
 }
 
-/// The colour of landmark class `index` (0-based, `garm_taxonomy::LANDMARK_NAMES` order):
-/// `garm_layout::landmark_rgb`, the colour every overlay of the workspace gives it.
-pub fn landmark_color(index: usize) -> RGBColor {
-    let [r, g, b] = garm_layout::landmark_rgb(index + 1);
+/// The colour of landmark class `landmark_id` (1-based) of `taxonomy`:
+/// `garm_layout::class_rgb`, the colour every overlay of the workspace gives it.
+pub fn landmark_color(taxonomy: &garm_taxonomy::Taxonomy, landmark_id: usize) -> RGBColor {
+    let [r, g, b] = garm_layout::class_rgb(taxonomy, landmark_id);
     RGBColor(r, g, b)
 }
 
@@ -73,8 +73,9 @@ mod tests {
 
     #[test]
     fn landmark_colours_are_distinct() {
-        let colours: std::collections::BTreeSet<(u8, u8, u8)> =
-            (0..27).map(|i| landmark_color(i).rgb()).collect();
+        let colours: std::collections::BTreeSet<(u8, u8, u8)> = (1..=27)
+            .map(|i| landmark_color(garm_taxonomy::Taxonomy::ctu_ref(), i).rgb())
+            .collect();
         assert_eq!(colours.len(), 27);
     }
 }

@@ -16,6 +16,7 @@ use serde_json::json;
 use super::RobotLogError;
 use super::read::{InputEnd, RobotMessage};
 use garm_layout::{LabelBox, Labels, point_radius_px};
+use garm_taxonomy::Taxonomy;
 
 use crate::foxglove::{
     Color, ImageAnnotations, Point2, PointsAnnotation, TextAnnotation, Time, annotation_font_px,
@@ -73,19 +74,19 @@ fn frame_prediction_schema() -> String {
     serde_json::to_string_pretty(&doc).expect("a json value always serialises")
 }
 
-/// The colour of a landmark class name: `garm_layout::landmark_rgb` of its id, the colour
-/// every overlay of the workspace gives it; a name outside the taxonomy gets a hue from
-/// an FNV-1a hash of the name, stable across runs.
-pub fn landmark_color(class: &str) -> Color {
-    let [r, g, b] = match garm_taxonomy::landmark_id(class) {
-        Some(id) => garm_layout::landmark_rgb(id),
+/// The colour of a landmark class name of `taxonomy`: `garm_layout::class_rgb` of its id,
+/// the colour every overlay of the workspace gives it; a name outside the taxonomy gets a
+/// hue from an FNV-1a hash of the name, stable across runs.
+pub fn landmark_color(class: &str, taxonomy: &Taxonomy) -> Color {
+    let [r, g, b] = match taxonomy.landmark_id(class) {
+        Some(id) => garm_layout::class_rgb(taxonomy, id),
         None => {
             let mut hash: u32 = 0x811c_9dc5;
             for b in class.bytes() {
                 hash = (hash ^ u32::from(b)).wrapping_mul(0x0100_0193);
             }
-            // Ids past the taxonomy's 27 continue the golden-ratio sequence.
-            garm_layout::landmark_rgb(28 + (hash % 997) as usize)
+            // Ids past the taxonomy's continue the golden-ratio sequence.
+            garm_layout::landmark_rgb(taxonomy.n_landmarks() + 1 + (hash % 997) as usize)
         }
     };
     Color::rgb(
@@ -113,6 +114,7 @@ pub fn prediction_annotations(
     timestamp: Time,
     canvas: (u32, u32),
     labels: Labels,
+    taxonomy: &Taxonomy,
 ) -> ImageAnnotations {
     let box_color = Color::rgb(0.95, 0.15, 0.15);
     let radius = point_radius_px(canvas.0, canvas.1);
@@ -130,7 +132,7 @@ pub fn prediction_annotations(
                 x: l.x_px,
                 y: l.y_px,
             }],
-            landmark_color(&l.class),
+            landmark_color(&l.class, taxonomy),
             px16(f64::from(2.0 * radius)),
         )
     }));
@@ -139,13 +141,13 @@ pub fn prediction_annotations(
         .iter()
         .map(|l| [l.x_px as f32, l.y_px as f32])
         .collect();
-    let lines = legend_lines(prediction, labels, box_color);
+    let lines = legend_lines(prediction, labels, box_color, taxonomy);
     let (mut texts, occupied) = stack_legend(timestamp, lines, canvas, &centres, radius, font_px);
     if labels != Labels::None {
         let label_texts = prediction.landmarks.iter().zip(&centres).map(|(l, &c)| {
             let key = garm_taxonomy::landmark_key(&l.class);
             let text = labels.text(&key, &l.class).to_string();
-            (c, l.score, text, landmark_color(&l.class))
+            (c, l.score, text, landmark_color(&l.class, taxonomy))
         });
         texts.extend(landmark_texts(
             timestamp,
@@ -166,7 +168,12 @@ pub fn prediction_annotations(
 /// The caption (`class score, N landmarks`, in `box_color`) and, unless `labels` is
 /// full, one line per landmark class present (`LSO left-sleeve-outer`, in its colour),
 /// in taxonomy order.
-fn legend_lines(prediction: &Prediction, labels: Labels, box_color: Color) -> Vec<(String, Color)> {
+fn legend_lines(
+    prediction: &Prediction,
+    labels: Labels,
+    box_color: Color,
+    taxonomy: &Taxonomy,
+) -> Vec<(String, Color)> {
     let n = prediction.landmarks.len();
     let mut lines = vec![(
         format!(
@@ -183,12 +190,12 @@ fn legend_lines(prediction: &Prediction, labels: Labels, box_color: Color) -> Ve
             .iter()
             .map(|l| l.class.as_str())
             .collect();
-        classes.sort_unstable_by_key(|c| (garm_taxonomy::landmark_id(c), *c));
+        classes.sort_unstable_by_key(|c| (taxonomy.landmark_id(c), *c));
         classes.dedup();
         lines.extend(classes.into_iter().map(|c| {
             (
                 format!("{} {c}", garm_taxonomy::landmark_key(c)),
-                landmark_color(c),
+                landmark_color(c, taxonomy),
             )
         }));
     }
@@ -273,6 +280,7 @@ pub struct AnnotatedLogWriter {
     outputs: HashMap<String, (u16, u16)>,
     sequences: HashMap<u16, u32>,
     labels: Labels,
+    taxonomy: Taxonomy,
 }
 
 impl std::fmt::Debug for AnnotatedLogWriter {
@@ -305,7 +313,15 @@ impl AnnotatedLogWriter {
             outputs: HashMap::new(),
             sequences: HashMap::new(),
             labels: Labels::default(),
+            taxonomy: Taxonomy::ctu(),
         })
+    }
+
+    /// The classes the predictions name, for their colours and legend order (default:
+    /// CTU's; `garm predict --mcap` passes the run's).
+    pub fn with_taxonomy(mut self, taxonomy: Taxonomy) -> Self {
+        self.taxonomy = taxonomy;
+        self
     }
 
     /// What the annotations write beside each landmark (default: its short key).
@@ -428,6 +444,7 @@ impl AnnotatedLogWriter {
             prediction.timestamp,
             (prediction.width_px, prediction.height_px),
             self.labels,
+            &self.taxonomy,
         );
         self.write_json(ann, message.log_time_ns, &annotations)?;
         self.write_json(pred, message.log_time_ns, prediction)
@@ -512,7 +529,13 @@ mod tests {
     #[test]
     fn short_labels_overlap_nothing_and_the_legend_names_each_class() {
         let p = crowded();
-        let a = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::Short);
+        let a = prediction_annotations(
+            &p,
+            Time::from_unix_ns(0),
+            (128, 128),
+            Labels::Short,
+            Taxonomy::ctu_ref(),
+        );
         assert_eq!(a.points.len(), 1 + 30);
         assert!(a.points[1..].iter().all(|q| q.thickness == 3.0));
         // Every size and text position is a multiple of 1/16 px (exact in JSON).
@@ -549,9 +572,21 @@ mod tests {
     #[test]
     fn label_choices_and_the_legend_corner() {
         let p = crowded();
-        let none = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::None);
+        let none = prediction_annotations(
+            &p,
+            Time::from_unix_ns(0),
+            (128, 128),
+            Labels::None,
+            Taxonomy::ctu_ref(),
+        );
         assert_eq!(none.texts.len(), 1 + 10);
-        let full = prediction_annotations(&p, Time::from_unix_ns(0), (128, 128), Labels::Full);
+        let full = prediction_annotations(
+            &p,
+            Time::from_unix_ns(0),
+            (128, 128),
+            Labels::Full,
+            Taxonomy::ctu_ref(),
+        );
         assert!(
             full.texts[1..]
                 .iter()
@@ -563,7 +598,13 @@ mod tests {
             l.x_px = 10.0 + l.x_px / 4.0;
             l.y_px = 10.0 + l.y_px / 4.0;
         }
-        let a = prediction_annotations(&corner, Time::from_unix_ns(0), (400, 400), Labels::Short);
+        let a = prediction_annotations(
+            &corner,
+            Time::from_unix_ns(0),
+            (400, 400),
+            Labels::Short,
+            Taxonomy::ctu_ref(),
+        );
         let caption = box_of(&a.texts[0]);
         assert!(caption.x > 200, "moved right: {caption:?}");
         assert_eq!(caption.y, 0);
