@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use garm_runlog::RunLog;
 use xtask::{Pipeline, context, reproduce};
 
+mod own_data;
+
 /// The folder of the workspace binaries: `cargo test --workspace` builds them next to
 /// this test's own executable (`target/<profile>/deps/..`).
 fn bin_dir() -> PathBuf {

@@ -365,6 +365,7 @@ fn augment_one(
             landmark_id: q.landmark_id,
             x_px: if flipped { width - p.x_px } else { p.x_px },
             y_px: p.y_px,
+            visibility: p.visibility,
         })
         .collect();
     let id = format!("{}-c{copy}", s.id);

@@ -58,12 +58,33 @@ pub enum Command {
         force: bool,
     },
     /// Import a CTU tree (FlatAndWrinkled/ and Folded/, or a flat folder of
-    /// cloA*.yaml files) into a dataset bundle: manifest.parquet,
-    /// landmarks.parquet, resized images/ and import-report.json.
+    /// cloA*.yaml files), or a COCO keypoints file (CVAT, Label Studio, the aRTF
+    /// set) with --coco FILE --images DIR, into a dataset bundle: manifest.parquet,
+    /// landmarks.parquet, taxonomy.json, resized images/ and import-report.json.
+    ///
+    /// A COCO file's categories become the garment classes and their keypoint
+    /// names the landmark classes (merged across categories by name); left/right
+    /// twins come from the names (left/right, l_/r_, ...) or --flip-pairs.
+    #[command(group(clap::ArgGroup::new("source").required(true).args(["ctu", "coco"])))]
     Import {
         /// The CTU directory (only read).
         #[arg(long)]
-        ctu: PathBuf,
+        ctu: Option<PathBuf>,
+        /// A COCO keypoints file (only read); needs --images.
+        #[arg(long, requires = "images")]
+        coco: Option<PathBuf>,
+        /// The folder the COCO file's images[].file_name are relative to.
+        #[arg(long, requires = "coco")]
+        images: Option<PathBuf>,
+        /// A JSON list of keypoint-name pairs that swap when an image is mirrored,
+        /// `[["l_wrist", "r_wrist"], ...]`, instead of twins read off the names.
+        #[arg(long, requires = "coco")]
+        flip_pairs: Option<PathBuf>,
+        /// Of an image with several annotations, take the one with the largest
+        /// box (GarmNet sees one garment per image); without it such an image is
+        /// an error naming its annotations.
+        #[arg(long, requires = "coco")]
+        largest: bool,
         /// The bundle directory to write.
         #[arg(long)]
         out: PathBuf,

@@ -235,6 +235,7 @@ pub fn load_annotation(file: &AnnotationFile) -> Result<Annotation, DataError> {
             landmark_id,
             x_px: x as f32,
             y_px: y as f32,
+            visibility: None,
         })
         .collect();
     let group = file

@@ -175,11 +175,13 @@ mod tests {
                         landmark_id: 15,
                         x_px: 10.0 + i as f32,
                         y_px: 20.0,
+                        visibility: None,
                     },
                     LandmarkPoint {
                         landmark_id: 17,
                         x_px: 90.0,
                         y_px: 70.0 + i as f32,
+                        visibility: None,
                     },
                 ];
                 let image = image::RgbImage::from_pixel(8, 8, image::Rgb([i as u8, 0, 0]));

@@ -244,6 +244,15 @@ pub enum DataError {
         /// Why.
         reason: String,
     },
+    /// A COCO keypoints file (or its flip pairs) that the import cannot take: the reason
+    /// names the annotation, image or category.
+    #[error("invalid coco file: {reason} in {path}")]
+    InvalidCoco {
+        /// What is wrong, and where in the file.
+        reason: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A staged output could not be created, committed or checked (see `garm-io`).
     #[error(transparent)]
     Output(#[from] garm_io::IoError),

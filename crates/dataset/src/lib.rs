@@ -1,13 +1,15 @@
-//! The GarmNet dataset crate: import of the CTU garment dataset, a synthetic
-//! generator that writes the same on-disk format, dataset bundles (Parquet
-//! manifests + resized images), splits, class balancing and augmentation.
+//! The GarmNet dataset crate: import of the CTU garment dataset and of COCO keypoints
+//! files, a synthetic generator that writes CTU's on-disk format, dataset bundles
+//! (Parquet manifests + resized images + the taxonomy), splits, class balancing,
+//! augmentation and exports to COCO and YOLO-pose.
 //!
 //! Data flow: `synth` (or the real CTU tree) -> `import` -> bundle -> `split` ->
-//! `augment` -> training.
+//! `augment` -> training; `import --coco` makes a bundle of a lab's own classes.
 
 pub mod augment;
 pub mod augment_bundle;
 pub mod bundle;
+pub mod coco;
 pub mod ctu;
 pub mod dev;
 pub mod draw;

@@ -11,8 +11,9 @@ use clap::Parser;
 use garm_data::augment::AugmentConfig;
 use garm_data::augment_bundle::{self, AugmentBundleConfig, Balance};
 use garm_data::bundle::{self, Bundle, BundleWriter, OutputKind};
+use garm_data::coco::{CocoImportConfig, SeveralGarments};
 use garm_data::export::{self, ExportConfig};
-use garm_data::import::{self, ImportConfig};
+use garm_data::import::{self, ImportConfig, ImportReport};
 use garm_data::{split, stats, synth};
 
 mod cli;
@@ -47,18 +48,40 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Import {
             ctu,
+            coco,
+            images,
+            flip_pairs,
+            largest,
             out,
             size,
             skip_invalid,
             force,
-        } => run_import(ImportConfig {
-            ctu_dir: ctu,
-            out_dir: out,
-            size_px: size,
-            skip_invalid,
-            force,
-            progress: true,
-        }),
+        } => match (ctu, coco, images) {
+            (_, Some(coco_file), Some(images_dir)) => run_import_coco(CocoImportConfig {
+                coco_file,
+                images_dir,
+                out_dir: out,
+                size_px: size,
+                flip_pairs,
+                several: if largest {
+                    SeveralGarments::Largest
+                } else {
+                    SeveralGarments::Refuse
+                },
+                skip_invalid,
+                force,
+                progress: true,
+            }),
+            (Some(ctu), _, _) => run_import(ImportConfig {
+                ctu_dir: ctu,
+                out_dir: out,
+                size_px: size,
+                skip_invalid,
+                force,
+                progress: true,
+            }),
+            _ => unreachable!("clap requires --ctu, or --coco with --images"),
+        },
         Command::Split {
             bundle,
             val,
@@ -173,6 +196,40 @@ fn run_synth(out: &Path, config: &synth::SynthConfig, force: bool) -> Result<()>
     println!("{summary}");
     println!("wrote {}", written.display());
     Ok(())
+}
+
+fn run_import_coco(config: CocoImportConfig) -> Result<()> {
+    let start = Instant::now();
+    let report = garm_data::coco::import_coco(&config).with_context(|| {
+        format!(
+            "import of {} into {} failed",
+            config.coco_file.display(),
+            config.out_dir.display()
+        )
+    })?;
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "imported {} of {} images into {} in {secs:.1} s ({:.1} images/s)",
+        report.samples,
+        report.annotations_found,
+        config.out_dir.display(),
+        rate(report.samples, secs)
+    );
+    print_import_summary(&report);
+    Ok(())
+}
+
+/// The per-class counts and the skipped samples of an import.
+fn print_import_summary(report: &ImportReport) {
+    for (name, n) in &report.per_class {
+        println!("  {name:<12} {n}");
+    }
+    if !report.skipped.is_empty() {
+        println!("skipped {} (see import-report.json):", report.skipped.len());
+        for s in &report.skipped {
+            println!("  {}", s.reason);
+        }
+    }
 }
 
 fn run_import(config: ImportConfig) -> Result<()> {

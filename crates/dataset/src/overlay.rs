@@ -164,11 +164,13 @@ mod tests {
                 landmark_id: 1,
                 x_px: 30.5,
                 y_px: 40.5,
+                visibility: None,
             },
             LandmarkPoint {
                 landmark_id: 26,
                 x_px: 90.5,
                 y_px: 100.5,
+                visibility: None,
             },
         ];
         let ctu = Taxonomy::ctu();

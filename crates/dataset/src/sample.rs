@@ -17,6 +17,10 @@ pub struct LandmarkPoint {
     pub x_px: f32,
     /// Vertical coordinate in pixels.
     pub y_px: f32,
+    /// COCO's visibility flag of an imported keypoint: 1 labelled but not visible, 2
+    /// visible (0, absent, is no point). `None` where the source has none (CTU).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub visibility: Option<u8>,
 }
 
 /// How a garment lies on the table (the `shape` key of a CTU annotation).
@@ -29,6 +33,8 @@ pub enum Shape {
     Wrinkled,
     /// Partly folded (adds `fold_1`/`fold_2` points).
     Folded,
+    /// Not recorded by the source (a COCO import).
+    Unknown,
 }
 
 impl Shape {
@@ -41,19 +47,24 @@ impl Shape {
             Shape::Flat => "flat",
             Shape::Wrinkled => "wrinkled",
             Shape::Folded => "folded",
+            Shape::Unknown => "unknown",
         }
     }
 
-    /// Parses the name used in CTU files (case-insensitive, surrounding space ignored).
+    /// Parses the name used in CTU files and bundles (case-insensitive, surrounding space
+    /// ignored); `unknown` is a bundle's name for a sample without one.
     pub fn parse(s: &str) -> Option<Shape> {
         let s = s.trim().to_ascii_lowercase();
-        Shape::ALL.into_iter().find(|shape| shape.as_str() == s)
+        Shape::ALL
+            .into_iter()
+            .chain([Shape::Unknown])
+            .find(|shape| shape.as_str() == s)
     }
 
     /// The CTU group folder a sample of this shape belongs to.
     pub fn ctu_group(self) -> &'static str {
         match self {
-            Shape::Flat | Shape::Wrinkled => "FlatAndWrinkled",
+            Shape::Flat | Shape::Wrinkled | Shape::Unknown => "FlatAndWrinkled",
             Shape::Folded => "Folded",
         }
     }
@@ -67,6 +78,8 @@ pub enum Facing {
     Front,
     /// Back side up.
     Back,
+    /// Not recorded by the source (a COCO import).
+    Unknown,
 }
 
 impl Facing {
@@ -75,6 +88,7 @@ impl Facing {
         match self {
             Facing::Front => "front",
             Facing::Back => "back",
+            Facing::Unknown => "unknown",
         }
     }
 
@@ -83,6 +97,7 @@ impl Facing {
         match s.trim().to_ascii_lowercase().as_str() {
             "front" => Some(Facing::Front),
             "back" => Some(Facing::Back),
+            "unknown" => Some(Facing::Unknown),
             _ => None,
         }
     }
@@ -188,6 +203,7 @@ impl SampleRecord {
                 landmark_id: p.landmark_id,
                 x_px: p.x_px * sx,
                 y_px: p.y_px * sy,
+                visibility: p.visibility,
             })
             .collect();
         let [x1, y1, x2, y2] = self.box_px;
@@ -218,6 +234,7 @@ mod tests {
             landmark_id: 1,
             x_px,
             y_px,
+            visibility: None,
         }
     }
 

@@ -11,15 +11,16 @@ use crate::error::DataError;
 use crate::sample::{Shape, Split};
 
 /// One row per garment class of the bundle's taxonomy (class-id order) plus a `total` row;
-/// columns `garment`, `flat`, `wrinkled`, `folded`, `total`, and `train`, `val`
-/// when the bundle has a split.
+/// columns `garment`, `flat`, `wrinkled`, `folded`, `unknown` (when a sample's shape is:
+/// COCO imports), `total`, and `train`, `val` when the bundle has a split.
 pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
     let n_garments = bundle.taxonomy.n_garments();
     let n_rows = n_garments + 1;
-    let mut shape_counts = vec![[0u32; 3]; n_rows];
+    // Flat, wrinkled, folded, unknown (a COCO import's; its column only when there are some).
+    let mut shape_counts = vec![[0u32; 4]; n_rows];
     let mut split_counts = vec![[0u32; 2]; n_rows];
     for s in &bundle.samples {
-        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(0);
+        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(3);
         for row in [s.garment_id, n_garments] {
             shape_counts[row][shape] += 1;
             match bundle.split_of(&s.id) {
@@ -37,8 +38,14 @@ pub fn class_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
         Column::new("flat".into(), col(&|r| shape_counts[r][0])),
         Column::new("wrinkled".into(), col(&|r| shape_counts[r][1])),
         Column::new("folded".into(), col(&|r| shape_counts[r][2])),
-        Column::new("total".into(), col(&|r| shape_counts[r].iter().sum())),
     ];
+    if shape_counts[n_garments][3] > 0 {
+        columns.push(Column::new("unknown".into(), col(&|r| shape_counts[r][3])));
+    }
+    columns.push(Column::new(
+        "total".into(),
+        col(&|r| shape_counts[r].iter().sum()),
+    ));
     if bundle.split.is_some() {
         columns.push(Column::new("train".into(), col(&|r| split_counts[r][0])));
         columns.push(Column::new("val".into(), col(&|r| split_counts[r][1])));
@@ -104,9 +111,10 @@ pub fn garment_table(bundle: &Bundle) -> Result<Option<DataFrame>, DataError> {
 
 /// One row per CTU group with its shape counts.
 pub fn group_table(bundle: &Bundle) -> Result<DataFrame, DataError> {
-    let mut counts: BTreeMap<&str, [u32; 3]> = BTreeMap::new();
+    // Flat, wrinkled, folded, unknown (counted in `total` only: a COCO import's `coco` group).
+    let mut counts: BTreeMap<&str, [u32; 4]> = BTreeMap::new();
     for s in &bundle.samples {
-        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(0);
+        let shape = Shape::ALL.iter().position(|x| *x == s.shape).unwrap_or(3);
         counts.entry(s.group.as_str()).or_default()[shape] += 1;
     }
     let groups: Vec<&str> = counts.keys().copied().collect();
@@ -143,6 +151,7 @@ mod tests {
                 landmark_id: 1,
                 x_px: 1.0,
                 y_px: 1.0,
+                visibility: None,
             }],
             source_id: None,
             copy: None,

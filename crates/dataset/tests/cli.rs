@@ -8,6 +8,9 @@ use garm_data::bundle::{self, Bundle};
 use garm_data::ctu;
 use garm_data::sample::Split;
 
+#[path = "cli/coco.rs"]
+mod coco;
+
 const TREE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/ctu");
 
 fn run(args: &[&str]) -> Output {

@@ -26,6 +26,7 @@ pub fn draw_prediction(
             landmark_id: l.class_id,
             x_px: l.x_px,
             y_px: l.y_px,
+            visibility: None,
         })
         .collect();
     draw_overlay(

@@ -27,6 +27,7 @@ pub fn flip_landmarks(
             landmark_id: taxonomy.mirrored_landmark_id(p.landmark_id),
             x_px: width_px as f32 - p.x_px,
             y_px: p.y_px,
+            visibility: p.visibility,
         })
         .collect()
 }
@@ -41,6 +42,7 @@ mod tests {
             landmark_id: landmark_id(name).unwrap(),
             x_px,
             y_px,
+            visibility: None,
         }
     }
 
@@ -80,6 +82,7 @@ mod tests {
             landmark_id,
             x_px: 1.0,
             y_px: 0.0,
+            visibility: None,
         });
         let ids: Vec<usize> = flip_landmarks(&pts, 4, &t)
             .iter()
@@ -101,6 +104,7 @@ mod tests {
                 landmark_id: id,
                 x_px: id as f32 * 7.125,
                 y_px: 3.0,
+                visibility: None,
             })
             .collect();
         let ctu = Taxonomy::ctu();

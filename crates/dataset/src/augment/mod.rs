@@ -168,6 +168,7 @@ mod tests {
             landmark_id: 10,
             x_px: 3.0,
             y_px: 4.0,
+            visibility: None,
         }];
         let cfg = AugmentConfig {
             noise_sigma: 0.0,
@@ -188,6 +189,7 @@ mod tests {
             landmark_id: garm_taxonomy::landmark_id("left-armpit").unwrap(),
             x_px: 3.0,
             y_px: 4.0,
+            visibility: None,
         }];
         let cfg = AugmentConfig {
             noise_sigma: 0.0,

@@ -151,6 +151,7 @@ fn landmarks_frame(samples: &[SampleRecord], taxonomy: &Taxonomy) -> PolarsResul
     let mut landmark_ids = Vec::with_capacity(n);
     let mut xs = Vec::with_capacity(n);
     let mut ys = Vec::with_capacity(n);
+    let mut visibility: Vec<Option<u32>> = Vec::with_capacity(n);
     for s in samples {
         for (i, p) in s.landmarks.iter().enumerate() {
             ids.push(s.id.as_str());
@@ -159,16 +160,23 @@ fn landmarks_frame(samples: &[SampleRecord], taxonomy: &Taxonomy) -> PolarsResul
             landmark_ids.push(p.landmark_id as u32);
             xs.push(p.x_px);
             ys.push(p.y_px);
+            visibility.push(p.visibility.map(u32::from));
         }
     }
-    df!(
+    let mut frame = df!(
         "id" => ids,
         "index" => index,
         "landmark" => names,
         "landmark_id" => landmark_ids,
         "x_px" => xs,
         "y_px" => ys,
-    )
+    )?;
+    // Only bundles with a visibility flag (COCO imports) get the column, so that CTU
+    // bundles keep their tables byte for byte.
+    if visibility.iter().any(Option::is_some) {
+        frame.with_column(Column::new("visibility".into(), visibility))?;
+    }
+    Ok(frame)
 }
 
 /// Reads `manifest.parquet`; a `garment_id` outside `taxonomy` is an error naming it.
@@ -270,6 +278,11 @@ pub(super) fn attach_landmarks(
     let landmark_ids = u32_column(&df, "landmark_id", path)?;
     let xs = f32_column(&df, "x_px", path)?;
     let ys = f32_column(&df, "y_px", path)?;
+    let visibility = if df.column("visibility").is_ok() {
+        opt_u32_column(&df, "visibility", path)?
+    } else {
+        vec![None; ids.len()]
+    };
     let mut rows: Vec<usize> = (0..ids.len()).collect();
     rows.sort_by(|&a, &b| ids[a].cmp(&ids[b]).then(index[a].cmp(&index[b])));
     for &r in &rows {
@@ -294,10 +307,22 @@ pub(super) fn attach_landmarks(
                 path: path.to_path_buf(),
             });
         }
+        let flag = match visibility[r] {
+            None => None,
+            Some(v @ (1 | 2)) => Some(v as u8),
+            Some(v) => {
+                return Err(DataError::InvalidValue {
+                    field: "visibility",
+                    value: v.to_string(),
+                    path: path.to_path_buf(),
+                });
+            }
+        };
         sample.landmarks.push(LandmarkPoint {
             landmark_id,
             x_px: xs[r],
             y_px: ys[r],
+            visibility: flag,
         });
     }
     if let Some(s) = samples.iter().find(|s| s.landmarks.is_empty()) {

@@ -10,6 +10,7 @@ fn record(id: &str, n_points: usize) -> SampleRecord {
             landmark_id: 15 + i,
             x_px: 10.5 + i as f32,
             y_px: 20.25 * (i + 1) as f32,
+            visibility: None,
         })
         .collect();
     SampleRecord {

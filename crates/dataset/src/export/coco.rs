@@ -3,7 +3,9 @@
 //!
 //! Each category's keypoints are its garment's landmarks in polygon order and then the
 //! four fold ends ([`KeypointLayout::garment`]); a keypoint is `x, y, v` in pixels of the
-//! exported image, `v` 2 (labelled) or `0, 0, 0` (absent), as the COCO format defines.
+//! exported image, `v` the point's flag (2, visible, where the bundle has none; a COCO
+//! import's 1 or 2) or `0, 0, 0` (absent), as the COCO format defines. The file also
+//! carries the bundle's taxonomy (`garmnet_taxonomy`), which other readers ignore.
 
 use std::path::Path;
 
@@ -26,6 +28,9 @@ pub struct CocoFile {
     pub annotations: Vec<CocoAnnotation>,
     /// The garment classes, ids from 1.
     pub categories: Vec<CocoCategory>,
+    /// The bundle's taxonomy, so that `garm-data import --coco` restores its twins and
+    /// ids exactly (COCO readers ignore keys they do not know).
+    pub garmnet_taxonomy: Taxonomy,
 }
 
 /// `info`.
@@ -85,11 +90,12 @@ pub struct CocoCategory {
 }
 
 /// COCO's `keypoints`: `x, y, 2` per filled slot (to 1/1000 px), `0, 0, 0` per empty one.
-fn keypoint_triples(slots: &[Option<[f32; 2]>]) -> Vec<f64> {
+fn keypoint_triples(slots: &[Option<[f32; 2]>], visibility: &[u8]) -> Vec<f64> {
     slots
         .iter()
-        .flat_map(|slot| match slot {
-            Some([x, y]) => [round3(*x), round3(*y), 2.0],
+        .zip(visibility)
+        .flat_map(|(slot, v)| match slot {
+            Some([x, y]) => [round3(*x), round3(*y), f64::from(*v)],
             None => [0.0; 3],
         })
         .collect()
@@ -121,8 +127,10 @@ pub fn split_file(b: &Bundle, split: &SplitSamples<'_>) -> Result<CocoFile, Data
         let layout = layouts
             .get(s.garment_id)
             .ok_or_else(|| unexportable(b, &s.id, format!("garment id {}", s.garment_id)))?;
-        let (slots, [x1, y1, x2, y2]) = sample_slots(b, s, layout)?;
-        let keypoints = keypoint_triples(&slots);
+        let sample = sample_slots(b, s, layout)?;
+        let [x1, y1, x2, y2] = sample.box_px;
+        let keypoints = keypoint_triples(&sample.points, &sample.visibility);
+        let slots = sample.points;
         let bbox = [round3(x1), round3(y1), round3(x2 - x1), round3(y2 - y1)];
         images.push(CocoImage {
             id,
@@ -152,6 +160,7 @@ pub fn split_file(b: &Bundle, split: &SplitSamples<'_>) -> Result<CocoFile, Data
         images,
         annotations,
         categories: categories(&b.taxonomy),
+        garmnet_taxonomy: b.taxonomy.clone(),
     })
 }
 
@@ -226,7 +235,7 @@ pub fn result(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let slots = KeypointLayout::garment(taxonomy, garment_id).assign(&points)?;
-    let keypoints = keypoint_triples(&slots);
+    let keypoints = keypoint_triples(&slots, &vec![2; slots.len()]);
     let [x1, y1, x2, y2] = box_px;
     let r = |v: f64| (v * 1000.0).round() / 1000.0;
     Ok(CocoResult {

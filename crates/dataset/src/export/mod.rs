@@ -62,23 +62,53 @@ pub(crate) fn unexportable(b: &Bundle, id: &str, reason: String) -> DataError {
     }
 }
 
+/// A sample's points by slot of a layout, in the exported image's pixels, with the
+/// visibility flag each format writes beside a point (COCO's 1 or 2; 2 where the bundle
+/// has none, as for CTU).
+pub(crate) struct SampleSlots {
+    /// The point in each slot (`None`: absent).
+    pub points: slots::SlotPoints,
+    /// The flag of each slot's point (2 for an empty slot, never written).
+    pub visibility: Vec<u8>,
+    /// The box `[x1, y1, x2, y2]`.
+    pub box_px: [f32; 4],
+}
+
 /// The points of sample `s` in the frame of its `side`-px image, by slot of `layout`, and
-/// its box `[x1, y1, x2, y2]` in that frame; an error names the sample.
+/// its box in that frame; an error names the sample.
 pub(crate) fn sample_slots(
     b: &Bundle,
     s: &SampleRecord,
     layout: &slots::KeypointLayout,
-) -> Result<(slots::SlotPoints, [f32; 4]), DataError> {
+) -> Result<SampleSlots, DataError> {
     let side = b.image_size_px();
     let (points, box_px) = s.to_image_frame(side, side);
-    let points: Vec<(usize, [f32; 2])> = points
+    let xy: Vec<(usize, [f32; 2])> = points
         .iter()
         .map(|p| (p.landmark_id, [p.x_px, p.y_px]))
         .collect();
-    let slots = layout
-        .assign(&points)
+    let slot_points = layout
+        .assign(&xy)
         .map_err(|reason| unexportable(b, &s.id, reason))?;
-    Ok((slots, box_px))
+    // The point a slot got is one of the sample's: its flag is that point's.
+    let visibility = slot_points
+        .iter()
+        .zip(&layout.slots)
+        .map(|(slot, def)| {
+            slot.and_then(|at| {
+                points
+                    .iter()
+                    .find(|p| p.landmark_id == def.landmark_id && [p.x_px, p.y_px] == at)
+                    .and_then(|p| p.visibility)
+            })
+            .unwrap_or(2)
+        })
+        .collect();
+    Ok(SampleSlots {
+        points: slot_points,
+        visibility,
+        box_px,
+    })
 }
 
 /// `v` rounded to 1/1000 (of a pixel, or of the image side), so that the files carry

@@ -74,7 +74,8 @@ pub fn split_labels(b: &Bundle, split: &SplitSamples<'_>) -> Result<Vec<String>,
         .samples
         .iter()
         .map(|s| {
-            let (slots, [x1, y1, x2, y2]) = sample_slots(b, s, &layout)?;
+            let sample = sample_slots(b, s, &layout)?;
+            let [x1, y1, x2, y2] = sample.box_px;
             let mut line = format!(
                 "{} {} {} {} {}",
                 s.garment_id,
@@ -83,9 +84,9 @@ pub fn split_labels(b: &Bundle, split: &SplitSamples<'_>) -> Result<Vec<String>,
                 norm(x2 - x1),
                 norm(y2 - y1)
             );
-            for slot in &slots {
+            for (slot, v) in sample.points.iter().zip(&sample.visibility) {
                 match slot {
-                    Some([x, y]) => write!(line, " {} {} 2", norm(*x), norm(*y)),
+                    Some([x, y]) => write!(line, " {} {} {v}", norm(*x), norm(*y)),
                     None => write!(line, " 0 0 0"),
                 }
                 .expect("writing to a String cannot fail");

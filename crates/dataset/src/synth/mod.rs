@@ -560,6 +560,7 @@ fn write_sample(s: &SynthSample, out_dir: &Path) -> Result<SynthRecord, SynthErr
                     .expect("synthetic landmarks use canonical names"),
                 x_px: p[0] as f32,
                 y_px: p[1] as f32,
+                visibility: None,
             })
             .collect(),
     })
