@@ -39,6 +39,8 @@ def patch(c, name):
             c["loss"]["landmark_cls"] = float(part[3:])
         elif part.startswith("off"):    # landmark offset loss weighted N times
             c["loss"]["landmark_offset"] = float(part[3:])
+        elif part.startswith("df"):     # N landmark detector filters (the profile: 64)
+            c["model"]["detector_filters"] = int(part[2:])
         elif part.startswith("fin"):    # cosine decay to N times the learning rate
             c["lr_schedule"]["final_fraction"] = float(part[3:])
         else:

@@ -185,6 +185,12 @@ pub struct ExportArgs {
     pub anchors: Option<PathBuf>,
     #[command(flatten)]
     pub decoding: DecodeArgs,
+    /// What --gt and --pred get: `json`, garm-eval's files; `coco`, a COCO keypoints
+    /// ground truth (images `ID.png` in the paper frame, the run's categories) and the
+    /// COCO results list for it, which pycocotools' `COCOeval(gt, gt.loadRes(pred),
+    /// "keypoints")` scores; needs --decode per-class (one point per keypoint).
+    #[arg(long, value_enum, default_value = "json")]
+    pub format: PredictFormat,
     /// Overwrite existing output files (all are checked before any is written).
     #[arg(long)]
     pub force: bool,
@@ -302,7 +308,7 @@ fn min_distance(text: &str) -> Result<f32, String> {
     Ok(v)
 }
 
-/// `garm predict --format`.
+/// `garm predict --format`, `garm export --format`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum PredictFormat {
     Json,

@@ -296,6 +296,76 @@ fn configs_that_cannot_match_the_data_and_mismatched_resumes_are_refused() {
     assert_eq!(std::fs::read(run.join("run.mcap")).unwrap(), log_before);
 }
 
+/// `garm export --format coco`: a COCO ground truth of the validation split in the paper
+/// frame and the results list for it, ids and keypoint layouts matching, as pycocotools'
+/// `COCOeval` reads them; the same points as the JSON files.
+#[test]
+fn export_as_coco_writes_a_ground_truth_and_its_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bundle, run) = trained_run(dir.path());
+    let (gt, pred) = (dir.path().join("gt.json"), dir.path().join("pred.json"));
+    let mut args = vec![
+        "export",
+        "--run",
+        s(&run),
+        "--data",
+        s(&bundle),
+        "--gt",
+        s(&gt),
+        "--pred",
+        s(&pred),
+        "--format",
+        "coco",
+    ];
+    let refused = garm(&args);
+    assert!(
+        stderr(&refused).contains("add --decode per-class"),
+        "{}",
+        stderr(&refused)
+    );
+    assert!(!gt.exists() && !pred.exists());
+    args.extend(["--decode", "per-class"]);
+    let done = garm(&args);
+    assert!(done.status.success(), "{}", stderr(&done));
+    let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(&gt).unwrap()).unwrap();
+    let results: Vec<serde_json::Value> =
+        serde_json::from_slice(&std::fs::read(&pred).unwrap()).unwrap();
+    let b = garm_data::bundle::Bundle::open(&bundle).unwrap();
+    let val = b.samples_in(garm_data::sample::Split::Val).unwrap();
+    let images = gt["images"].as_array().unwrap();
+    assert_eq!((images.len(), results.len()), (val.len(), val.len()));
+    for (i, ((image, ann), r)) in images
+        .iter()
+        .zip(gt["annotations"].as_array().unwrap())
+        .zip(&results)
+        .enumerate()
+    {
+        // Ids from 1 in sample order, each result on its image; the paper frame is 224.
+        assert_eq!(image["id"].as_u64(), Some(i as u64 + 1));
+        assert_eq!(image["file_name"], format!("{}.png", val[i].id));
+        assert_eq!(
+            (image["width"].as_u64(), image["height"].as_u64()),
+            (Some(224), Some(224))
+        );
+        assert_eq!(
+            (ann["image_id"].as_u64(), r["image_id"].as_u64()),
+            (Some(i as u64 + 1), Some(i as u64 + 1))
+        );
+        let category = &gt["categories"][(ann["category_id"].as_u64().unwrap() - 1) as usize];
+        assert_eq!(category["name"], val[i].garment_name(&b.taxonomy));
+        let slots = category["keypoints"].as_array().unwrap().len();
+        assert_eq!(ann["keypoints"].as_array().unwrap().len(), 3 * slots);
+        // Every ground-truth landmark is one labelled keypoint.
+        assert_eq!(
+            ann["num_keypoints"].as_u64(),
+            Some(val[i].landmarks.len() as u64)
+        );
+        let predicted = &gt["categories"][(r["category_id"].as_u64().unwrap() - 1) as usize];
+        let n = predicted["keypoints"].as_array().unwrap().len();
+        assert_eq!(r["keypoints"].as_array().unwrap().len(), 3 * n);
+    }
+}
+
 #[test]
 fn predictions_as_coco_results_use_the_exported_ids_and_keypoints() {
     let dir = tempfile::tempdir().unwrap();

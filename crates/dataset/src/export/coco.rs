@@ -192,6 +192,71 @@ pub fn write(b: &Bundle, splits: &[SplitSamples<'_>], dir: &Path) -> Result<(), 
     Ok(())
 }
 
+/// One image of a ground truth that is not a bundle (`garm export --format coco`: the
+/// validation set in the paper frame).
+#[derive(Debug, Clone, Copy)]
+pub struct GroundTruthImage<'a> {
+    /// `images[].file_name`.
+    pub file_name: &'a str,
+    /// Width and height of the frame, pixels.
+    pub size_px: (u32, u32),
+    /// The garment class name, of the taxonomy.
+    pub class: &'a str,
+    /// The garment box `[x1, y1, x2, y2]`, pixels.
+    pub box_px: [f64; 4],
+    /// The landmarks `(class, x, y)`, pixels.
+    pub landmarks: &'a [(&'a str, f64, f64)],
+}
+
+/// A COCO keypoints ground-truth file of `images` (ids from 1 in order), in the
+/// categories of `taxonomy`: what `COCO(...)` loads beside [`result`]s for `COCOeval`.
+/// Errors name the image.
+pub fn ground_truth_file(
+    taxonomy: &Taxonomy,
+    description: &str,
+    images: &[GroundTruthImage<'_>],
+) -> Result<CocoFile, String> {
+    let mut file = CocoFile {
+        info: CocoInfo {
+            description: description.to_string(),
+        },
+        images: Vec::with_capacity(images.len()),
+        annotations: Vec::with_capacity(images.len()),
+        categories: categories(taxonomy),
+        garmnet_taxonomy: taxonomy.clone(),
+    };
+    for (i, image) in images.iter().enumerate() {
+        let id = i as u64 + 1;
+        let as_result = result(
+            taxonomy,
+            id,
+            image.class,
+            1.0,
+            image.box_px,
+            image.landmarks,
+        )
+        .map_err(|e| format!("image {}: {e}", image.file_name))?;
+        let [_, _, w, h] = as_result.bbox;
+        file.images.push(CocoImage {
+            id,
+            file_name: image.file_name.to_string(),
+            width: image.size_px.0,
+            height: image.size_px.1,
+        });
+        file.annotations.push(CocoAnnotation {
+            id,
+            image_id: id,
+            category_id: as_result.category_id,
+            bbox: as_result.bbox,
+            area: (w * h * 1000.0).round() / 1000.0,
+            iscrowd: 0,
+            num_keypoints: as_result.keypoints.chunks(3).filter(|k| k[2] > 0.0).count(),
+            keypoints: as_result.keypoints,
+        });
+    }
+    Ok(file)
+}
+
 /// One entry of a COCO results file, the list COCO's keypoint evaluation
 /// (`COCO.loadRes`, `COCOeval(..., "keypoints")`) reads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,8 +6,8 @@ use burn::prelude::Device;
 use garm_model::predict::Predictor;
 use garm_model::train::validate::{ground_truth_set, predict_samples, prediction_set};
 
-use super::{split_of, stage_text};
-use crate::cli::ExportArgs;
+use super::{coco_result, split_of, stage_text};
+use crate::cli::{DecodeArg, ExportArgs, PredictFormat};
 
 /// Writes the files of `args` (all checked before the model is loaded).
 pub fn run(args: ExportArgs, device: Device) -> Result<()> {
@@ -19,8 +19,12 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
         pred,
         anchors,
         decoding,
+        format,
         force,
     } = args;
+    if format == PredictFormat::Coco && decoding.decode != DecodeArg::PerClass {
+        bail!("--format coco holds one point per keypoint: add --decode per-class");
+    }
     let mut outputs = vec![gt.as_path(), pred.as_path()];
     outputs.extend(anchors.as_deref());
     garm_io::check_distinct(&outputs)?;
@@ -58,18 +62,16 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
     let taxonomy = &predictor.taxonomy;
     let mut pred_set = prediction_set(&samples, &predictions, size as f32, taxonomy);
     pred_set.decoding = Some(decoding.record());
-    let gt_file = stage_text(
-        &gt,
-        &serde_json::to_string_pretty(&ground_truth_set(&samples, size as f32, taxonomy))?,
-        force,
-        &inputs,
-    )?;
-    let pred_file = stage_text(
-        &pred,
-        &serde_json::to_string_pretty(&pred_set)?,
-        force,
-        &inputs,
-    )?;
+    let gt_set = ground_truth_set(&samples, size as f32, taxonomy);
+    let (gt_text, pred_text) = match format {
+        PredictFormat::Json => (
+            serde_json::to_string_pretty(&gt_set)?,
+            serde_json::to_string_pretty(&pred_set)?,
+        ),
+        PredictFormat::Coco => coco_files(taxonomy, &gt_set, &pred_set, &data)?,
+    };
+    let gt_file = stage_text(&gt, &gt_text, force, &inputs)?;
+    let pred_file = stage_text(&pred, &pred_text, force, &inputs)?;
     let anchors_file = match &anchors {
         Some(path) => Some(stage_text(
             path,
@@ -98,4 +100,62 @@ pub fn run(args: ExportArgs, device: Device) -> Result<()> {
             .unwrap_or_default()
     );
     Ok(())
+}
+
+/// The ground truth as a COCO keypoints file (images `ID.png` of the paper frame, ids from
+/// 1 in sample order) and the predictions as the COCO results list for it.
+fn coco_files(
+    taxonomy: &garm_taxonomy::Taxonomy,
+    gt: &garm_eval::EvalSet,
+    pred: &garm_eval::EvalSet,
+    data: &std::path::Path,
+) -> Result<(String, String)> {
+    let names: Vec<String> = gt
+        .images
+        .iter()
+        .map(|im| format!("{}.png", im.id))
+        .collect();
+    let points: Vec<Vec<(&str, f64, f64)>> = gt
+        .images
+        .iter()
+        .map(|im| {
+            im.landmarks
+                .iter()
+                .map(|l| (l.class.as_str(), l.x, l.y))
+                .collect()
+        })
+        .collect();
+    let images = gt
+        .images
+        .iter()
+        .zip(&names)
+        .zip(&points)
+        .map(|((im, file_name), landmarks)| {
+            let garment = im.garment.as_ref().expect("ground truth has a garment");
+            let side = garm_model::train::validate::PAPER_FRAME_PX as u32;
+            garm_data::export::coco::GroundTruthImage {
+                file_name,
+                size_px: (side, side),
+                class: &garment.class,
+                box_px: garment.r#box,
+                landmarks,
+            }
+        })
+        .collect::<Vec<_>>();
+    let description = format!("garm export of {} (paper frame)", data.display());
+    let file = garm_data::export::coco::ground_truth_file(taxonomy, &description, &images)
+        .map_err(anyhow::Error::msg)?;
+    let results = pred
+        .images
+        .iter()
+        .enumerate()
+        .map(|(i, record)| {
+            coco_result(taxonomy, i as u64 + 1, record)
+                .with_context(|| format!("cannot write the prediction of {} as COCO", record.id))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((
+        serde_json::to_string_pretty(&file)?,
+        serde_json::to_string_pretty(&results)?,
+    ))
 }

@@ -10,8 +10,11 @@ pub mod train;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use garm_data::export::coco::{self, CocoResult};
 use garm_data::sample::Split;
+use garm_eval::ImageRecord;
 use garm_io::Staged;
+use garm_taxonomy::Taxonomy;
 
 use crate::cli::SplitArg;
 
@@ -30,4 +33,26 @@ pub fn split_of(split: SplitArg) -> Split {
         SplitArg::Train => Split::Train,
         SplitArg::Val => Split::Val,
     }
+}
+
+/// The COCO result of one prediction record, in the categories of `taxonomy`.
+pub fn coco_result(taxonomy: &Taxonomy, image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
+    let garment = record
+        .garment
+        .as_ref()
+        .context("the prediction has no garment")?;
+    let landmarks: Vec<(&str, f64, f64)> = record
+        .landmarks
+        .iter()
+        .map(|l| (l.class.as_str(), l.x, l.y))
+        .collect();
+    coco::result(
+        taxonomy,
+        image_id,
+        &garment.class,
+        garment.score.unwrap_or(0.0),
+        garment.r#box,
+        &landmarks,
+    )
+    .map_err(anyhow::Error::msg)
 }

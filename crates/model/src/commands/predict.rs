@@ -5,15 +5,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::Device;
-use garm_data::export::coco::{self, CocoResult};
 use garm_eval::EvalSet;
-use garm_eval::ImageRecord;
 use garm_io::Staged;
 use garm_model::predict::{Predictor, read_image};
 use garm_model::train::validate::{prediction_record, recorded_taxonomy};
-use garm_taxonomy::Taxonomy;
 
-use super::stage_text;
+use super::{coco_result, stage_text};
 use crate::cli::{DecodeArg, PredictArgs, PredictFormat};
 
 /// Predicts with the run of `args` on its images, or on its `--mcap` log's frames.
@@ -184,28 +181,6 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         None => println!("{json}"),
     }
     Ok(())
-}
-
-/// The COCO result of one prediction record, in the categories of `taxonomy`.
-fn coco_result(taxonomy: &Taxonomy, image_id: u64, record: &ImageRecord) -> Result<CocoResult> {
-    let garment = record
-        .garment
-        .as_ref()
-        .context("the prediction has no garment")?;
-    let landmarks: Vec<(&str, f64, f64)> = record
-        .landmarks
-        .iter()
-        .map(|l| (l.class.as_str(), l.x, l.y))
-        .collect();
-    coco::result(
-        taxonomy,
-        image_id,
-        &garment.class,
-        garment.score.unwrap_or(0.0),
-        garment.r#box,
-        &landmarks,
-    )
-    .map_err(anyhow::Error::msg)
 }
 
 /// The `image_id` of each image in `file`'s `images`, matched by file name.
