@@ -1,2 +1,3 @@
 //! Holds no code: the workspace end-to-end tests live in `reproduce.rs` (the tiny
-//! reproduction) and `own_data.rs` (a lab's own COCO garments, built into it).
+//! reproduction), with `own_data.rs` (a lab's own COCO garments) and `slurm.rs` (the grid
+//! on a Slurm cluster) built into it.

@@ -8,6 +8,7 @@ use garm_runlog::RunLog;
 use xtask::{Pipeline, context, reproduce};
 
 mod own_data;
+mod slurm;
 
 /// The folder of the workspace binaries: `cargo test --workspace` builds them next to
 /// this test's own executable (`target/<profile>/deps/..`).
@@ -35,6 +36,7 @@ fn pipeline(out: &Path) -> Pipeline {
         backend: "cpu".into(),
         force: false,
         bin_dir: Some(bin_dir()),
+        executor: Default::default(),
     }
 }
 

@@ -20,11 +20,13 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 pub mod architecture;
 pub mod bench;
+pub mod executor;
 pub mod features;
 pub mod gpu;
 pub mod layers;
 pub mod pipeline;
 
+use executor::{ExecutorArgs, ExecutorKind, TrainJob};
 use pipeline::PipelineConfig;
 
 /// Options shared by every stage.
@@ -61,6 +63,8 @@ pub struct Pipeline {
     /// Use the binaries in this folder instead of building them with cargo.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    #[command(flatten)]
+    pub executor: ExecutorArgs,
 }
 
 pub struct Ctx {
@@ -77,6 +81,7 @@ pub struct Ctx {
     jobs: usize,
     backend: String,
     force: bool,
+    executor: ExecutorArgs,
 }
 
 /// The ablations in the order they are trained: `ad`, whose augmented set is about three
@@ -129,6 +134,7 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         );
     }
     let pipeline = PipelineConfig::from_file(&pipeline_path)?;
+    p.executor.check()?;
     let seeds = p.seeds.unwrap_or(pipeline.seeds);
     let jobs = p.jobs.unwrap_or(pipeline.jobs) as usize;
     if let Some(file) = &p.pretrained
@@ -153,6 +159,7 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
         jobs,
         backend: p.backend.clone(),
         force: p.force,
+        executor: p.executor.clone(),
     })
 }
 
@@ -342,15 +349,26 @@ pub fn augment(ctx: &Ctx) -> Result<()> {
     })
 }
 
-/// One training run the `train` stage still has to do.
-struct TrainJob {
-    stage: String,
-    run: PathBuf,
-    args: Vec<String>,
+/// Stage: the four ablations x seeds, `--jobs` at a time here, or as a Slurm job array
+/// (`--executor slurm`, without the report job).
+pub fn train(ctx: &Ctx) -> Result<()> {
+    let jobs = pending_train_jobs(ctx)?;
+    match ctx.executor.executor {
+        ExecutorKind::Local => executor::local::run_train_jobs(ctx, jobs),
+        ExecutorKind::Slurm => {
+            let submission = executor::slurm::submit(ctx, jobs, false)?;
+            if ctx.executor.wait {
+                executor::slurm::wait(ctx, &submission)?;
+            }
+            Ok(())
+        }
+    }
 }
 
-/// Stage: the four ablations x seeds, `--jobs` at a time.
-pub fn train(ctx: &Ctx) -> Result<()> {
+/// The runs of the grid still to do, with their stamps written: a finished run whose
+/// inputs are unchanged is skipped, an interrupted one resumes (`--resume`), a stale one
+/// is replaced.
+fn pending_train_jobs(ctx: &Ctx) -> Result<Vec<TrainJob>> {
     let config_text = file_text(&ctx.train_config);
     let mut jobs = Vec::new();
     for seed in 0..ctx.seeds {
@@ -413,14 +431,15 @@ pub fn train(ctx: &Ctx) -> Result<()> {
             jobs.push(TrainJob { stage, run, args });
         }
     }
-    run_train_jobs(ctx, jobs)
+    Ok(jobs)
 }
 
-/// What a training run writes into its folder (`garm train`: the saved config, the log,
-/// the final weights, the checkpoint and its staging folders, and `NAME.tmp` files of a
-/// write in progress).
-const RUN_FOLDER_ENTRIES: [&str; 6] = [
+/// What a training run writes into its folder (`garm train`: the saved config and
+/// taxonomy, the log, the final weights, the checkpoint and its staging folders, and
+/// `NAME.tmp` files of a write in progress).
+const RUN_FOLDER_ENTRIES: [&str; 7] = [
     "config.json",
+    "taxonomy.json",
     "run.mcap",
     "model.bpk",
     "checkpoint",
@@ -470,87 +489,6 @@ fn replace_run_folder(run: &Path, stage: &str, force: bool) -> Result<()> {
     std::fs::remove_dir_all(run).with_context(|| format!("cannot clear {}", run.display()))
 }
 
-/// Runs the jobs, `ctx.jobs` at a time. With one job at a time the run prints its progress
-/// bar; with several, each gets `cores / jobs` threads, runs quietly and writes its epoch
-/// lines to `RUN.train.log` beside the run folder. Threads change no result (the training
-/// curve is the same whatever the thread count), only the wall time.
-fn run_train_jobs(ctx: &Ctx, jobs: Vec<TrainJob>) -> Result<()> {
-    if ctx.jobs <= 1 || jobs.len() <= 1 {
-        for job in jobs {
-            let t = Instant::now();
-            println!("== {}", job.stage);
-            exec(ctx, "garm", &job.args)?;
-            println!(
-                "== {}: done in {:.1} s",
-                job.stage,
-                t.elapsed().as_secs_f64()
-            );
-        }
-        return Ok(());
-    }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = (cores / ctx.jobs).max(1);
-    let queue = std::sync::Mutex::new(std::collections::VecDeque::from(jobs));
-    let failed = std::sync::Mutex::new(Vec::<String>::new());
-    std::thread::scope(|scope| {
-        for _ in 0..ctx.jobs {
-            scope.spawn(|| {
-                loop {
-                    let Some(job) = queue.lock().expect("queue").pop_front() else {
-                        return;
-                    };
-                    if !failed.lock().expect("failures").is_empty() {
-                        return;
-                    }
-                    let log_path = job.run.with_extension("train.log");
-                    let mut args = vec!["--threads".to_string(), threads.to_string()];
-                    args.extend(job.args.iter().cloned());
-                    args.push("--quiet".into());
-                    println!(
-                        "== {} ({threads} threads, log {})",
-                        job.stage,
-                        log_path.display()
-                    );
-                    let t = Instant::now();
-                    let result = std::fs::File::create(&log_path)
-                        .with_context(|| format!("cannot create {}", log_path.display()))
-                        .and_then(|log| {
-                            let err = log.try_clone()?;
-                            Command::new(ctx.bin.join("garm"))
-                                .args(&args)
-                                .current_dir(&ctx.root)
-                                .stdout(log)
-                                .stderr(err)
-                                .status()
-                                .context("cannot run garm")
-                        });
-                    match result {
-                        Ok(status) if status.success() => println!(
-                            "== {}: done in {:.1} s",
-                            job.stage,
-                            t.elapsed().as_secs_f64()
-                        ),
-                        Ok(status) => failed.lock().expect("failures").push(format!(
-                            "{} failed ({status}), see {}",
-                            job.stage,
-                            log_path.display()
-                        )),
-                        Err(e) => failed
-                            .lock()
-                            .expect("failures")
-                            .push(format!("{}: {e:#}", job.stage)),
-                    }
-                }
-            });
-        }
-    });
-    let failed = failed.into_inner().expect("failures");
-    if !failed.is_empty() {
-        bail!("{}", failed.join("; "));
-    }
-    Ok(())
-}
-
 /// Stage: the detector's ceiling of this profile and of the paper's on the validation split,
 /// written as `OUT/ceiling.json` for the report's appendix.
 pub fn ceiling(ctx: &Ctx) -> Result<()> {
@@ -598,9 +536,29 @@ pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
     split(ctx)?;
     augment(ctx)?;
     ceiling(ctx)?;
+    let index = ctx.out.join("report").join("index.md");
+    if ctx.executor.executor == ExecutorKind::Slurm {
+        let submission = executor::slurm::submit(ctx, pending_train_jobs(ctx)?, true)?;
+        if !ctx.executor.wait {
+            if !ctx.executor.dry_run {
+                println!(
+                    "submitted: follow with `squeue --me`; the report will be {}",
+                    index.display()
+                );
+            }
+            return Ok(index);
+        }
+        executor::slurm::wait(ctx, &submission)?;
+        println!(
+            "reproduce ({}) on slurm finished in {:.1} min: {}",
+            ctx.profile,
+            started.elapsed().as_secs_f64() / 60.0,
+            index.display()
+        );
+        return Ok(index);
+    }
     train(ctx)?;
     report(ctx)?;
-    let index = ctx.out.join("report").join("index.md");
     println!(
         "reproduce ({}) finished in {:.0} s ({:.1} min): {}",
         ctx.profile,
@@ -643,7 +601,7 @@ mod tests {
         let root = std::env::temp_dir().join(format!("xtask-run-{}", std::process::id()));
         let run = root.join("base-s0");
         std::fs::create_dir_all(run.join("checkpoint")).unwrap();
-        for f in ["config.json", "run.mcap", "model.bpk.tmp"] {
+        for f in ["config.json", "taxonomy.json", "run.mcap", "model.bpk.tmp"] {
             std::fs::write(run.join(f), "x").unwrap();
         }
         assert_eq!(foreign_entry(&run).unwrap(), None);
