@@ -255,10 +255,18 @@ pub fn submit(ctx: &Ctx, tasks: Vec<TrainJob>, with_report: bool) -> Result<Subm
     for (i, job) in tasks.iter().enumerate() {
         println!("== slurm task {i}: {} -> {}", job.stage, job.run.display());
     }
+    // The shell variable of the array's id stays expandable: double quotes, not single.
+    let word = |a: &String| {
+        if a.contains("$TRAIN_JOB") {
+            format!("\"{a}\"")
+        } else {
+            quote(a)
+        }
+    };
     let line = |args: &[String]| {
         format!(
             "sbatch {}",
-            args.iter().map(|a| quote(a)).collect::<Vec<_>>().join(" ")
+            args.iter().map(word).collect::<Vec<_>>().join(" ")
         )
     };
     if ctx.executor.dry_run {
@@ -333,6 +341,25 @@ pub fn wait(ctx: &Ctx, sub: &Submission) -> Result<()> {
     while queued(&jobs)? {
         std::thread::sleep(poll);
     }
+    let problems = grid_problems(sub);
+    if !problems.is_empty() {
+        bail!(
+            "the grid did not finish:\n  {}\nrun the same command again: finished runs are \
+             skipped, interrupted ones resume",
+            problems.join("\n  ")
+        );
+    }
+    println!(
+        "== slurm: the grid finished ({:.0} s waited)",
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// What did not succeed once the submission's jobs have left the queue, one sentence
+/// each: every task without its `.ok` status (failed with its exit code, or never
+/// finished) with its log, then the report job.
+pub fn grid_problems(sub: &Submission) -> Vec<String> {
     let status = sub.dir.join("status");
     let mut problems = Vec::new();
     for (i, job) in sub.tasks.iter().enumerate() {
@@ -364,18 +391,7 @@ pub fn wait(ctx: &Ctx, sub: &Submission) -> Result<()> {
             _ => "the report job did not run (a task failed)".to_string(),
         });
     }
-    if !problems.is_empty() {
-        bail!(
-            "the grid did not finish:\n  {}\nrun the same command again: finished runs are \
-             skipped, interrupted ones resume",
-            problems.join("\n  ")
-        );
-    }
-    println!(
-        "== slurm: the grid finished ({:.0} s waited)",
-        started.elapsed().as_secs_f64()
-    );
-    Ok(())
+    problems
 }
 
 #[cfg(test)]
@@ -585,6 +601,28 @@ mod tests {
         );
         // A task number past the array is an error, not a silent success.
         assert_eq!(task(9).status.code(), Some(2));
+        // What --wait says after the jobs left the queue: e failed, with its log; the
+        // report did not run.
+        let waited = Submission {
+            array_job: Some("41".into()),
+            report_job: Some("42".into()),
+            ..sub
+        };
+        let problems = grid_problems(&waited);
+        assert_eq!(problems.len(), 2, "{problems:?}");
+        assert!(problems[0].starts_with("task 4 (train-e) failed with exit code 3; log "));
+        assert!(
+            problems[0].ends_with("logs/train-41_4.out"),
+            "{}",
+            problems[0]
+        );
+        assert_eq!(problems[1], "the report job did not run (a task failed)");
+        std::fs::remove_file(waited.dir.join("status/train-a.ok")).unwrap();
+        let problems = grid_problems(&waited);
+        assert!(
+            problems[0].starts_with("task 0 (train-a) did not finish"),
+            "{problems:?}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
