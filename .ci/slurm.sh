@@ -24,13 +24,17 @@ stop_pid() { # PIDFILE
 case "$cmd" in
 start)
     mkdir -p "$dir/state" "$dir/spool" "$dir/log"
-    if ! pgrep -x munged >/dev/null; then
+    # A munged that answers is used as it is (and left running by `stop`).
+    if ! munge -n </dev/null >/dev/null 2>&1; then
         mkdir -p /etc/munge /var/lib/munge /var/log/munge /run/munge
         [ -s /etc/munge/munge.key ] || dd if=/dev/urandom of=/etc/munge/munge.key bs=1024 count=1 2>/dev/null
         chown -R munge:munge /etc/munge /var/lib/munge /var/log/munge /run/munge
         chmod 0700 /etc/munge && chmod 0400 /etc/munge/munge.key
-        su -s /bin/sh munge -c "munged --pid-file=$dir/munged.pid" 2>/dev/null \
-            || munged --force --pid-file="$dir/munged.pid"
+        su -s /bin/sh munge -c munged 2>/dev/null || munged --force
+        # Once its socket is there the daemon has forked; its pid is for `stop`.
+        for _ in $(seq 100); do [ -S /run/munge/munge.socket.2 ] && break; sleep 0.1; done
+        cat /run/munge/munged.pid > "$dir/munged.pid" 2>/dev/null \
+            || pgrep -n -x munged > "$dir/munged.pid"
         touch "$dir/munged.started"
     fi
     host=$(hostname -s)
