@@ -1,6 +1,8 @@
 //! `reproduce --profile tiny --executor slurm --wait` on a real Slurm (`.ci/slurm.sh`
 //! starts a one-node cluster in CI): the grid's report equals a local run's, byte for
-//! byte, with one training task requeued (killed and restarted) while it runs.
+//! byte, with one training task requeued (killed and restarted) while it runs; a
+//! resubmission trains nothing; a failing task is named, and the same command finishes
+//! the grid once its cause is gone.
 //!
 //! Skipped, saying so, where no Slurm answers (`sinfo` fails); `GARM_REQUIRE_SLURM=1`
 //! (set by `.ci/run`) makes that a failure.
@@ -149,4 +151,21 @@ fn the_tiny_grid_on_slurm_equals_the_local_one_with_a_task_requeued() {
     // A resubmission skips every finished run and submits no training job.
     let again = context(&p).unwrap();
     reproduce(&again).unwrap();
+
+    // A task that fails is named with its exit code and log, and the same command finishes
+    // the grid once the cause is gone: the augmented bundle's taxonomy is damaged (its
+    // check in bundle.json fails) and ad-s0 is to do again.
+    let taxonomy = cluster.join("data/augmented/taxonomy.json");
+    let saved = std::fs::read(&taxonomy).unwrap();
+    std::fs::write(&taxonomy, b"{}").unwrap();
+    std::fs::remove_dir_all(&first_run).unwrap();
+    let err = format!("{:#}", xtask::train(&again).unwrap_err());
+    assert!(
+        err.contains("task 0 (train-ad-s0) failed with exit code 1; log ")
+            && err.contains(".slurm/logs/train-"),
+        "{err}"
+    );
+    std::fs::write(&taxonomy, saved).unwrap();
+    xtask::train(&again).unwrap();
+    assert!(first_run.join("model.bpk").is_file());
 }
