@@ -65,42 +65,7 @@ pub enum Command {
     /// A COCO file's categories become the garment classes and their keypoint
     /// names the landmark classes (merged across categories by name); left/right
     /// twins come from the names (left/right, l_/r_, ...) or --flip-pairs.
-    #[command(group(clap::ArgGroup::new("source").required(true).args(["ctu", "coco"])))]
-    Import {
-        /// The CTU directory (only read).
-        #[arg(long)]
-        ctu: Option<PathBuf>,
-        /// A COCO keypoints file (only read); needs --images.
-        #[arg(long, requires = "images")]
-        coco: Option<PathBuf>,
-        /// The folder the COCO file's images[].file_name are relative to.
-        #[arg(long, requires = "coco")]
-        images: Option<PathBuf>,
-        /// A JSON list of keypoint-name pairs that swap when an image is mirrored,
-        /// `[["l_wrist", "r_wrist"], ...]`, instead of twins read off the names.
-        #[arg(long, requires = "coco")]
-        flip_pairs: Option<PathBuf>,
-        /// Of an image with several annotations, take the one with the largest
-        /// box (GarmNet sees one garment per image); without it such an image is
-        /// an error naming its annotations.
-        #[arg(long, requires = "coco")]
-        largest: bool,
-        /// The bundle directory to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// Side of the square bundle images in pixels (1..=4096; aspect ratio
-        /// ignored, as in the original GarmNet).
-        #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u32).range(1..=import::MAX_SIZE_PX as i64))]
-        size: u32,
-        /// Skip invalid samples and list them in import-report.json instead of
-        /// failing on the first one.
-        #[arg(long)]
-        skip_invalid: bool,
-        /// Replace an existing output: only a bundle that import wrote, holding nothing
-        /// its writer did not write, or an empty folder.
-        #[arg(long)]
-        force: bool,
-    },
+    Import(ImportArgs),
     /// Write BUNDLE/split.parquet: a seeded random train/val split, a pure
     /// function of the sample ids and the seed, and BUNDLE/split.json
     /// ({"kind": "random"|"stratified"|"unseen-garments", "seed", "val_count"}).
@@ -250,3 +215,42 @@ pub enum Command {
 
 /// Largest `show --size`.
 pub const SHOW_MAX_SIZE_PX: u32 = 4096;
+
+/// The arguments of `garm-data import` (its help text is the variant's doc comment).
+#[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["ctu", "coco"])))]
+pub struct ImportArgs {
+    /// The CTU directory (only read).
+    #[arg(long)]
+    pub ctu: Option<PathBuf>,
+    /// A COCO keypoints file (only read); needs --images.
+    #[arg(long, requires = "images")]
+    pub coco: Option<PathBuf>,
+    /// The folder the COCO file's images[].file_name are relative to.
+    #[arg(long, requires = "coco")]
+    pub images: Option<PathBuf>,
+    /// A JSON list of keypoint-name pairs that swap when an image is mirrored,
+    /// `[["l_wrist", "r_wrist"], ...]`, instead of twins read off the names.
+    #[arg(long, requires = "coco")]
+    pub flip_pairs: Option<PathBuf>,
+    /// Of an image with several annotations, take the one with the largest
+    /// box (GarmNet sees one garment per image); without it such an image is
+    /// an error naming its annotations.
+    #[arg(long, requires = "coco")]
+    pub largest: bool,
+    /// The bundle directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Side of the square bundle images in pixels (1..=4096; aspect ratio
+    /// ignored, as in the original GarmNet).
+    #[arg(long, default_value_t = 224, value_parser = clap::value_parser!(u32).range(1..=import::MAX_SIZE_PX as i64))]
+    pub size: u32,
+    /// Skip invalid samples and list them in import-report.json instead of
+    /// failing on the first one.
+    #[arg(long)]
+    pub skip_invalid: bool,
+    /// Replace an existing output: only a bundle that import wrote, holding nothing
+    /// its writer did not write, or an empty folder.
+    #[arg(long)]
+    pub force: bool,
+}

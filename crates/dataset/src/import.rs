@@ -294,7 +294,7 @@ pub fn progress_bar(len: u64, visible: bool, label: &str) -> ProgressBar {
 }
 
 /// Fails with `err`, or records it as skipped.
-fn handle(
+pub(crate) fn handle(
     err: DataError,
     file: &Path,
     skip_invalid: bool,

@@ -18,7 +18,7 @@ use garm_data::{split, stats, synth};
 
 mod cli;
 
-use cli::{Cli, Command, SHOW_MAX_SIZE_PX};
+use cli::{Cli, Command, ImportArgs, SHOW_MAX_SIZE_PX};
 
 fn main() -> ExitCode {
     garm_io::run_main(|| run(Cli::parse()))
@@ -46,42 +46,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             run_synth(&out, &config, force)
         }
-        Command::Import {
-            ctu,
-            coco,
-            images,
-            flip_pairs,
-            largest,
-            out,
-            size,
-            skip_invalid,
-            force,
-        } => match (ctu, coco, images) {
-            (_, Some(coco_file), Some(images_dir)) => run_import_coco(CocoImportConfig {
-                coco_file,
-                images_dir,
-                out_dir: out,
-                size_px: size,
-                flip_pairs,
-                several: if largest {
-                    SeveralGarments::Largest
-                } else {
-                    SeveralGarments::Refuse
-                },
-                skip_invalid,
-                force,
-                progress: true,
-            }),
-            (Some(ctu), _, _) => run_import(ImportConfig {
-                ctu_dir: ctu,
-                out_dir: out,
-                size_px: size,
-                skip_invalid,
-                force,
-                progress: true,
-            }),
-            _ => unreachable!("clap requires --ctu, or --coco with --images"),
-        },
+        Command::Import(args) => import_command(args),
         Command::Split {
             bundle,
             val,
@@ -196,6 +161,47 @@ fn run_synth(out: &Path, config: &synth::SynthConfig, force: bool) -> Result<()>
     println!("{summary}");
     println!("wrote {}", written.display());
     Ok(())
+}
+
+/// `garm-data import`: a CTU tree, or a COCO file with its images.
+fn import_command(args: ImportArgs) -> Result<()> {
+    let ImportArgs {
+        ctu,
+        coco,
+        images,
+        flip_pairs,
+        largest,
+        out,
+        size,
+        skip_invalid,
+        force,
+    } = args;
+    match (ctu, coco, images) {
+        (_, Some(coco_file), Some(images_dir)) => run_import_coco(CocoImportConfig {
+            coco_file,
+            images_dir,
+            out_dir: out,
+            size_px: size,
+            flip_pairs,
+            several: if largest {
+                SeveralGarments::Largest
+            } else {
+                SeveralGarments::Refuse
+            },
+            skip_invalid,
+            force,
+            progress: true,
+        }),
+        (Some(ctu), _, _) => run_import(ImportConfig {
+            ctu_dir: ctu,
+            out_dir: out,
+            size_px: size,
+            skip_invalid,
+            force,
+            progress: true,
+        }),
+        _ => unreachable!("clap requires --ctu, or --coco with --images"),
+    }
 }
 
 fn run_import_coco(config: CocoImportConfig) -> Result<()> {

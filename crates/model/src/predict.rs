@@ -165,12 +165,7 @@ impl Predictor {
 /// The taxonomy a run was trained on: `RUN/taxonomy.json`, or CTU's for a run written
 /// before runs recorded it.
 pub fn run_taxonomy(run: &Path) -> Result<Taxonomy, garm_taxonomy::TaxonomyError> {
-    let path = run.join(crate::train::TAXONOMY_FILE);
-    if path.symlink_metadata().is_ok() {
-        Taxonomy::read(&path)
-    } else {
-        Ok(Taxonomy::ctu())
-    }
+    Taxonomy::read_or_ctu(&run.join(crate::train::TAXONOMY_FILE))
 }
 
 /// Reads a PNG or JPEG file as RGB, recognised by its content (a PNG named `.jpg` is

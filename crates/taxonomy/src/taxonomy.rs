@@ -431,6 +431,16 @@ impl Taxonomy {
         Ok(taxonomy)
     }
 
+    /// [`Taxonomy::read`] of `path` when it exists, else CTU's: a bundle or run written
+    /// before they carried `taxonomy.json` is a CTU one.
+    pub fn read_or_ctu(path: &Path) -> Result<Taxonomy, TaxonomyError> {
+        if path.symlink_metadata().is_ok() {
+            Taxonomy::read(path)
+        } else {
+            Ok(Taxonomy::ctu())
+        }
+    }
+
     /// The taxonomy as pretty JSON, one class a line for landmarks.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a taxonomy always serialises") + "\n"

@@ -266,12 +266,7 @@ impl Bundle {
 /// The bundle's `taxonomy.json`, or CTU's when it has none (bundles written before the
 /// file existed are CTU imports).
 pub fn read_taxonomy(dir: &Path) -> Result<Taxonomy, DataError> {
-    let path = dir.join(TAXONOMY_FILE);
-    if path.symlink_metadata().is_ok() {
-        Ok(Taxonomy::read(&path)?)
-    } else {
-        Ok(Taxonomy::ctu())
-    }
+    Ok(Taxonomy::read_or_ctu(&dir.join(TAXONOMY_FILE))?)
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::bundle::{self, BundleKind, BundleWriter, OutputKind};
 use crate::error::DataError;
-use crate::import::{ImportReport, RESIZE_FILTER, SkippedFile, progress_bar};
+use crate::import::{ImportReport, RESIZE_FILTER, SkippedFile, handle, progress_bar};
 use crate::sample::{Facing, LandmarkPoint, SampleRecord, Shape, box_of};
 use classes::{CocoClasses, classes_of};
 use format::{CocoInput, CocoInputAnnotation, CocoInputImage};
@@ -171,23 +171,6 @@ fn coco(reason: String, path: &Path) -> DataError {
         reason,
         path: path.to_path_buf(),
     }
-}
-
-/// `--skip-invalid`: records the error and goes on; otherwise returns it.
-fn handle(
-    err: DataError,
-    file: &Path,
-    skip: bool,
-    skipped: &mut Vec<SkippedFile>,
-) -> Result<(), DataError> {
-    if !skip {
-        return Err(err);
-    }
-    skipped.push(SkippedFile {
-        file: file.to_path_buf(),
-        reason: err.to_string(),
-    });
-    Ok(())
 }
 
 fn read_json_file<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, DataError> {
