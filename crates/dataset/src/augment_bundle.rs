@@ -32,17 +32,20 @@ pub enum Balance {
     None,
     /// [`balance::auto_factors`] of the training class counts.
     Auto,
+    /// [`balance::sqrt_factors`] of the training class counts: halfway to even.
+    Sqrt,
     /// Explicit factors by class name; classes not named get 1 (names are checked
     /// against the bundle's taxonomy when it is read).
     Factors(Vec<(String, u32)>),
 }
 
 impl Balance {
-    /// Parses `auto`, `none` or explicit factors (`pants=1,polo=2,...`, see
+    /// Parses `auto`, `sqrt`, `none` or explicit factors (`pants=1,polo=2,...`, see
     /// [`balance::parse_factors`]).
     pub fn parse(s: &str) -> Result<Balance, DataError> {
         match s.trim() {
             "auto" => Ok(Balance::Auto),
+            "sqrt" => Ok(Balance::Sqrt),
             "none" => Ok(Balance::None),
             other => balance::parse_factors(other)
                 .map(Balance::Factors)
@@ -59,6 +62,7 @@ impl Balance {
         Ok(match self {
             Balance::None => vec![1; counts.len()],
             Balance::Auto => balance::auto_factors(counts),
+            Balance::Sqrt => balance::sqrt_factors(counts),
             Balance::Factors(named) => balance::resolve_factors(named, classes).map_err(|e| {
                 DataError::InvalidParameter {
                     what: "balance factors",
@@ -72,6 +76,7 @@ impl Balance {
         match self {
             Balance::None => "none".into(),
             Balance::Auto => "auto".into(),
+            Balance::Sqrt => "sqrt".into(),
             Balance::Factors(_) => "factors".into(),
         }
     }

@@ -135,10 +135,13 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Class balancing: `auto` (repeat factors that make the classes as even
-        /// as whole repeats allow), `none`, or explicit factors such as
+        /// as whole repeats allow: the largest count over the class's, rounded),
+        /// `sqrt` (halfway on a log scale: the square root of that ratio, rounded,
+        /// so a class 8 times rarer is repeated 3 times), `none`, or explicit
+        /// factors such as
         /// `pants=1,polo=2,hoody=5,tshirt=3,tshirt-long=3,polo-long=5,towel=6,skirt=8,bluse=8`
         /// (the original GarmNet's factors). Factors are whole numbers in
-        /// 0..=100 (auto too); classes not listed get 1.
+        /// 0..=100 (auto and sqrt too); classes not listed get 1.
         #[arg(long, default_value = "auto")]
         balance: String,
         /// Standard deviation of the i.i.d. Gaussian pixel noise, in 0-255 units

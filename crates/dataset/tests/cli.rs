@@ -192,6 +192,31 @@ fn pipeline_from_synth_to_show() {
     let err = fails(&["augment", s(&bundle_dir), "--out", s(&aug_dir)]);
     assert!(err.contains("refusing to overwrite"), "{err}");
 
+    // `--balance sqrt`: each class repeated round(sqrt(n_max / n_c)) times (at least once),
+    // recomputed here from the split's own training counts.
+    let sqrt_dir = tmp.path().join("aug-sqrt");
+    ok(&[
+        "augment",
+        s(&bundle_dir),
+        "--out",
+        s(&sqrt_dir),
+        "--balance",
+        "sqrt",
+    ]);
+    let mut counts = std::collections::BTreeMap::<usize, usize>::new();
+    for rec in split_bundle.samples_in(Split::Train).unwrap() {
+        *counts.entry(rec.garment_id).or_default() += 1;
+    }
+    let n_max = *counts.values().max().unwrap() as f64;
+    let expected: usize = counts
+        .values()
+        .map(|&n| n * ((n_max / n as f64).sqrt().round() as usize).max(1))
+        .sum();
+    let sqrt_aug = Bundle::open(&sqrt_dir).unwrap();
+    assert_eq!(sqrt_aug.samples_in(Split::Train).unwrap().len(), expected);
+    let info = std::fs::read_to_string(sqrt_dir.join(bundle::AUGMENT_FILE)).unwrap();
+    assert!(info.contains(r#""balance": "sqrt""#), "{info}");
+
     let copy = &aug.samples_in(Split::Train).unwrap()[0].id.clone();
     let picture = tmp.path().join("show.png");
     ok(&[

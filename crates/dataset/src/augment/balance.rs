@@ -1,5 +1,5 @@
 //! Class balancing by repetition: per-class repeat factors, computed from a class
-//! histogram (`auto`) or parsed from `pants=1,polo=2,...`.
+//! histogram (`auto`, `sqrt`) or parsed from `pants=1,polo=2,...`.
 
 use garm_taxonomy::N_GARMENTS;
 
@@ -71,6 +71,25 @@ pub fn auto_factors(counts: &[usize]) -> Vec<u32> {
                 1
             } else {
                 ((max as f64 / n as f64).round() as u32).max(1)
+            }
+        })
+        .collect()
+}
+
+/// Repeat factors that even the classes out halfway, on a log scale: class `c` with
+/// `n_c > 0` samples gets `max(1, round(sqrt(n_max / n_c)))`, so its share of the
+/// training set moves from `n_c / n_max` of the largest class's to about the square root
+/// of that (a class 8 times rarer than the largest is repeated 3 times, not 8). A class
+/// with no sample gets 1, as in [`auto_factors`]. `counts` is in class-id order.
+pub fn sqrt_factors(counts: &[usize]) -> Vec<u32> {
+    let max = counts.iter().copied().max().unwrap_or(0);
+    counts
+        .iter()
+        .map(|&n| {
+            if n == 0 {
+                1
+            } else {
+                ((max as f64 / n as f64).sqrt().round() as u32).max(1)
             }
         })
         .collect()
@@ -158,6 +177,23 @@ mod tests {
         assert_eq!(auto_factors(&counts), [20, 1, 1, 1, 2, 2, 1, 3, 1]);
         assert_eq!(auto_factors(&[0; 9]), [1; 9]);
         assert_eq!(auto_factors(&[]), Vec::<u32>::new());
+    }
+
+    #[test]
+    fn sqrt_factors_match_a_hand_computation() {
+        // The quick reproduction's training split (pants 1014 the largest):
+        // polo sqrt(1014/508) = sqrt(1.996) = 1.41 -> 1; hoody sqrt(1014/204) = sqrt(4.97)
+        // = 2.23 -> 2; tshirt sqrt(1014/338) = sqrt(3) = 1.73 -> 2; towel sqrt(1014/169) =
+        // sqrt(6) = 2.45 -> 2; skirt and bluse sqrt(1014/127) = sqrt(7.98) = 2.83 -> 3.
+        let counts = [1014, 508, 204, 338, 339, 204, 169, 127, 127];
+        assert_eq!(sqrt_factors(&counts), [1, 1, 2, 2, 2, 2, 2, 3, 3]);
+        // sqrt(100/4) = sqrt(25) = 5 exactly; sqrt(100/44) = 1.508 -> 2 (the
+        // rounding point 1.5 is at 100/2.25 = 44.4); sqrt(100/45) = 1.49 -> 1; empty -> 1.
+        assert_eq!(sqrt_factors(&[100, 4, 44, 45, 0]), [1, 5, 2, 1, 1]);
+        // Never more than auto's: sqrt(r) <= r for r >= 1.
+        let auto = auto_factors(&counts);
+        assert!(sqrt_factors(&counts).iter().zip(&auto).all(|(s, a)| s <= a));
+        assert_eq!(sqrt_factors(&[]), Vec::<u32>::new());
     }
 
     #[test]
