@@ -5,7 +5,7 @@
 # configs/quick.pipeline.json augments (Gaussian noise 10, HSV hue rotation 10 degrees)
 # under three balancings: `auto` (the original code's factors, 8234 copies), `sqrt`
 # (4321 copies) and `none` (2730). Then, since `sqrt` makes a seed of the reproduction
-# train 24 % fewer images an epoch, GarmNet, GarmNet-B and `ad` on `sqrt` at the epochs
+# train 24 % fewer images an epoch, GarmNet and `ad` on `sqrt` at the epochs
 # that saving pays for (EPOCHS, default 28).
 #
 #   configs/experiments/model-size.sh    # first: the data (its step 1)
@@ -47,10 +47,8 @@ export -f train; export B WORK
     echo "$DATA-bal-none ad $CONFIG ad-bal-none"
     echo "$DATA-bal-sqrt ad $WORK/balance-e$EPOCHS.json ad-sqrt-e$EPOCHS"
     echo "$DATA base $WORK/balance-e$EPOCHS.json base-e$EPOCHS"
-    echo "$DATA bridge $WORK/balance-e$EPOCHS.json bridge-e$EPOCHS"
 } | xargs -P 2 -L 1 bash -c 'train "$@"' _
 
-for run in ad-bal-auto ad-bal-sqrt ad-bal-none ad-sqrt-e$EPOCHS base-e$EPOCHS bridge-e$EPOCHS; do
     echo "$run: $(grep -E "epoch [0-9]+/[0-9]+:" "$WORK/$run.log" | tail -1)"
     echo "  $(grep -E " in [0-9.]+ s " "$WORK/$run.log" | tail -1)"
 done
