@@ -3,13 +3,13 @@
 # on the development bundle of model-size.sh (2730 training images, 300 development
 # images; the 300 validation images Table 1 scores are not in it), augmented as
 # configs/quick.pipeline.json augments (Gaussian noise 10, HSV hue rotation 10 degrees)
-# under three balancings: `auto` (the original code's factors, 8234 copies), `sqrt`
-# (4321 copies) and `none` (2730). Then, since `sqrt` makes a seed of the reproduction
+# under two balancings: `auto` (the original code's factors, 8234 copies) and `sqrt`
+# (4321 copies). Then, since `sqrt` makes a seed of the reproduction
 # train 24 % fewer images an epoch, GarmNet and `ad` on `sqrt` at the epochs
 # that saving pays for (EPOCHS, default 28).
 #
 #   configs/experiments/model-size.sh    # first: the data (its step 1)
-#   configs/experiments/balance.sh       # ~75 min of both cores here
+#   configs/experiments/balance.sh       # ~60 min of both cores here
 #
 # Results and the decision: configs/README.md, "A.D.'s balancing pays for six epochs".
 # Needs target/release and python3; writes under $WORK. Two runs at a time, one thread
@@ -23,7 +23,7 @@ CONFIG=${CONFIG:-configs/quick.json}
 DATA="$WORK/dev128"
 [ -d "$DATA" ] || { echo "error: no development bundle: run model-size.sh first: $DATA" >&2; exit 1; }
 
-for bal in auto sqrt none; do
+for bal in auto sqrt; do
     [ -d "$DATA-bal-$bal" ] || $B/garm-data augment "$DATA" --out "$DATA-bal-$bal" \
         --balance $bal --noise-sigma 10 --hue-mode hsv --hue-sigma 10 --seed 0
 done
@@ -44,11 +44,11 @@ export -f train; export B WORK
 {
     echo "$DATA-bal-auto ad $CONFIG ad-bal-auto"
     echo "$DATA-bal-sqrt ad $CONFIG ad-bal-sqrt"
-    echo "$DATA-bal-none ad $CONFIG ad-bal-none"
     echo "$DATA-bal-sqrt ad $WORK/balance-e$EPOCHS.json ad-sqrt-e$EPOCHS"
     echo "$DATA base $WORK/balance-e$EPOCHS.json base-e$EPOCHS"
 } | xargs -P 2 -L 1 bash -c 'train "$@"' _
 
+for run in ad-bal-auto ad-bal-sqrt ad-sqrt-e$EPOCHS base-e$EPOCHS; do
     echo "$run: $(grep -E "epoch [0-9]+/[0-9]+:" "$WORK/$run.log" | tail -1)"
     echo "  $(grep -E " in [0-9.]+ s " "$WORK/$run.log" | tail -1)"
 done
