@@ -63,17 +63,7 @@ pub enum BalanceError {
 /// up). A class with no sample gets 1 (repeating nothing changes nothing, and 1 is
 /// the neutral factor for explicit lists too). `counts` is in class-id order.
 pub fn auto_factors(counts: &[usize]) -> Vec<u32> {
-    let max = counts.iter().copied().max().unwrap_or(0);
-    counts
-        .iter()
-        .map(|&n| {
-            if n == 0 {
-                1
-            } else {
-                ((max as f64 / n as f64).round() as u32).max(1)
-            }
-        })
-        .collect()
+    rounded_factors(counts, std::convert::identity)
 }
 
 /// Repeat factors that even the classes out halfway, on a log scale: class `c` with
@@ -82,6 +72,11 @@ pub fn auto_factors(counts: &[usize]) -> Vec<u32> {
 /// of that (a class 8 times rarer than the largest is repeated 3 times, not 8). A class
 /// with no sample gets 1, as in [`auto_factors`]. `counts` is in class-id order.
 pub fn sqrt_factors(counts: &[usize]) -> Vec<u32> {
+    rounded_factors(counts, f64::sqrt)
+}
+
+/// `max(1, round(shape(n_max / n_c)))` per class, 1 for an empty class.
+fn rounded_factors(counts: &[usize], shape: impl Fn(f64) -> f64) -> Vec<u32> {
     let max = counts.iter().copied().max().unwrap_or(0);
     counts
         .iter()
@@ -89,7 +84,7 @@ pub fn sqrt_factors(counts: &[usize]) -> Vec<u32> {
             if n == 0 {
                 1
             } else {
-                ((max as f64 / n as f64).sqrt().round() as u32).max(1)
+                (shape(max as f64 / n as f64).round() as u32).max(1)
             }
         })
         .collect()
