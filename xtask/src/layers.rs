@@ -18,7 +18,8 @@ use serde_json::Value;
 pub const LAYERS: &[&[&str]] = &[
     &["garm-io", "garm-taxonomy"],
     &["garm-layout"],
-    &["garm-kernels", "garm-data", "garm-eval", "garm-runlog"],
+    &["garm-kernels", "garm-synth", "garm-eval", "garm-runlog"],
+    &["garm-data"],
     &["garm-model", "garm-report"],
     &["garm-e2e"],
 ];
@@ -35,6 +36,7 @@ pub const FORBIDDEN: &[(&str, &str)] = &[
     ("garm-taxonomy", "burn"),
     ("garm-io", "burn"),
     ("garm-layout", "burn"),
+    ("garm-synth", "burn"),
     ("garm-kernels", "garm-model"),
     ("garm-kernels", "garm-data"),
 ];

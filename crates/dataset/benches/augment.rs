@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use garm_data::augment::{AugmentConfig, HueMode, augment_sample, hue, noise};
-use garm_data::synth::{self, SynthConfig};
+use garm_synth::{self as synth, SynthConfig};
 use image::RgbImage;
 use rayon::prelude::*;
 

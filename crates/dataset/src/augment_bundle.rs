@@ -542,7 +542,7 @@ mod tests {
             }
         }
         std::fs::write(
-            ctu.join(crate::synth::wardrobe::WARDROBE_FILE),
+            ctu.join(crate::bundle::WARDROBE_FILE),
             r#"{"samples": {"cloA00023": "pants-01", "cloA02321": "pants-02", "cloA01158": "polo-01"}}"#,
         )
         .unwrap();

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 use garm_data::augment::HueMode;
-use garm_data::{import, synth};
+use garm_data::import;
+use garm_synth as synth;
 
 /// Dataset tool of the GarmNet workspace: CTU garment import, synthetic CTU data,
 /// train/val split, class balancing and augmentation.

@@ -23,11 +23,12 @@ use indicatif::{ParallelProgressIterator, ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::bundle::WARDROBE_FILE;
 use crate::bundle::{self, BundleKind, BundleWriter, OutputKind};
 use crate::ctu::{self, Annotation, AnnotationFile};
 use crate::error::DataError;
 use crate::sample::{SampleRecord, Shape, box_of};
-use crate::synth::wardrobe::{WARDROBE_FILE, WardrobeFile};
+use garm_synth::wardrobe::WardrobeFile;
 
 /// The resampling filter of the bundle images: Catmull-Rom (bicubic), whose
 /// support `image` widens with the scale factor so that downscaling averages

@@ -1,5 +1,5 @@
 //! The GarmNet dataset crate: import of the CTU garment dataset and of COCO keypoints
-//! files, a synthetic generator that writes CTU's on-disk format, dataset bundles
+//! files, the `synth` command (the generator itself is `garm-synth`), dataset bundles
 //! (Parquet manifests + resized images + the taxonomy), splits, class balancing,
 //! augmentation and exports to COCO and YOLO-pose.
 //!
@@ -20,7 +20,6 @@ pub mod overlay;
 pub mod sample;
 pub mod split;
 pub mod stats;
-pub mod synth;
 
 pub use error::DataError;
 pub use sample::LandmarkPoint;

@@ -14,7 +14,8 @@ use garm_data::bundle::{self, Bundle, BundleWriter, OutputKind};
 use garm_data::coco::{CocoImportConfig, SeveralGarments};
 use garm_data::export::{self, ExportConfig};
 use garm_data::import::{self, ImportConfig, ImportReport};
-use garm_data::{split, stats, synth};
+use garm_data::{split, stats};
+use garm_synth as synth;
 
 mod cli;
 
@@ -265,7 +266,7 @@ fn run_import(config: ImportConfig) -> Result<()> {
         println!(
             "garment instances: {} (from {})",
             report.garment_instances,
-            garm_data::synth::wardrobe::WARDROBE_FILE
+            garm_data::bundle::WARDROBE_FILE
         );
     }
     if !report.skipped.is_empty() {

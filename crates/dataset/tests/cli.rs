@@ -502,7 +502,7 @@ fn synth_rejects_bad_wardrobe_and_shape_options() {
 #[test]
 fn synth_import_round_trip_keeps_the_drawn_landmarks() {
     use garm_data::import::{ImportConfig, import_ctu};
-    use garm_data::synth::{SynthConfig, generate};
+    use garm_synth::{SynthConfig, generate};
     let tmp = tempfile::tempdir().unwrap();
     let ctu_dir = tmp.path().join("ctu");
     let config = SynthConfig {
@@ -539,8 +539,19 @@ fn synth_import_round_trip_keeps_the_drawn_landmarks() {
             "{}",
             drawn.id
         );
-        // Both sides round the generator's f64 points to f32 the same way.
-        assert_eq!(rec.landmarks, drawn.landmarks, "{}", drawn.id);
+        // Both sides round the generator's f64 points to f32 the same way; CTU files carry
+        // no visibility.
+        let imported: Vec<(usize, f32, f32, Option<u8>)> = rec
+            .landmarks
+            .iter()
+            .map(|p| (p.landmark_id, p.x_px, p.y_px, p.visibility))
+            .collect();
+        let written: Vec<(usize, f32, f32, Option<u8>)> = drawn
+            .landmarks
+            .iter()
+            .map(|p| (p.landmark_id, p.x_px, p.y_px, None))
+            .collect();
+        assert_eq!(imported, written, "{}", drawn.id);
     }
 }
 

@@ -4,6 +4,14 @@ use std::path::Path;
 
 use crate::error::IoError;
 
+/// An upper bound of the size of a PNG of `width x height` pixels of
+/// `bytes_per_pixel` bytes, whatever the content: the raw bytes, one filter
+/// byte per row, 0.1 % for deflate's stored blocks and 1 KiB of chunks.
+pub fn png_size_bound(width: u32, height: u32, bytes_per_pixel: u32) -> u64 {
+    let raw = u64::from(width) * u64::from(height) * u64::from(bytes_per_pixel);
+    raw + u64::from(height) + raw / 1000 + 1024
+}
+
 /// Free bytes available to this user on the file system that holds `path` (or
 /// its nearest existing ancestor, as the output usually does not exist yet).
 #[cfg(unix)]

@@ -8,6 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::DataError;
 
+pub use garm_io::space::png_size_bound;
+
 /// Opens an image for decoding with the format its first bytes show (PNG or
 /// JPEG, whatever the file name says); anything else is an
 /// [`garm_io::IoError::UnsupportedImage`] naming what the file looks like.
@@ -41,14 +43,6 @@ pub fn save_png(img: &RgbImage, path: &Path) -> Result<(), DataError> {
             path: path.to_path_buf(),
             source,
         })
-}
-
-/// An upper bound of the size of a PNG of `width x height` pixels of
-/// `bytes_per_pixel` bytes, whatever the content: the raw bytes, one filter
-/// byte per row, 0.1 % for deflate's stored blocks and 1 KiB of chunks.
-pub fn png_size_bound(width: u32, height: u32, bytes_per_pixel: u32) -> u64 {
-    let raw = u64::from(width) * u64::from(height) * u64::from(bytes_per_pixel);
-    raw + u64::from(height) + raw / 1000 + 1024
 }
 
 /// Writes a value as pretty JSON with a trailing newline.

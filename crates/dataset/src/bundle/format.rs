@@ -36,7 +36,7 @@ pub const MAX_SIZE_PX: u32 = 4096;
 pub const GROUPS: [&str; 2] = ["FlatAndWrinkled", "Folded"];
 /// The file, at the root of a generated CTU tree, naming each sample's garment
 /// (`garm-data synth` writes it; `import` reads it into `garment_instance`).
-pub const WARDROBE_FILE: &str = "wardrobe.json";
+pub use garm_synth::wardrobe::WARDROBE_FILE;
 
 /// The marker `garm-data export` (`crate::export`) leaves at the top of its output.
 pub const EXPORT_FILE: &str = "export.json";

@@ -93,7 +93,7 @@ pub fn render_depth(scene: &Scene, width: u32, height: u32, rng: &mut impl Rng) 
                     m[0] as f32 * xc + m[1] as f32 * yc + m[2] as f32,
                     m[3] as f32 * xc + m[4] as f32 * yc + m[5] as f32,
                 ];
-                let (_, hgt) = scene.look.wrinkle(g);
+                let hgt = scene.look.wrinkle_height(g);
                 // Wrinkles only ever lift the fabric off the floor.
                 d -= thickness * count[j] as f32 + relief * hgt.max(0.0) * mm_per_unit;
             }

@@ -27,7 +27,9 @@ use super::shapes::cut_is_drawable;
 pub const DEFAULT_GARMENTS_PER_CLASS: usize = 4;
 /// Largest accepted number of garments per class.
 pub const MAX_GARMENTS_PER_CLASS: usize = 1000;
-pub use crate::bundle::WARDROBE_FILE;
+/// The file, at the root of a generated tree, naming each sample's garment
+/// instance ([`WardrobeFile`]); the CTU files themselves keep exactly CTU's format.
+pub const WARDROBE_FILE: &str = "wardrobe.json";
 /// Main-colour candidates drawn per garment.
 pub const COLOUR_CANDIDATES: usize = 24;
 /// Wanted RGB distance between the main colours of two garments of a class.

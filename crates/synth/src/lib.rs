@@ -32,6 +32,8 @@
 //!   generator seeded by `(seed, number)`, so the bytes do not depend on the
 //!   thread count.
 
+pub mod camera;
+pub mod cloth;
 pub mod depth;
 pub mod floor;
 pub mod fold;
@@ -58,7 +60,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::sample::LandmarkPoint;
 use depth::DepthImage;
 use wardrobe::{Wardrobe, WardrobeFile};
 
@@ -175,6 +176,17 @@ pub struct SynthSample {
     pub depth: DepthImage,
 }
 
+/// One landmark as written to a sample's `poly_c`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrawnLandmark {
+    /// Landmark class id, 1-based into CTU's taxonomy (`garm_taxonomy::LANDMARK_NAMES`).
+    pub landmark_id: usize,
+    /// Horizontal position in colour-image pixels.
+    pub x_px: f32,
+    /// Vertical position in colour-image pixels.
+    pub y_px: f32,
+}
+
 /// What one written sample holds, for summaries and round-trip tests.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthRecord {
@@ -192,7 +204,7 @@ pub struct SynthRecord {
     pub facing: &'static str,
     /// Landmarks in polygon order: canonical ids, positions as `f32` of the exact
     /// `f64` values written to the YAML.
-    pub landmarks: Vec<LandmarkPoint>,
+    pub landmarks: Vec<DrawnLandmark>,
 }
 
 /// Result of [`generate`].
@@ -312,12 +324,12 @@ impl SynthConfig {
 impl SynthConfig {
     /// The bytes [`generate`] writes, an upper bound: per sample the colour
     /// image and the depth image as incompressible PNGs
-    /// ([`crate::bundle::png_size_bound`]) and 16 KiB for the annotation, plus
+    /// ([`garm_io::space::png_size_bound`]) and 16 KiB for the annotation, plus
     /// 128 bytes per sample of `wardrobe.json`.
     pub fn estimated_bytes(&self) -> u64 {
         let (dw, dh) = depth::depth_size(self.width_px, self.height_px);
-        let per_sample = crate::bundle::png_size_bound(self.width_px, self.height_px, 3)
-            + crate::bundle::png_size_bound(dw, dh, 2)
+        let per_sample = garm_io::space::png_size_bound(self.width_px, self.height_px, 3)
+            + garm_io::space::png_size_bound(dw, dh, 2)
             + (16 << 10)
             + 128;
         per_sample.saturating_mul(self.count as u64)
@@ -555,12 +567,11 @@ fn write_sample(s: &SynthSample, out_dir: &Path) -> Result<SynthRecord, SynthErr
         landmarks: s
             .points
             .iter()
-            .map(|(name, p)| LandmarkPoint {
+            .map(|(name, p)| DrawnLandmark {
                 landmark_id: garm_taxonomy::landmark_id(name)
                     .expect("synthetic landmarks use canonical names"),
                 x_px: p[0] as f32,
                 y_px: p[1] as f32,
-                visibility: None,
             })
             .collect(),
     })

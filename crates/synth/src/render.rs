@@ -1,11 +1,13 @@
 //! Rendering a scene into the colour image: floor, soft cast shadows, fabric layers
-//! (pattern, details, wrinkle and crease shading, fabric grain), then a lighting
-//! gradient with vignetting, a white-balance tint and sensor noise.
+//! (pattern, details, the cloth's relief shaded under the photo's light, creases,
+//! fabric grain), then the camera ([`super::camera`]).
 
 use image::RgbImage;
 use rand::Rng;
 
-use super::fastmath::{hash3, signed_unit, to_byte};
+use super::camera::Camera;
+use super::cloth::{Light, ShadeMap, relief};
+use super::fastmath::{hash3, signed_unit};
 use super::floor::render_floor;
 use super::geom::{Affine, Pt};
 use super::raster::coverage_rows;
@@ -99,6 +101,7 @@ pub fn render_colour(scene: &Scene, width: u32, height: u32, rng: &mut impl Rng)
     let mut buf = vec![0.0f32; w * h * 3];
     render_floor(&mut buf, w, h, rng);
     let noise_seed: u32 = rng.random();
+    let light = Light::random(rng);
 
     let all: Vec<&[[f32; 2]]> = scene.layers.iter().map(|l| l.poly_px.as_slice()).collect();
     cast_shadow(&mut buf, w, h, &all, scene.shadow_px, 0.32);
@@ -136,52 +139,14 @@ pub fn render_colour(scene: &Scene, width: u32, height: u32, rng: &mut impl Rng)
             h,
             scene,
             layer,
+            &light,
             &layer_boxes,
             crease_w,
             noise_seed,
         );
     }
 
-    // Lighting, white balance and sensor noise.
-    let gain = 0.92 + 0.16 * rng.random::<f32>();
-    let gx = (rng.random::<f32>() - 0.5) * 0.25;
-    let gy = (rng.random::<f32>() - 0.5) * 0.25;
-    let vig = 0.15 + 0.3 * rng.random::<f32>();
-    let cx = 0.5 + (rng.random::<f32>() - 0.5) * 0.4;
-    let cy = 0.5 + (rng.random::<f32>() - 0.5) * 0.4;
-    // White balance: the real photos lean slightly cool.
-    let cool = rng.random::<f32>();
-    let tint = [
-        1.0 - 0.07 * cool,
-        0.99 + 0.02 * rng.random::<f32>(),
-        0.97 + 0.07 * cool,
-    ];
-    let noise_amp = 1.5 + 2.5 * rng.random::<f32>();
-    let mut out = vec![0u8; w * h * 3];
-    // Per-column part of the lighting, then one hash per pixel split into three
-    // 10-bit noise values.
-    let col: Vec<(f32, f32)> = (0..w)
-        .map(|x| {
-            let fx = x as f32 / w as f32 - cx;
-            (gx * fx, fx * fx)
-        })
-        .collect();
-    let k = noise_amp / 512.0;
-    for y in 0..h {
-        let fy = y as f32 / h as f32 - cy;
-        let row = &buf[y * w * 3..(y + 1) * w * 3];
-        let dst = &mut out[y * w * 3..(y + 1) * w * 3];
-        for (x, &(lx, fx2)) in col.iter().enumerate() {
-            let light = gain * (1.0 + lx + gy * fy) * (1.0 - vig * (fx2 + fy * fy));
-            let hsh = hash3(x as u32, y as u32, noise_seed);
-            let i = x * 3;
-            for c in 0..3 {
-                let n = ((hsh >> (10 * c)) & 1023) as f32 - 511.5;
-                let v = row[i + c] * light * tint[c] + n * k;
-                dst[i + c] = to_byte(v);
-            }
-        }
-    }
+    let out = Camera::random(w, rng).develop(&mut buf, w, h, noise_seed);
     RgbImage::from_raw(width, height, out).expect("buffer has width * height * 3 bytes")
 }
 
@@ -192,6 +157,7 @@ fn draw_layer(
     h: usize,
     scene: &Scene,
     layer: &PosedLayer,
+    light: &Light,
     boxes: &[&DetailBox],
     crease_w: f32,
     noise_seed: u32,
@@ -204,6 +170,16 @@ fn draw_layer(
         .collect();
     let flip_shade = if layer.flipped { 0.95 } else { 1.0 };
     let seed = noise_seed ^ 0x5bd1_e995;
+    let b = super::geom::bounds(layer.poly_px.iter().map(|p| [p[0] as f64, p[1] as f64]));
+    let shading = ShadeMap::build(
+        |g| relief(look, &look.crumple, g),
+        &layer.px_to_garment,
+        [b[0] as f32, b[1] as f32, b[2] as f32, b[3] as f32],
+        scene.px_per_unit as f32,
+        ShadeMap::step_for(w),
+        light,
+        look.sheen,
+    );
     coverage_rows(&layer.poly_px, w, h, |y, x0, cov| {
         let yc = y as f32 + 0.5;
         for (k, &c) in cov.iter().enumerate() {
@@ -228,7 +204,7 @@ fn draw_layer(
                     }
                 }
             }
-            let (mut f, _) = look.wrinkle(g);
+            let [mut f, sheen] = shading.sample(xc, yc);
             if !creases.is_empty() {
                 let s = apply_f32(&layer.px_to_sheet, xc, yc);
                 for (p, n) in &creases {
@@ -243,7 +219,7 @@ fn draw_layer(
             let f = f * grain * flip_shade;
             let i = (y * w + x) * 3;
             for ch in 0..3 {
-                let v = (col[ch] * f).clamp(0.0, 255.0);
+                let v = (col[ch] * f + sheen).clamp(0.0, 255.0);
                 buf[i + ch] += c * (v - buf[i + ch]);
             }
         }
