@@ -10,6 +10,12 @@
 //! `optimizer`, `params`, `train_img_per_s`, `train_step_ms`, `forward_ms_bN`, `infer_fps_b1`,
 //! `infer_img_per_s_bN` (inference with folded batch norms, as `garm predict` runs it),
 //! and the same two with the `_unfused` suffix for the plain model.
+//!
+//! The training benchmark alternates plain steps with steps whose batch is first
+//! transformed by `train_augment` (`crate::augment`), and also prints
+//! `train_step_ms_augmented`, `step_augment_ms` (the transforms alone, per step),
+//! `augment_step_ratio` (augmented over plain step) and `augment_share` (the transforms
+//! over a plain step).
 
 use std::time::Instant;
 
@@ -21,6 +27,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::anchors::AnchorGrid;
+use crate::augment::{Augmenter, TrainAugment};
 use crate::batch::{BatchLayout, InputSample, build_batch, sample_rng};
 use crate::config::GarmNetConfig;
 use crate::fuse::FusedGarmNet;
@@ -43,6 +50,8 @@ pub struct BenchOptions {
     pub infer_iters: usize,
     /// The training step's optimizer (its learning rate is used as is, no schedule).
     pub optimizer: OptimizerConfig,
+    /// The training-time augmentation the augmented steps apply (taken as enabled).
+    pub augment: TrainAugment,
 }
 
 /// The paper's optimizer, what `garm bench` uses without `--config`.
@@ -142,44 +151,70 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let samples = random_samples(options.batch, &grid, &mut rng);
     let refs: Vec<&InputSample> = samples.iter().collect();
+    let augment = TrainAugment {
+        enabled: true,
+        ..options.augment.clone()
+    };
+    let augmenter = Augmenter::new(&augment, garm_taxonomy::Taxonomy::ctu_ref()).expect("enabled");
     let mut optim = options.optimizer.init();
     let learning_rate = options.optimizer.learning_rate();
     let weights = LossWeights::new();
     // Wall time of each phase of the step, summed over the timed steps. The CPU backend
-    // runs every operation when it is called, so each phase's time is its own.
-    let mut phase_secs = [0f64; PHASES.len()];
-    let mut step = |model: GarmNet, i: u64, phase_secs: &mut [f64; PHASES.len()]| {
-        let mut lap = Instant::now();
-        let mut mark = |phase: usize| {
-            phase_secs[phase] += lap.elapsed().as_secs_f64();
-            lap = Instant::now();
+    // runs every operation when it is called, so each phase's time is its own. A step with
+    // `augmented` first transforms the batch, and returns the seconds that took.
+    let mut step =
+        |model: GarmNet, i: u64, augmented: bool, phase_secs: &mut [f64; PHASES.len()]| {
+            let started = Instant::now();
+            let transformed = augmented.then(|| augmenter.batch(&refs, i, 0));
+            let augment_secs = started.elapsed().as_secs_f64();
+            let batch_refs: Vec<&InputSample> = match &transformed {
+                Some(t) => t.iter().collect(),
+                None => refs.clone(),
+            };
+            let mut lap = Instant::now();
+            let mut mark = |phase: usize| {
+                phase_secs[phase] += lap.elapsed().as_secs_f64();
+                lap = Instant::now();
+            };
+            let mut rngs: Vec<_> = (0..refs.len())
+                .map(|k| sample_rng(0, i, k as u64))
+                .collect();
+            let b = build_batch(&batch_refs, &layout, &mut rngs, &ad);
+            mark(0);
+            let out = model.forward(b.images.clone());
+            mark(1);
+            let terms = loss::compute(&out, &b, &weights);
+            mark(2);
+            let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+            mark(3);
+            let model = optim.step(learning_rate, model, grads);
+            // Read a weight back so that the step has really been computed.
+            let _ = model.localizer.reg.weight.val().sum().into_scalar::<f32>();
+            mark(4);
+            (model, augment_secs, started.elapsed().as_secs_f64())
         };
-        let mut rngs: Vec<_> = (0..refs.len())
-            .map(|k| sample_rng(0, i, k as u64))
-            .collect();
-        let b = build_batch(&refs, &layout, &mut rngs, &ad);
-        mark(0);
-        let out = model.forward(b.images.clone());
-        mark(1);
-        let terms = loss::compute(&out, &b, &weights);
-        mark(2);
-        let grads = GradientsParams::from_grads(terms.total.backward(), &model);
-        mark(3);
-        let model = optim.step(learning_rate, model, grads);
-        // Read a weight back so that the step has really been computed.
-        let _ = model.localizer.reg.weight.val().sum().into_scalar::<f32>();
-        mark(4);
-        model
-    };
-    model = step(model, 0, &mut [0.0; PHASES.len()]);
+    let mut unused = [0.0; PHASES.len()];
+    model = step(model, 0, false, &mut unused).0;
+    model = step(model, 0, true, &mut unused).0;
     conv::timing::reset();
     let kept_before = conv::keep::kept_calls();
-    let t = Instant::now();
+    // Plain and augmented steps alternate, so that a change of the machine's speed during
+    // the run reaches both alike; the phase and convolution figures are the plain steps'
+    // (the convolution timers, which cannot tell them apart, count both: their totals are
+    // divided by both steps' count).
+    let mut phase_secs = [0f64; PHASES.len()];
+    let (mut secs, mut secs_augmented, mut augment_secs) = (0.0, 0.0, 0.0);
+    let mut augmented_phases = [0.0; PHASES.len()];
     for i in 0..options.steps {
-        model = step(model, i as u64 + 1, &mut phase_secs);
+        let (next, _, plain) = step(model, i as u64 + 1, false, &mut phase_secs);
+        let (next, transform, total) = step(next, i as u64 + 1, true, &mut augmented_phases);
+        model = next;
+        secs += plain;
+        secs_augmented += total;
+        augment_secs += transform;
     }
-    let secs = t.elapsed().as_secs_f64();
-    let kept = (conv::keep::kept_calls() - kept_before) / options.steps.max(1) as u64;
+    let kept = (conv::keep::kept_calls() - kept_before) / (2 * options.steps.max(1)) as u64;
+    let per_step = |secs: f64| secs * 1000.0 / options.steps.max(1) as f64;
     let mut lines = vec![
         ("params".into(), trainable_params(&model).to_string()),
         (
@@ -197,7 +232,25 @@ pub fn bench_train(options: &BenchOptions, device: &Device) -> Vec<(String, Stri
             format!("{:.1}", secs * 1000.0 / options.steps.max(1) as f64),
         ));
     }
-    lines.extend(conv_lines(options.steps));
+    lines.extend([
+        (
+            "train_step_ms_augmented".into(),
+            format!("{:.1}", per_step(secs_augmented)),
+        ),
+        (
+            "step_augment_ms".into(),
+            format!("{:.2}", per_step(augment_secs)),
+        ),
+        (
+            "augment_step_ratio".into(),
+            format!("{:.4}", secs_augmented / secs.max(1e-12)),
+        ),
+        (
+            "augment_share".into(),
+            format!("{:.4}", augment_secs / secs.max(1e-12)),
+        ),
+    ]);
+    lines.extend(conv_lines(2 * options.steps));
     lines.push(("conv_cols_kept_per_step".into(), kept.to_string()));
     lines.push((
         "conv_keep_limit_mb".into(),

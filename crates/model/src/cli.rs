@@ -49,7 +49,9 @@ pub enum Command {
         #[command(subcommand)]
         command: RunsCommand,
     },
-    /// Measure training throughput or inference speed on random data (key=value lines).
+    /// Measure training throughput or inference speed on random data (key=value lines);
+    /// `train` also times steps whose batch is transformed by `train_augment` (the
+    /// config's when enabled, else the section's defaults) and prints the ratio.
     Bench(BenchArgs),
 }
 
@@ -63,9 +65,10 @@ pub struct TrainArgs {
     /// Which ablation of the paper to train.
     #[arg(long, value_enum)]
     pub ablation: AblationArg,
-    /// Training configuration (JSON, e.g. configs/quick.json); every field's allowed
-    /// range is in configs/README.md, and an out-of-range value is refused before
-    /// anything is written.
+    /// Training configuration (JSON, e.g. configs/quick.json; configs/train-augment.json
+    /// is the quick profile with training-time augmentation, its `train_augment` section);
+    /// every field's allowed range is in configs/README.md, and an out-of-range value is
+    /// refused before anything is written.
     #[arg(long)]
     pub config: PathBuf,
     /// Run folder (refused if it exists, unless --resume). It is created only once the

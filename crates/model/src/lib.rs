@@ -22,9 +22,11 @@
 //! - [`loss`]: one module per loss term; [`optim::adadelta`]: the paper's optimizer.
 //! - [`decode`]: outputs to predictions; [`weights`]: torchvision ResNet weights.
 //! - [`backend`]: the one place where the device is chosen.
+//! - [`augment`]: training-time augmentation (`train_augment`), geometry and colour.
 //! - [`train`], [`predict`], [`bench`](mod@bench): what the `garm` binary runs.
 
 pub mod anchors;
+pub mod augment;
 pub mod backend;
 pub mod batch;
 pub mod bench;

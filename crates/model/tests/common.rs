@@ -6,8 +6,8 @@ use garm_data::augment::{AugmentConfig, HueMode};
 use garm_data::augment_bundle::{AugmentBundleConfig, Balance, augment_bundle};
 use garm_data::import::{ImportConfig, import_ctu};
 use garm_data::split::split_bundle;
-use garm_synth::{SynthConfig, generate};
 use garm_model::train::TrainConfig;
+use garm_synth::{SynthConfig, generate};
 
 /// The committed tiny profile (configs/tiny.json) with `epochs` epochs.
 pub fn tiny_config(epochs: usize) -> TrainConfig {

@@ -302,3 +302,60 @@ fn the_training_curve_does_not_depend_on_the_thread_count() {
     assert_eq!(one, two, "1 and 2 threads give different losses");
     assert_eq!(m1, m2);
 }
+
+/// `train_augment` on (issue 39): the same seed gives the same loss curve twice, another
+/// seed another curve, and the run's config (what the report reads its departures from)
+/// says how the training images were transformed.
+#[test]
+fn training_time_augmentation_is_seeded_and_listed_among_the_departures() {
+    use garm_model::train::TrainAugment;
+    let dir = tempfile::tempdir().unwrap();
+    let bundle = tiny_bundle(dir.path(), 16);
+    // Each run on a pool of `threads`: the curve must not depend on them.
+    let curve = |name: &str, augment: TrainAugment, threads: usize| {
+        let out = dir.path().join(name);
+        let mut o = options(&bundle, &out, Ablation::Base, 1);
+        o.config.train_augment = augment;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| train(&o).unwrap());
+        let log = RunLog::read(&out.join("run.mcap")).unwrap();
+        let losses: Vec<f64> = log.train_loss.iter().map(|l| l.total).collect();
+        let attached: serde_json::Value = serde_json::from_str(log.config_json().unwrap()).unwrap();
+        (losses, attached["departures_from_paper"].clone())
+    };
+    let on = |seed: u64| TrainAugment {
+        enabled: true,
+        seed,
+        ..TrainAugment::default()
+    };
+    let (plain, plain_departures) = curve("plain", TrainAugment::default(), 2);
+    let (a, departures) = curve("a", on(0), 2);
+    let (again, _) = curve("again", on(0), 1);
+    let (other, _) = curve("other", on(1), 2);
+    assert_eq!(a.len(), 3); // 12 training samples, batch 4, 1 epoch
+    assert_eq!(
+        a, again,
+        "the same train_augment seed gave another curve on 1 thread"
+    );
+    assert_ne!(a, other, "another train_augment seed gave the same curve");
+    assert_ne!(a, plain, "augmentation changed nothing");
+    // The first step's batch differs only by its images, so its loss already moves.
+    assert_ne!(a[0], plain[0]);
+    let listed = |d: &serde_json::Value| {
+        d.as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| {
+                s.as_str()
+                    .unwrap()
+                    .starts_with(garm_model::augment::DEPARTURE_PREFIX)
+            })
+            .count()
+    };
+    assert_eq!(listed(&departures), 1, "{departures}");
+    assert_eq!(listed(&plain_departures), 0, "{plain_departures}");
+    assert!(departures.to_string().contains("seed 0"), "{departures}");
+}

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use burn::prelude::Device;
 use garm_model::backend;
 use garm_model::bench::{BenchOptions, bench_infer, bench_train};
-use garm_model::train::TrainConfig;
+use garm_model::train::{TrainAugment, TrainConfig};
 use garm_model::{GarmNetConfig, TrunkConfig};
 
 use crate::ALLOC;
@@ -29,10 +29,17 @@ pub fn run(args: BenchArgs, device: Device) -> Result<()> {
         ConvArg::Garm => garm_kernels::conv::ConvImpl::Garm,
         ConvArg::Burn => garm_kernels::conv::ConvImpl::Burn,
     });
-    let (model, optimizer) = match config {
+    // The augmented steps take the config's `train_augment` when it is enabled, else the
+    // section's default values.
+    let (model, optimizer, augment) = match config {
         Some(path) => {
             let train = TrainConfig::from_file(&path)?;
-            (train.model.with_bridge(bridge), train.optimizer)
+            let augment = if train.train_augment.enabled {
+                ("config", train.train_augment)
+            } else {
+                ("default", TrainAugment::default())
+            };
+            (train.model.with_bridge(bridge), train.optimizer, augment)
         }
         None => {
             let trunk = TrunkConfig::by_name(&trunk)
@@ -46,7 +53,11 @@ pub fn run(args: BenchArgs, device: Device) -> Result<()> {
             garm_model::bench::as_train_config(&model, batch as usize)
                 .check()
                 .context("invalid benchmark model")?;
-            (model, garm_model::bench::paper_optimizer())
+            (
+                model,
+                garm_model::bench::paper_optimizer(),
+                ("default", TrainAugment::default()),
+            )
         }
     };
     let options = BenchOptions {
@@ -55,6 +66,7 @@ pub fn run(args: BenchArgs, device: Device) -> Result<()> {
         steps: steps as usize,
         infer_iters: iters as usize,
         optimizer: optimizer.clone(),
+        augment: augment.1,
     };
     println!("backend={}", backend::describe(&device));
     println!("threads={}", rayon::current_num_threads());
@@ -75,6 +87,9 @@ pub fn run(args: BenchArgs, device: Device) -> Result<()> {
         kind.as_str().unwrap_or("?"),
         optimizer.learning_rate()
     );
+    if let BenchWhat::Train = what {
+        println!("train_augment={}", augment.0);
+    }
     let lines = match what {
         BenchWhat::Train => bench_train(&options, &device),
         BenchWhat::Infer => bench_infer(&options, &device),

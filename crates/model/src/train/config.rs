@@ -3,6 +3,7 @@
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use crate::augment::TrainAugment;
 use crate::config::GarmNetConfig;
 use crate::loss::LossWeights;
 use crate::optim::adadelta::AdadeltaConfig;
@@ -128,6 +129,10 @@ pub struct TrainConfig {
     pub lr_schedule: LrSchedule,
     /// Weights of the loss terms.
     pub loss: LossWeights,
+    /// Training-time augmentation of the training images (off when absent; not
+    /// `garm-data augment`'s bundle-level `augment.json`).
+    #[config(default = "TrainAugment::default()")]
+    pub train_augment: TrainAugment,
     /// Seed of initialisation, shuffling and background anchor draws.
     #[config(default = 0)]
     pub seed: u64,
@@ -256,6 +261,14 @@ impl TrainConfig {
                      detector_stride {} and landmark_box_px {box_px}",
                     self.model.detector_stride
                 ),
+            ));
+        }
+        let a = &self.train_augment;
+        if a.scale_min > a.scale_max {
+            return Err(violation(
+                "train_augment.scale_min",
+                a.scale_min.to_string(),
+                format!("at most train_augment.scale_max ({})", a.scale_max),
             ));
         }
         let l = &self.loss;
@@ -414,6 +427,7 @@ mod tests {
             ("tiny", TINY),
             ("quick", include_str!("../../../../configs/quick.json")),
             ("paper", include_str!("../../../../configs/paper.json")),
+            ("train-augment", TRAIN_AUGMENT),
         ];
         for (name, text) in presets {
             let base: serde_json::Value = serde_json::from_str(text).unwrap();
@@ -455,6 +469,91 @@ mod tests {
             }
             assert!(refused > 80, "{name}: only {refused} hostile values tried");
         }
+    }
+
+    const TRAIN_AUGMENT: &str = include_str!("../../../../configs/train-augment.json");
+
+    /// configs/train-augment.json is configs/quick.json with an enabled `train_augment`
+    /// section and nothing else changed (`garm train` reads one file, so the preset is a
+    /// whole profile; this keeps it from drifting from quick's).
+    #[test]
+    fn the_train_augment_preset_is_quick_with_the_section_on() {
+        let dir = tempfile::tempdir().unwrap();
+        let quick = include_str!("../../../../configs/quick.json");
+        let q = TrainConfig::from_file(&write(dir.path(), quick)).unwrap();
+        let a = TrainConfig::from_file(&write(dir.path(), TRAIN_AUGMENT)).unwrap();
+        assert!(!q.train_augment.enabled, "quick.json's default stays off");
+        assert_eq!(q.train_augment, TrainAugment::default());
+        assert!(a.train_augment.enabled);
+        // Its values are the section's defaults, turned on.
+        let on = TrainAugment {
+            enabled: true,
+            ..TrainAugment::default()
+        };
+        assert_eq!(a.train_augment, on);
+        let mut same = a.clone();
+        same.train_augment = TrainAugment::default();
+        assert_eq!(
+            same, q,
+            "the preset differs from quick.json beyond train_augment"
+        );
+        // quick.json has no section: the raw files differ by exactly that key.
+        let mut raw: serde_json::Value = serde_json::from_str(TRAIN_AUGMENT).unwrap();
+        raw.as_object_mut().unwrap().remove("train_augment");
+        assert_eq!(
+            raw,
+            serde_json::from_str::<serde_json::Value>(quick).unwrap()
+        );
+    }
+
+    /// The committed runs' configs (written before the section existed) still parse, with
+    /// the section off; a present section is checked like any other field.
+    #[test]
+    fn configs_without_the_section_parse_with_it_off_and_bad_sections_are_refused() {
+        let runs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../runs/quick");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&runs).unwrap() {
+            let path = entry.unwrap().path().join("config.json");
+            if path.is_file() {
+                let c = TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+                assert_eq!(
+                    c.train_augment,
+                    TrainAugment::default(),
+                    "{}",
+                    path.display()
+                );
+                seen += 1;
+            }
+        }
+        assert!(
+            seen >= 4,
+            "only {seen} run configs under {}",
+            runs.display()
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let swapped = TRAIN_AUGMENT
+            .replace("\"scale_min\": 0.9", "\"scale_min\": 1.2")
+            .replace("\"scale_max\": 1.1", "\"scale_max\": 1.0");
+        let err = TrainConfig::from_file(&write(dir.path(), &swapped))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(
+                "`train_augment.scale_min` is 1.2, allowed: at most train_augment.scale_max (1)"
+            ),
+            "{err}"
+        );
+        let typo = TRAIN_AUGMENT.replace("\"noise_sigma\"", "\"noise\"");
+        let err = TrainConfig::from_file(&write(dir.path(), &typo))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("unknown field `noise`"), "{err}");
+        let flat = TrainConfig::from_file(&write(dir.path(), TRAIN_AUGMENT))
+            .unwrap()
+            .flatten();
+        assert_eq!(flat["train_augment.enabled"], "true");
+        assert_eq!(flat["train_augment.scale_min"], "0.9");
+        assert_eq!(flat["train_augment.blur_radius_px"], "1");
     }
 
     #[test]

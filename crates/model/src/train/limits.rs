@@ -264,6 +264,76 @@ pub const RULES: &[FieldRule] = &[
         why: LOSS_WHY,
     },
     FieldRule {
+        key: "train_augment.enabled",
+        allowed: Allowed::Any,
+        why: "off when the section is absent: the run is then exactly as without it",
+    },
+    FieldRule {
+        key: "train_augment.seed",
+        allowed: Allowed::Any,
+        why: "the transforms' own seed (not `seed`, not `--seed`)",
+    },
+    FieldRule {
+        key: "train_augment.scale_min",
+        allowed: closed(0.25, 4.0),
+        why: "a scale factor, at most `train_augment.scale_max`; 1 keeps the size",
+    },
+    FieldRule {
+        key: "train_augment.scale_max",
+        allowed: closed(0.25, 4.0),
+        why: "a scale factor",
+    },
+    FieldRule {
+        key: "train_augment.translate_fraction",
+        allowed: closed(0.0, 0.5),
+        why: "largest shift along each axis, a fraction of the side",
+    },
+    FieldRule {
+        key: "train_augment.rotate_degrees",
+        allowed: closed(0.0, 180.0),
+        why: "largest rotation either way, degrees",
+    },
+    FieldRule {
+        key: "train_augment.flip_probability",
+        allowed: closed(0.0, 1.0),
+        why: "a probability; left/right landmarks swap on a flip",
+    },
+    FieldRule {
+        key: "train_augment.brightness",
+        allowed: closed(0.0, 1.0),
+        why: "the factor is drawn in [1 - x, 1 + x]",
+    },
+    FieldRule {
+        key: "train_augment.contrast",
+        allowed: closed(0.0, 1.0),
+        why: "the factor is drawn in [1 - x, 1 + x]",
+    },
+    FieldRule {
+        key: "train_augment.saturation",
+        allowed: closed(0.0, 1.0),
+        why: "the factor is drawn in [1 - x, 1 + x]",
+    },
+    FieldRule {
+        key: "train_augment.greyscale_probability",
+        allowed: closed(0.0, 1.0),
+        why: "a probability",
+    },
+    FieldRule {
+        key: "train_augment.blur_probability",
+        allowed: closed(0.0, 1.0),
+        why: "a probability",
+    },
+    FieldRule {
+        key: "train_augment.blur_radius_px",
+        allowed: int(1, 16),
+        why: "a box of 2 r + 1 pixels a side",
+    },
+    FieldRule {
+        key: "train_augment.noise_sigma",
+        allowed: closed(0.0, 64.0),
+        why: "Gaussian noise, 0-255 units; 0 adds none",
+    },
+    FieldRule {
         key: "seed",
         allowed: Allowed::Any,
         why: "any unsigned 64-bit integer",

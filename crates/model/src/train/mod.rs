@@ -14,7 +14,7 @@ mod step;
 pub mod trainer;
 pub mod validate;
 
-pub use config::{Ablation, LrSchedule, OptimizerConfig, TrainConfig};
+pub use config::{Ablation, LrSchedule, OptimizerConfig, TrainAugment, TrainConfig};
 
 /// The run folder's copy of the bundle's taxonomy (`RUN/taxonomy.json`), and the run
 /// log's attachment of the same name: the classes the run's ids mean.

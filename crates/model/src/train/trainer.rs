@@ -18,8 +18,9 @@
 //!
 //! Determinism: initialisation is seeded on the device; the shuffle of epoch `e` and the
 //! background anchors of the sample at position `p` come from generators seeded by
-//! `(seed, e)` and `(seed, e, p)`. A run resumed after epoch `e` therefore takes the same
-//! steps as an uninterrupted one.
+//! `(seed, e)` and `(seed, e, p)`, and with `train_augment` enabled the transform of that
+//! sample from `(train_augment.seed, e, p)` (`crate::augment`). A run resumed after epoch
+//! `e` therefore takes the same steps as an uninterrupted one.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -37,6 +38,7 @@ use super::run_folder::RunFolder;
 use super::step::{batch_rngs, epoch_order, train_step};
 use super::validate::{ValidationPlan, validate_epoch};
 use crate::anchors::AnchorGrid;
+use crate::augment::Augmenter;
 use crate::batch::{BatchLayout, InputSample, build_batch};
 use crate::decode::DecodeOptions;
 use crate::model::GarmNet;
@@ -117,8 +119,11 @@ pub struct TrainSummary {
     pub train_images_per_sec: f64,
 }
 
-/// The configuration a run actually uses: the ablation's switches applied and the heads
-/// sized for `taxonomy` (the bundle's: `model.n_landmarks`, `model.n_garments`).
+/// The configuration a run actually uses: the ablation's switches applied, the heads
+/// sized for `taxonomy` (the bundle's: `model.n_landmarks`, `model.n_garments`), and, when
+/// `train_augment` is enabled, its sentence ([`crate::augment::TrainAugment::departure`])
+/// in `departures_from_paper` in place of any earlier one (so a run's own config.json
+/// given again gets it once), which the report prints.
 pub fn effective_config(
     config: &TrainConfig,
     ablation: Ablation,
@@ -128,6 +133,9 @@ pub fn effective_config(
     c.model = super::config::apply_ablation(ablation, c.model.clone());
     c.model.n_landmarks = taxonomy.n_landmarks();
     c.model.n_garments = taxonomy.n_garments();
+    c.departures_from_paper
+        .retain(|d| !d.starts_with(crate::augment::DEPARTURE_PREFIX));
+    c.departures_from_paper.extend(c.train_augment.departure());
     c
 }
 
@@ -147,6 +155,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
         .anchor_grid()
         .ok_or_else(|| refused("image size too small for an anchor grid", &options.data))?;
     let layout = batch_layout(&config, grid);
+    let augmenter = Augmenter::new(&config.train_augment, &bundle.taxonomy);
     let device = options.device.clone();
     let ad_device = device.clone().autodiff();
     let mut model = config.model.init_seeded(config.seed, &ad_device);
@@ -177,6 +186,7 @@ pub fn train(options: &TrainOptions) -> Result<TrainSummary, TrainError> {
             config: &config,
             samples: &train_samples,
             layout: &layout,
+            augmenter: augmenter.as_ref(),
             device: &ad_device,
             schedule: &schedule,
             bar: &bar,
@@ -318,6 +328,8 @@ struct EpochRun<'a> {
     config: &'a TrainConfig,
     samples: &'a [InputSample],
     layout: &'a BatchLayout,
+    /// The training-time augmentation, when enabled.
+    augmenter: Option<&'a Augmenter>,
     /// The autodiff device.
     device: &'a Device,
     schedule: &'a Schedule,
@@ -346,7 +358,16 @@ impl EpochRun<'_> {
                 continue; // batch norm needs two samples; the remainder is dropped
             }
             let samples: Vec<&InputSample> = chunk.iter().map(|&i| &self.samples[i]).collect();
-            let mut rngs = batch_rngs(config.seed, self.epoch, step_in_epoch * batch, chunk.len());
+            let first_position = step_in_epoch * batch;
+            // Each sample transformed by (train_augment.seed, epoch, its position).
+            let augmented = self
+                .augmenter
+                .map(|a| a.batch(&samples, self.epoch as u64, first_position as u64));
+            let samples = match &augmented {
+                Some(a) => a.iter().collect(),
+                None => samples,
+            };
+            let mut rngs = batch_rngs(config.seed, self.epoch, first_position, chunk.len());
             let b = build_batch(&samples, self.layout, &mut rngs, self.device);
             let lr = config
                 .lr_schedule
@@ -411,5 +432,50 @@ fn print_epoch_line(
         eprintln!("{line}");
     } else {
         bar.println(line);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::augment::{DEPARTURE_PREFIX, TrainAugment};
+
+    fn config() -> TrainConfig {
+        let mut c = crate::bench::as_train_config(
+            &crate::GarmNetConfig::new(crate::TrunkConfig::resnet18()),
+            4,
+        );
+        c.departures_from_paper = vec!["input 128 px".into()];
+        c
+    }
+
+    #[test]
+    fn an_enabled_section_adds_its_departure_once() {
+        let ctu = garm_taxonomy::Taxonomy::ctu();
+        let off = effective_config(&config(), Ablation::Base, &ctu);
+        assert_eq!(off.departures_from_paper, ["input 128 px"]);
+        let mut c = config();
+        c.train_augment = TrainAugment {
+            enabled: true,
+            seed: 7,
+            ..TrainAugment::default()
+        };
+        let on = effective_config(&c, Ablation::Base, &ctu);
+        assert_eq!(on.departures_from_paper.len(), 2);
+        assert!(on.departures_from_paper[1].starts_with(DEPARTURE_PREFIX));
+        assert!(on.departures_from_paper[1].contains("seed 7"));
+        // A run's own config.json given again: the line is replaced, not repeated; with
+        // another seed it says the new one.
+        let again = effective_config(&on, Ablation::Base, &ctu);
+        assert_eq!(again.departures_from_paper, on.departures_from_paper);
+        let mut reseeded = on.clone();
+        reseeded.train_augment.seed = 8;
+        let d = effective_config(&reseeded, Ablation::Base, &ctu).departures_from_paper;
+        assert_eq!(d.len(), 2);
+        assert!(d[1].contains("seed 8"), "{d:?}");
+        // Turned off again, the line goes.
+        reseeded.train_augment.enabled = false;
+        let d = effective_config(&reseeded, Ablation::Base, &ctu).departures_from_paper;
+        assert_eq!(d, ["input 128 px"]);
     }
 }
