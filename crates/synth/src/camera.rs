@@ -115,39 +115,52 @@ impl Camera {
     }
 }
 
-/// A box blur of radius `r` (a `2r + 1` square, edges clamped), in place: rows, then
-/// columns, each a running sum.
+/// A box blur of radius `r` (a `2r + 1` square, edges clamped), in place: each row by a
+/// running sum along it (the three channels together), then the columns by a running sum
+/// of whole rows, so that both passes read memory in order.
 pub fn box_blur(buf: &mut [f32], width: usize, height: usize, r: usize) {
     if r == 0 || width == 0 || height == 0 {
         return;
     }
     let norm = 1.0 / (2 * r + 1) as f32;
-    let mut line = Vec::new();
-    let blur_line = |line: &mut Vec<f32>, get: &dyn Fn(usize) -> f32, n: usize| {
-        line.clear();
-        let at = |i: isize| get(i.clamp(0, n as isize - 1) as usize);
-        let mut sum: f32 = (-(r as isize)..=r as isize).map(at).sum();
-        for i in 0..n as isize {
-            line.push(sum * norm);
-            sum += at(i + r as isize + 1) - at(i - r as isize);
-        }
-    };
+    let stride = width * 3;
+    let clamp = |i: isize, n: usize| i.clamp(0, n as isize - 1) as usize;
+    let mut line = vec![0.0f32; stride];
     for y in 0..height {
-        for c in 0..3 {
-            let row: Vec<f32> = (0..width).map(|x| buf[(y * width + x) * 3 + c]).collect();
-            blur_line(&mut line, &|x| row[x], width);
-            for (x, v) in line.iter().enumerate() {
-                buf[(y * width + x) * 3 + c] = *v;
+        let row = &mut buf[y * stride..(y + 1) * stride];
+        line.copy_from_slice(row);
+        let mut sum = [0.0f32; 3];
+        for k in -(r as isize)..=r as isize {
+            let x = clamp(k, width);
+            for c in 0..3 {
+                sum[c] += line[x * 3 + c];
+            }
+        }
+        for x in 0..width {
+            let (add, sub) = (
+                clamp((x + r + 1) as isize, width),
+                clamp(x as isize - r as isize, width),
+            );
+            for c in 0..3 {
+                row[x * 3 + c] = sum[c] * norm;
+                sum[c] += line[add * 3 + c] - line[sub * 3 + c];
             }
         }
     }
-    for x in 0..width {
-        for c in 0..3 {
-            let column: Vec<f32> = (0..height).map(|y| buf[(y * width + x) * 3 + c]).collect();
-            blur_line(&mut line, &|y| column[y], height);
-            for (y, v) in line.iter().enumerate() {
-                buf[(y * width + x) * 3 + c] = *v;
-            }
+    let source = buf.to_vec();
+    let at = |y: isize| &source[clamp(y, height) * stride..(clamp(y, height) + 1) * stride];
+    let mut sum = vec![0.0f32; stride];
+    for k in -(r as isize)..=r as isize {
+        for (s, v) in sum.iter_mut().zip(at(k)) {
+            *s += v;
+        }
+    }
+    for y in 0..height {
+        let (add, sub) = (at((y + r + 1) as isize), at(y as isize - r as isize));
+        let row = &mut buf[y * stride..(y + 1) * stride];
+        for i in 0..stride {
+            row[i] = sum[i] * norm;
+            sum[i] += add[i] - sub[i];
         }
     }
 }
