@@ -3,7 +3,7 @@
 //! noise, and the rounding back to 8 bits (values clamped to [0, 255] only there).
 
 use image::RgbImage;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
@@ -68,16 +68,27 @@ pub fn saturation(pixels: &mut [f32], factor: f32) {
     }
 }
 
-/// Brightness, then contrast, then saturation; a factor of exactly 1 is skipped.
+/// [`brightness`], then [`contrast`], then [`saturation`], in one pass after the mean
+/// grey (grey is linear, so the brightened image's mean grey is `brightness` times the
+/// mean); [`Jitter::NONE`] changes nothing and reads nothing.
 pub fn jitter(pixels: &mut [f32], j: &Jitter) {
-    if j.brightness != 1.0 {
-        brightness(pixels, j.brightness);
+    if *j == Jitter::NONE {
+        return;
     }
-    if j.contrast != 1.0 {
-        contrast(pixels, j.contrast);
-    }
-    if j.saturation != 1.0 {
-        saturation(pixels, j.saturation);
+    let n = (pixels.len() / 3).max(1);
+    let mean = if j.contrast != 1.0 {
+        (pixels.chunks_exact(3).map(|p| luma(p) as f64).sum::<f64>() / n as f64) as f32
+    } else {
+        0.0
+    };
+    let (b, c, s) = (j.brightness, j.contrast, j.saturation);
+    let m = b * mean;
+    for px in pixels.chunks_exact_mut(3) {
+        let v = [0, 1, 2].map(|k| m + c * (b * px[k] - m));
+        let g = luma(&v);
+        for k in 0..3 {
+            px[k] = g + s * (v[k] - g);
+        }
     }
 }
 
@@ -90,7 +101,7 @@ pub fn greyscale(pixels: &mut [f32]) {
 }
 
 /// The mean over the `(2 radius + 1)`-pixel square around each pixel (rows, then
-/// columns), the edge replicated beyond the image.
+/// columns, each as a running sum along the line), the edge replicated beyond the image.
 pub fn box_blur(pixels: &mut [f32], w: u32, h: u32, radius: u32) {
     let (w, h, r) = (w as usize, h as usize, radius as isize);
     let norm = 1.0 / (2 * r + 1) as f32;
@@ -98,21 +109,27 @@ pub fn box_blur(pixels: &mut [f32], w: u32, h: u32, radius: u32) {
     // One pass along a line of `len` pixels starting at `start`, `step` values apart.
     let mut pass = |pixels: &mut [f32], start: usize, step: usize, len: usize| {
         line.clear();
-        line.extend((0..len).flat_map(|i| {
+        line.extend((0..len).map(|i| {
             let k = start + i * step;
             [pixels[k], pixels[k + 1], pixels[k + 2]]
         }));
-        for i in 0..len {
-            let mut sum = [0f32; 3];
-            for d in -r..=r {
-                let s = (i as isize + d).clamp(0, len as isize - 1) as usize;
-                for c in 0..3 {
-                    sum[c] += line[s * 3 + c];
-                }
+        let at = |i: isize| line[i.clamp(0, len as isize - 1) as usize];
+        let mut sum = [0f32; 3];
+        for d in -r..=r {
+            let p = at(d);
+            for c in 0..3 {
+                sum[c] += p[c];
             }
+        }
+        for i in 0..len {
             let k = start + i * step;
             for c in 0..3 {
                 pixels[k + c] = sum[c] * norm;
+            }
+            // Slide the window: the pixel at i + r + 1 enters, the one at i - r leaves.
+            let (enter, leave) = (at(i as isize + r + 1), at(i as isize - r));
+            for c in 0..3 {
+                sum[c] += enter[c] - leave[c];
             }
         }
     };
@@ -124,15 +141,77 @@ pub fn box_blur(pixels: &mut [f32], w: u32, h: u32, radius: u32) {
     }
 }
 
-/// Adds `sigma` times a standard normal draw of `rng` to every value, in raster order
-/// (R, G, B of pixel 0, then pixel 1, ...); `sigma` 0 draws nothing.
+/// Entries of [`normal_table`].
+pub const NORMAL_TABLE_LEN: usize = 4096;
+
+/// 4096 standard normal values (ziggurat draws of a ChaCha8 generator seeded with 0),
+/// shifted and scaled to mean exactly 0 and variance exactly 1; made once.
+pub fn normal_table() -> &'static [f32; NORMAL_TABLE_LEN] {
+    static TABLE: std::sync::OnceLock<[f32; NORMAL_TABLE_LEN]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let draws: Vec<f64> = (0..NORMAL_TABLE_LEN)
+            .map(|_| rng.sample(StandardNormal))
+            .collect();
+        let n = NORMAL_TABLE_LEN as f64;
+        let mean = draws.iter().sum::<f64>() / n;
+        let sd = (draws.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt();
+        std::array::from_fn(|i| ((draws[i] - mean) / sd) as f32)
+    })
+}
+
+/// Adds `sigma` times a standard normal value to every value, in raster order (R, G, B of
+/// pixel 0, then pixel 1, ...); `sigma` 0 draws nothing. Each normal value is `(T[i] +
+/// T[j]) / sqrt(2)`, `T` the [`normal_table`] and `i`, `j` 12 random bits each of a
+/// [`SplitMix64`] stream seeded by one value of `rng`: normal with variance exactly 1 (a
+/// sum of two independent draws of a unit-variance sample), on 4096^2 levels, at a
+/// fraction of a ziggurat draw's cost (an image needs `3 S^2` of them).
 pub fn add_noise(pixels: &mut [f32], sigma: f32, rng: &mut ChaCha8Rng) {
     if sigma == 0.0 {
         return;
     }
-    for v in pixels {
-        let z: f32 = rng.sample(StandardNormal);
-        *v += sigma * z;
+    let table = normal_table();
+    let scale = sigma * std::f32::consts::FRAC_1_SQRT_2;
+    let mut stream = SplitMix64(rng.random());
+    let mask = (NORMAL_TABLE_LEN - 1) as u64;
+    let index = |bits: u64, k: u32| (bits >> (16 * k) & mask) as usize;
+    // One 64-bit word: four 16-bit fields, the low 12 bits of each an index; two values.
+    let mut pairs = pixels.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        let bits = rand::RngCore::next_u64(&mut stream);
+        pair[0] += scale * (table[index(bits, 0)] + table[index(bits, 1)]);
+        pair[1] += scale * (table[index(bits, 2)] + table[index(bits, 3)]);
+    }
+    for v in pairs.into_remainder() {
+        let bits = rand::RngCore::next_u64(&mut stream);
+        *v += scale * (table[index(bits, 0)] + table[index(bits, 1)]);
+    }
+}
+
+/// SplitMix64 (Steele, Lea and Flood, 2014): a 64-bit counter stepped by the golden-ratio
+/// constant, each step mixed by two multiply-xorshifts; fast and fixed forever, which a
+/// sample's noise needs (a seed must give the same images in every version).
+#[derive(Debug, Clone)]
+pub struct SplitMix64(pub u64);
+
+impl rand::RngCore for SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
     }
 }
 
@@ -148,7 +227,6 @@ pub fn to_rgb8(pixels: &[f32], w: u32, h: u32) -> RgbImage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
 
     #[test]
     fn brightness_scales_a_known_pixel_and_clamps_at_255() {
@@ -193,6 +271,29 @@ mod tests {
     }
 
     #[test]
+    fn the_one_pass_jitter_is_the_three_steps_in_order() {
+        let img: Vec<f32> = (0..48).map(|i| ((i * 37) % 256) as f32).collect();
+        let j = Jitter {
+            brightness: 1.2,
+            contrast: 0.7,
+            saturation: 1.3,
+        };
+        let mut fused = img.clone();
+        jitter(&mut fused, &j);
+        let mut steps = img.clone();
+        brightness(&mut steps, 1.2);
+        contrast(&mut steps, 0.7);
+        saturation(&mut steps, 1.3);
+        for (a, b) in fused.iter().zip(&steps) {
+            assert!((a - b).abs() < 1e-3, "{a} {b}");
+        }
+        assert!(fused.iter().zip(&img).any(|(a, b)| (a - b).abs() > 1.0));
+        let mut none = img.clone();
+        jitter(&mut none, &Jitter::NONE);
+        assert_eq!(none, img);
+    }
+
+    #[test]
     fn a_box_blur_averages_a_square_and_replicates_the_edge() {
         // One bright pixel 90 in the middle of 3 x 3 zeros, radius 1: every pixel's square
         // holds it once (the corners' squares too), so all nine become 90 / 9 = 10.
@@ -214,6 +315,16 @@ mod tests {
     }
 
     #[test]
+    fn splitmix_gives_its_reference_values() {
+        use rand::RngCore;
+        // From state 0 the first output is 0xe220a8397b1dcdaf: 0 + 0x9e3779b97f4a7c15,
+        // then the two multiply-xorshifts (the published reference sequence).
+        let mut s = SplitMix64(0);
+        assert_eq!(s.next_u64(), 0xe220_a839_7b1d_cdaf);
+        assert_eq!(s.next_u64(), 0x6e78_9e6a_a1b9_65f4);
+    }
+
+    #[test]
     fn noise_has_its_sigma_and_zero_draws_nothing() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut p = vec![128f32; 30_000];
@@ -224,6 +335,21 @@ mod tests {
         // 30 000 draws: the sd of the sample sd is about 4 / sqrt(60 000) = 0.016.
         assert!((sd - 4.0).abs() < 0.1, "{sd}");
         assert!((mean - 128.0).abs() < 0.1, "{mean}");
+        // Normal in shape: 68.27 % within one sd (the sd of that share over 30 000 draws is
+        // 0.0027) and a kurtosis of 3 (its sd here is about sqrt(24 / 30 000) = 0.03).
+        let within = p.iter().filter(|&&v| (v - 128.0).abs() < 4.0).count() as f64 / n;
+        assert!((within - 0.6827).abs() < 0.012, "{within}");
+        let kurtosis = p.iter().map(|&v| (v as f64 - mean).powi(4)).sum::<f64>() / n / sd.powi(4);
+        assert!((kurtosis - 3.0).abs() < 0.15, "{kurtosis}");
+        // The table itself: mean 0, variance 1 (to f32 rounding).
+        let t = normal_table();
+        let tm = t.iter().map(|&v| v as f64).sum::<f64>() / t.len() as f64;
+        let tv = t.iter().map(|&v| (v as f64 - tm).powi(2)).sum::<f64>() / t.len() as f64;
+        assert!(tm.abs() < 1e-6 && (tv - 1.0).abs() < 1e-5, "{tm} {tv}");
+        // The noise took one value of the sample's generator.
+        let mut skipped = ChaCha8Rng::seed_from_u64(1);
+        skipped.random::<u64>();
+        assert_eq!(rng.clone().random::<u64>(), skipped.random::<u64>());
         let before = rng.clone().random::<u64>();
         let mut q = vec![1.0f32; 3];
         add_noise(&mut q, 0.0, &mut rng);

@@ -88,31 +88,38 @@ impl Affine {
 
 /// The pixels of `image` under `forward`, as interleaved RGB `f32` (0-255): each output
 /// pixel centre mapped back into `image` and read bilinearly between pixel centres, a
-/// position outside them clamped to the nearest edge pixel (the edge replicated).
+/// position outside them clamped to the nearest edge pixel (the edge replicated). The
+/// inverse map is evaluated in `f32` (exact for a flip; within 1e-4 px at 2048 px).
 pub fn warp(image: &RgbImage, forward: &Affine) -> Vec<f32> {
     let (w, h) = image.dimensions();
     let (wu, hu) = (w as usize, h as usize);
-    let src = image.as_raw();
+    let src = super::colour::to_f32(image);
     let [[a, b, c], [d, e, f]] = forward.inverse().m;
     let mut out = vec![0f32; wu * hu * 3];
-    let (max_u, max_v) = ((w - 1) as f64, (h - 1) as f64);
-    for j in 0..hu {
+    let (max_u, max_v) = ((w - 1) as f32, (h - 1) as f32);
+    let (a32, d32) = (a as f32, d as f32);
+    for (j, row) in out.chunks_exact_mut(wu * 3).enumerate() {
         let yo = j as f64 + 0.5;
-        // At output x = 0.5, in pixel-centre units (- 0.5), and the step per pixel.
-        let (u0, v0) = (a * 0.5 + b * yo + c - 0.5, d * 0.5 + e * yo + f - 0.5);
-        let row = &mut out[j * wu * 3..(j + 1) * wu * 3];
+        // At output x = 0.5, in pixel-centre units (- 0.5); then `a`, `d` per pixel.
+        let u0 = (a * 0.5 + b * yo + c - 0.5) as f32;
+        let v0 = (d * 0.5 + e * yo + f - 0.5) as f32;
         for (i, px) in row.chunks_exact_mut(3).enumerate() {
-            let u = (u0 + a * i as f64).clamp(0.0, max_u);
-            let v = (v0 + d * i as f64).clamp(0.0, max_v);
+            let u = (u0 + a32 * i as f32).max(0.0).min(max_u);
+            let v = (v0 + d32 * i as f32).max(0.0).min(max_v);
             let (x0, y0) = (u as usize, v as usize);
-            let (fx, fy) = ((u - x0 as f64) as f32, (v - y0 as f64) as f32);
-            let (x1, y1) = ((x0 + 1).min(wu - 1), (y0 + 1).min(hu - 1));
-            let at = |x: usize, y: usize| (y * wu + x) * 3;
-            let (p00, p10, p01, p11) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
-            for k in 0..3 {
-                let top = src[p00 + k] as f32 * (1.0 - fx) + src[p10 + k] as f32 * fx;
-                let bottom = src[p01 + k] as f32 * (1.0 - fx) + src[p11 + k] as f32 * fx;
-                px[k] = top * (1.0 - fy) + bottom * fy;
+            let (fx, fy) = (u - x0 as f32, v - y0 as f32);
+            let dx = if x0 + 1 < wu { 3 } else { 0 };
+            let dy = if y0 + 1 < hu { 3 * wu } else { 0 };
+            let k = (y0 * wu + x0) * 3;
+            let quad = |o: usize| -> [f32; 3] {
+                let p = &src[k + o..k + o + 3];
+                [p[0], p[1], p[2]]
+            };
+            let (p00, p10, p01, p11) = (quad(0), quad(dx), quad(dy), quad(dy + dx));
+            for ch in 0..3 {
+                let top = p00[ch] + fx * (p10[ch] - p00[ch]);
+                let bottom = p01[ch] + fx * (p11[ch] - p01[ch]);
+                px[ch] = top + fy * (bottom - top);
             }
         }
     }
@@ -232,12 +239,12 @@ mod tests {
         );
         let out = warp(&img, &turn);
         let at = |i: usize, j: usize| &out[(j * 4 + i) * 3..(j * 4 + i) * 3 + 3];
-        // cos(90 deg) is 6e-17 in f64, not 0: the weights are 1 - 1e-16, so the values are
-        // 200, 100, 50 to within 1e-4.
+        // cos(90 deg) is 6e-17 in f64, not 0, and the map is evaluated in f32: the weights
+        // are within 1e-6 of 0 and 1, so the values are 200, 100, 50 to within 1e-3.
         for (got, want) in at(3, 3).iter().zip([200.0, 100.0, 50.0]) {
-            assert!((got - want).abs() < 1e-4, "{got}");
+            assert!((got - want).abs() < 1e-3, "{got}");
         }
-        assert!(at(3, 0).iter().all(|v| v.abs() < 1e-4));
+        assert!(at(3, 0).iter().all(|v| v.abs() < 1e-3));
         let moved = move_landmarks(&[lm(1, 3.5, 0.5)], &turn, false, &[0, 1], 4, 4);
         assert!((moved[0].x_px - 3.5).abs() < 1e-5 && (moved[0].y_px - 3.5).abs() < 1e-5);
         // A point at (1, 0.5): d = (-1, -1.5) -> (1.5, -1) -> (3.5, 1).
