@@ -6,7 +6,8 @@
 //!
 //! Stages, each also a subcommand: `synth` (the embedded default dataset, when no
 //! `--data` is given) -> `import` -> `split` -> `augment` -> `train` (four ablations x
-//! seeds) -> `report`. A stage whose outputs exist and whose inputs are unchanged (a stamp
+//! seeds) -> `real-photos` (each trained run predicts the real photos, [`real`]) ->
+//! `report`. A stage whose outputs exist and whose inputs are unchanged (a stamp
 //! file records a fingerprint of its inputs) is skipped, so a rerun after an interruption
 //! continues where it stopped; an interrupted training run is resumed from its checkpoint.
 
@@ -25,6 +26,7 @@ pub mod features;
 pub mod gpu;
 pub mod layers;
 pub mod pipeline;
+pub mod real;
 
 use executor::{ExecutorArgs, ExecutorKind, TrainJob};
 use pipeline::PipelineConfig;
@@ -63,6 +65,14 @@ pub struct Pipeline {
     /// Use the binaries in this folder instead of building them with cargo.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    /// Real photos every trained run predicts after training (`garm predict --ctu DIR
+    /// --decode per-class`, into RUN/real/: predictions.json, ground_truth.json, overlays/),
+    /// for the report's "On real photos": any CTU tree (FlatAndWrinkled/ and Folded/ with
+    /// cloA*.yaml and cloC*.png, or a flat folder of them). A relative path is resolved
+    /// against the workspace root. Default: the three real CTU photos in
+    /// crates/dataset/tests/data/ctu; `none` skips the stage.
+    #[arg(long, value_name = "DIR|none")]
+    pub real_photos: Option<PathBuf>,
     #[command(flatten)]
     pub executor: ExecutorArgs,
 }
@@ -82,6 +92,24 @@ pub struct Ctx {
     backend: String,
     force: bool,
     executor: ExecutorArgs,
+    real_photos: Option<PathBuf>,
+}
+
+/// The photos `--real-photos` names: the default tree, none, or the given folder (against
+/// the workspace root when relative), which must exist.
+fn real_photos_dir(root: &Path, given: Option<&Path>) -> Result<Option<PathBuf>> {
+    let dir = match given {
+        Some(p) if p == Path::new("none") => return Ok(None),
+        Some(p) => root.join(p),
+        None => root.join(real::DEFAULT_REAL_PHOTOS),
+    };
+    if !dir.is_dir() {
+        bail!(
+            "real photos not found (a CTU tree, or `--real-photos none` to skip) {}",
+            dir.display()
+        );
+    }
+    Ok(Some(dir))
 }
 
 /// The ablations in the order they are trained: `ad`, whose augmented set is about three
@@ -142,7 +170,9 @@ pub fn context(p: &Pipeline) -> Result<Ctx> {
     {
         bail!("pretrained weights not found: {}", file.display());
     }
+    let real_photos = real_photos_dir(&root, p.real_photos.as_deref())?;
     Ok(Ctx {
+        real_photos,
         out: p
             .out
             .clone()
@@ -356,6 +386,7 @@ pub fn train(ctx: &Ctx) -> Result<()> {
     match ctx.executor.executor {
         ExecutorKind::Local => executor::local::run_train_jobs(ctx, jobs),
         ExecutorKind::Slurm => {
+            real::real_photos_except(ctx, &jobs)?;
             let submission = executor::slurm::submit(ctx, jobs, false)?;
             if ctx.executor.wait {
                 executor::slurm::wait(ctx, &submission)?;
@@ -436,8 +467,8 @@ fn pending_train_jobs(ctx: &Ctx) -> Result<Vec<TrainJob>> {
 
 /// What a training run writes into its folder (`garm train`: the saved config and
 /// taxonomy, the log, the final weights, the checkpoint and its staging folders, and
-/// `NAME.tmp` files of a write in progress).
-const RUN_FOLDER_ENTRIES: [&str; 7] = [
+/// `NAME.tmp` files of a write in progress), and the real-photo stage's `real/`.
+const RUN_FOLDER_ENTRIES: [&str; 8] = [
     "config.json",
     "taxonomy.json",
     "run.mcap",
@@ -445,6 +476,7 @@ const RUN_FOLDER_ENTRIES: [&str; 7] = [
     "checkpoint",
     "checkpoint.tmp",
     "checkpoint.old",
+    real::REAL_DIR,
 ];
 
 /// The first entry of `run` that a training run does not write, if any.
@@ -538,7 +570,9 @@ pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
     ceiling(ctx)?;
     let index = ctx.out.join("report").join("index.md");
     if ctx.executor.executor == ExecutorKind::Slurm {
-        let submission = executor::slurm::submit(ctx, pending_train_jobs(ctx)?, true)?;
+        let jobs = pending_train_jobs(ctx)?;
+        real::real_photos_except(ctx, &jobs)?;
+        let submission = executor::slurm::submit(ctx, jobs, true)?;
         if !ctx.executor.wait {
             if !ctx.executor.dry_run {
                 println!(
@@ -558,6 +592,7 @@ pub fn reproduce(ctx: &Ctx) -> Result<PathBuf> {
         return Ok(index);
     }
     train(ctx)?;
+    real::real_photos(ctx)?;
     report(ctx)?;
     println!(
         "reproduce ({}) finished in {:.0} s ({:.1} min): {}",

@@ -19,7 +19,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Run every stage: synth (or import of --data), split, augment, ceiling, train x4 x
-    /// seeds, report.
+    /// seeds, real photos (each trained run predicts --real-photos into RUN/real/), report.
     Reproduce(Pipeline),
     /// Make the synthetic CTU dataset of the profile.
     Synth(Pipeline),
@@ -33,6 +33,10 @@ enum Cmd {
     Ceiling(Pipeline),
     /// Train the four ablations (x --seeds).
     Train(Pipeline),
+    /// Every trained run predicts the real photos (--real-photos; default: the three real
+    /// CTU photos of crates/dataset/tests/data/ctu) into RUN/real/; runs without weights
+    /// are skipped.
+    RealPhotos(Pipeline),
     /// Regenerate the report from the run logs.
     Report(Pipeline),
     /// Speed: `garm bench` against the PyTorch reference, as a Markdown table.
@@ -76,6 +80,7 @@ fn run() -> Result<()> {
         Cmd::Augment(p) => (p, augment),
         Cmd::Ceiling(p) => (p, ceiling),
         Cmd::Train(p) => (p, train),
+        Cmd::RealPhotos(p) => (p, xtask::real::real_photos),
         Cmd::Report(p) => (p, report),
         Cmd::Bench(args) => return run_bench(&args),
         Cmd::GpuCheck => return xtask::gpu::gpu_check(&workspace_root()),

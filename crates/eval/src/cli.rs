@@ -42,4 +42,34 @@ pub struct Args {
     /// the crate README). Only with --protocol original.
     #[arg(long)]
     pub anchors: Option<PathBuf>,
+    /// Leave the ground-truth landmarks of these classes out of PCK (names of the ground
+    /// truth's taxonomy, comma-separated or repeated), e.g. `fold_1,fold_2` for issue 39's
+    /// PCK, which counts no fold point.
+    #[arg(long, value_name = "LANDMARK", value_delimiter = ',')]
+    pub pck_exclude: Vec<String>,
+    /// Which predictions of a ground-truth landmark's class PCK tries: `best`, the
+    /// highest-scoring one (the default, as the training loop logs it), or `any`, every one
+    /// (a landmark counts when any predicted point of its class is close enough; the same
+    /// as `best` with `--decode per-class` predictions, except for the fold points).
+    #[arg(long, value_enum, default_value = "best")]
+    pub pck_match: PckMatchArg,
+}
+
+/// `--pck-match`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PckMatchArg {
+    /// The highest-scoring prediction of the class.
+    Best,
+    /// Any prediction of the class.
+    Any,
+}
+
+impl PckMatchArg {
+    /// The library's value.
+    pub fn matching(self) -> garm_eval::pck::PckMatch {
+        match self {
+            PckMatchArg::Best => garm_eval::pck::PckMatch::Best,
+            PckMatchArg::Any => garm_eval::pck::PckMatch::Any,
+        }
+    }
 }

@@ -216,4 +216,15 @@ pub enum EvalError {
         /// What is wrong.
         reason: String,
     },
+    /// A landmark class to leave out of PCK ([`crate::pck::PckRule::exclude`]) that the
+    /// ground truth's taxonomy does not have.
+    #[error(
+        "pck cannot leave out {name:?}: no landmark class of taxonomy {taxonomy:?} has that name"
+    )]
+    UnknownPckClass {
+        /// The name given.
+        name: String,
+        /// The ground truth's taxonomy.
+        taxonomy: String,
+    },
 }

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use garm_eval::original::{AnchorSet, OriginalMetrics, cls_loc_error, original_map};
+use garm_eval::pck::PckRule;
 use garm_eval::{EvalConfig, EvalSet, evaluate, table};
 
 mod cli;
@@ -19,6 +20,10 @@ fn run(args: &Args) -> anyhow::Result<String> {
     pred.validate_predictions(&gt, &args.pred.display().to_string())?;
     let config = EvalConfig {
         landmark_box: args.landmark_box,
+        pck_rule: PckRule {
+            matching: args.pck_match.matching(),
+            exclude: args.pck_exclude.clone(),
+        },
         ..EvalConfig::paper()
     };
     let metrics = evaluate(&gt, &pred, &config)?;

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::classification::garment_errors;
 use crate::duplicates::duplicates;
 use crate::matching::landmark_ap;
-use crate::pck::pck;
+use crate::pck::{PckRule, pck_with};
 use crate::{EvalError, EvalSet};
 
 /// The evaluation's parameters.
@@ -18,6 +18,10 @@ pub struct EvalConfig {
     pub landmark_box: f64,
     /// PCK thresholds, as fractions of the ground-truth garment box's longer side.
     pub pck_thresholds: Vec<f64>,
+    /// Which landmarks PCK counts and which predictions it tries; the default (every
+    /// landmark, the best-scored prediction of its class) is [`crate::pck::pck`]'s.
+    #[serde(default)]
+    pub pck_rule: PckRule,
 }
 
 /// The largest landmark box side accepted, pixels (squares larger than any image).
@@ -29,6 +33,7 @@ impl EvalConfig {
         EvalConfig {
             landmark_box: 26.0,
             pck_thresholds: vec![0.05, 0.1],
+            pck_rule: PckRule::default(),
         }
     }
 
@@ -113,6 +118,18 @@ pub fn evaluate(gt: &EvalSet, pred: &EvalSet, config: &EvalConfig) -> Result<Met
     config.check()?;
     gt.validate_ground_truth("<ground truth>")?;
     pred.validate_predictions(gt, "<predictions>")?;
+    let taxonomy = gt.taxonomy();
+    if let Some(name) = config
+        .pck_rule
+        .exclude
+        .iter()
+        .find(|n| taxonomy.landmark_id(n).is_none())
+    {
+        return Err(EvalError::UnknownPckClass {
+            name: name.clone(),
+            taxonomy: taxonomy.name.clone(),
+        });
+    }
     let garment = garment_errors(gt, pred);
     let n_duplicates = duplicates(gt, pred);
     let per_class = landmark_ap(gt, pred, config.landmark_box);
@@ -137,7 +154,7 @@ pub fn evaluate(gt: &EvalSet, pred: &EvalSet, config: &EvalConfig) -> Result<Met
         pck: config
             .pck_thresholds
             .iter()
-            .map(|&t| (pck_key(t), pck(gt, pred, t)))
+            .map(|&t| (pck_key(t), pck_with(gt, pred, t, &config.pck_rule)))
             .collect(),
         duplicates: n_duplicates,
         duplicates_per_image: n_duplicates as f64 / garment.images as f64,
@@ -245,6 +262,41 @@ mod tests {
             serde_json::to_string(&m)
                 .unwrap()
                 .contains(r#""map_11pt":null"#)
+        );
+    }
+
+    #[test]
+    fn the_pck_rule_reaches_the_metrics_and_unknown_classes_are_refused() {
+        // GT a: crotch (100,50), top-left (0,0), box 200 x 100 (radius 20 at 0.1); b:
+        // top-left (10,10), box 100 x 100 (radius 10). Predicted: crotch at (100,50) and
+        // top-left of a at (0,0) only. Every landmark: 2 of 3; top-left left out: 1 of 1.
+        let gt = set(GT);
+        let pred = set(
+            r#"{"images":[{"id":"a","landmarks":[{"class":"crotch","x":100,"y":50,"score":0.9},
+            {"class":"top-left","x":0,"y":0,"score":0.9}]}]}"#,
+        );
+        let m = evaluate(&gt, &pred, &EvalConfig::paper()).unwrap();
+        assert_eq!(m.pck_at(0.1), Some(2.0 / 3.0));
+        let config = EvalConfig {
+            pck_rule: PckRule {
+                exclude: vec!["top-left".into()],
+                ..PckRule::default()
+            },
+            ..EvalConfig::paper()
+        };
+        let m = evaluate(&gt, &pred, &config).unwrap();
+        assert_eq!(m.pck_at(0.1), Some(1.0));
+        let typo = EvalConfig {
+            pck_rule: PckRule {
+                exclude: vec!["fold-1".into()],
+                ..PckRule::default()
+            },
+            ..EvalConfig::paper()
+        };
+        let e = evaluate(&gt, &pred, &typo).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            r#"pck cannot leave out "fold-1": no landmark class of taxonomy "ctu" has that name"#
         );
     }
 

@@ -111,6 +111,57 @@ fn json_output_has_the_hand_computed_values() {
     assert_eq!(v["map_all"], 0.75);
 }
 
+/// Issue 39's PCK: `--pck-match any` tries every point of the class, `--pck-exclude`
+/// leaves classes out; a name the taxonomy lacks is an error.
+#[test]
+fn pck_match_and_exclude_change_pck_as_computed_by_hand() {
+    // a: pants, box 200 x 100 -> radius 20 px at 0.1, 10 px at 0.05.
+    // crotch (100,50): top-scored prediction (100,90) is 40 px away, the other (105,50) 5 px.
+    // fold_1 (50,100): its only prediction (150,100) is 100 px away.
+    let gt = r#"{"images":[{"id":"a","garment":{"class":"pants","box":[0,0,200,100]},
+      "landmarks":[{"class":"crotch","x":100,"y":50},{"class":"fold_1","x":50,"y":100}]}]}"#;
+    let pred = r#"{"images":[{"id":"a","garment":{"class":"pants","box":[0,0,200,100],"score":0.9},
+      "landmarks":[{"class":"crotch","x":100,"y":90,"score":0.9},
+                   {"class":"crotch","x":105,"y":50,"score":0.5},
+                   {"class":"fold_1","x":150,"y":100,"score":0.9}]}]}"#;
+    let dir = tempfile::tempdir().unwrap();
+    let (gt, pred) = (
+        write(dir.path(), "gt.json", gt),
+        write(dir.path(), "pred.json", pred),
+    );
+    let pck = |extra: &[&str]| {
+        let mut args = vec!["--json"];
+        args.extend_from_slice(extra);
+        let out = garm_eval(&gt, &pred, &args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        (v["pck"]["0.05"].clone(), v["pck"]["0.1"].clone())
+    };
+    // Best (the default): crotch misses (40 px), fold_1 misses: 0 of 2 at both.
+    assert_eq!(pck(&[]), (0.0.into(), 0.0.into()));
+    // Any: the second crotch is 5 px away (within 10 and 20): 1 of 2 at both.
+    assert_eq!(pck(&["--pck-match", "any"]), (0.5.into(), 0.5.into()));
+    // Any without the fold points: 1 of 1.
+    assert_eq!(
+        pck(&["--pck-match", "any", "--pck-exclude", "fold_1,fold_2"]),
+        (1.0.into(), 1.0.into())
+    );
+    // Best without the fold points: the crotch alone, missed: 0 of 1.
+    assert_eq!(
+        pck(&["--pck-exclude", "fold_1", "--pck-exclude", "fold_2"]),
+        (0.0.into(), 0.0.into())
+    );
+    let out = garm_eval(&gt, &pred, &["--pck-exclude", "fold-1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(r#"pck cannot leave out "fold-1""#), "{err}");
+    assert!(out.stdout.is_empty());
+}
+
 #[test]
 fn table_output_lists_the_paper_rows() {
     let dir = tempfile::tempdir().unwrap();

@@ -107,8 +107,18 @@ pub struct PredictArgs {
     /// Images, PNG or JPEG (recognised by their content, not their name). Each
     /// prediction's id is the file stem; images whose stems collide get their path
     /// instead (`a/img.png`, `b/img.png` -> `a_img`, `b_img`).
-    #[arg(required_unless_present = "mcap", conflicts_with = "mcap")]
+    #[arg(required_unless_present_any = ["mcap", "ctu"], conflicts_with_all = ["mcap", "ctu"])]
     pub images: Vec<PathBuf>,
+    /// Predict the colour photo of every annotated sample of a CTU tree (FlatAndWrinkled/
+    /// and Folded/ with cloA*.yaml, or a flat folder of them) instead of image files; each
+    /// prediction's id is the sample's (`cloA00023`). With --overlay, each photo's ground
+    /// truth is drawn too (`ID.gt.png`). The run must have CTU's classes.
+    #[arg(long, value_name = "CTU_DIR", conflicts_with = "mcap")]
+    pub ctu: Option<PathBuf>,
+    /// With --ctu: also write the tree's ground truth here, as garm-eval JSON in each
+    /// photo's pixels (the garment box spans the landmarks, as `garm-data import` makes it).
+    #[arg(long, value_name = "GT.json", requires = "ctu")]
+    pub gt: Option<PathBuf>,
     /// Write predictions here (garm-eval JSON) instead of stdout; with --mcap, the
     /// annotated MCAP file (required).
     #[arg(long)]

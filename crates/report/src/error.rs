@@ -134,6 +134,16 @@ pub enum ReportError {
         #[source]
         source: image::ImageError,
     },
+    /// A run's real-photo file (`RUN/real/predictions.json` or `ground_truth.json`) is not
+    /// a valid garm-eval file, or the predictions are not in the ground truth's frame.
+    #[error("unusable real-photo file {path}")]
+    RealPhotos {
+        /// The file.
+        path: PathBuf,
+        /// What garm-eval found wrong.
+        #[source]
+        source: garm_eval::EvalError,
+    },
     /// The embedded font could not be parsed (a broken build).
     #[error("the embedded font {name} is not a valid truetype font")]
     Font {

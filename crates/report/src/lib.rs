@@ -13,7 +13,8 @@
 //! shown in their own section ([`unseen`]); a config's `departures_from_paper` list is
 //! printed ([`departures`]), as is how a run's augmented data departs from the paper's
 //! ([`augmentation`], from the `augment.json` attached to its log); `RUNS/ceiling.json`, if present, adds the detector ceiling
-//! table to the appendix ([`ceiling`]).
+//! table to the appendix ([`ceiling`]). A run folder's `real/`, if present, holds the run's
+//! predictions of real photos, read for the section "On real photos" ([`real`]).
 //!
 //! # Output
 //!
@@ -31,6 +32,7 @@
 //! | `landmark_ap.png/svg` | per-landmark AP bars of the four ablations, ours and the paper's |
 //! | `class_balance.png/svg` | training images per class before/after balancing (`/data/class_counts` of the `ad` run) |
 //! | `val_grid.png` | validation images of the last logged epoch with predicted and ground-truth boxes and landmarks, GarmNet (S.C.) above GarmNet above the ground truth |
+//! | `real_photos.csv`, `real_photos.png` | the real photos each run predicted after training (`RUN/real/`, [`real`]): per run and photo the predicted class, its confidence, right or wrong and PCK@0.1 as issue 39 defines it; the overlays the runs drew beside the ground truth |
 //! | `index.md`, `index.html` | everything above with definitions; the HTML is self-contained (PNGs as base64 data URIs) |
 //!
 //! CSV files hold percentages rounded to 3 decimals (`*_pct` columns), empty cells for
@@ -80,6 +82,7 @@ pub mod error;
 pub mod output;
 pub mod paper;
 pub mod plot;
+pub mod real;
 pub mod report;
 pub mod runs;
 pub mod stats;

@@ -16,7 +16,9 @@ use crate::plot::balance::ClassBalancePlot;
 use crate::plot::bars::{LandmarkApPlot, Table1Plot};
 use crate::plot::curves::{EpochMetric, EpochPlot, LossPlot};
 use crate::plot::grid::{ValGrid, render_val_grid};
+use crate::plot::real::{RealFigure, render_real_figure};
 use crate::plot::{Plot, render_png, render_svg};
+use crate::real::{RealSection, real_section};
 use crate::runs::{RunSummary, runs_of};
 use crate::stats::pct1;
 use crate::table::{Align, TextTable};
@@ -60,7 +62,7 @@ pub struct Report {
 }
 
 /// The names of every file a report consists of, sorted.
-pub const REPORT_FILES: [&str; 26] = [
+pub const REPORT_FILES: [&str; 28] = [
     "appendix.csv",
     "appendix.md",
     "appendix_all_point.csv",
@@ -74,6 +76,8 @@ pub const REPORT_FILES: [&str; 26] = [
     "landmark_ap.svg",
     "loss.png",
     "loss.svg",
+    "real_photos.csv",
+    "real_photos.png",
     "table1.csv",
     "table1.md",
     "table1.png",
@@ -188,6 +192,13 @@ pub fn build_report(
     )?;
     let grid = ValGrid::choose(runs, options.grid_samples);
     files.insert("val_grid.png", render_val_grid(&grid, &mut warnings)?);
+    let real = real_section(runs);
+    let real_figure = RealFigure::choose(runs);
+    files.insert("real_photos.csv", real.csv()?);
+    files.insert(
+        "real_photos.png",
+        render_real_figure(&real_figure, &mut warnings)?,
+    );
 
     let blocks = index_blocks(&Index {
         all_runs,
@@ -199,6 +210,8 @@ pub fn build_report(
         decoding: &decoding,
         ceiling,
         grid: &grid,
+        real: &real,
+        real_figure: &real_figure,
         original_curves: any_original(runs),
         warnings: &warnings,
     });
@@ -334,6 +347,10 @@ struct Index<'a> {
     decoding: &'a DecodingTable,
     ceiling: Option<&'a Ceilings>,
     grid: &'a ValGrid<'a>,
+    /// The ordinary runs on the real photos.
+    real: &'a RealSection<'a>,
+    /// Their overlays beside the ground truth.
+    real_figure: &'a RealFigure<'a>,
     /// Whether some ordinary run logs the original protocol's metrics (its curves have data).
     original_curves: bool,
     warnings: &'a [String],
@@ -347,6 +364,10 @@ fn index_blocks(ix: &Index<'_>) -> Vec<Block> {
     if !ix.unseen.is_empty() {
         blocks.extend(unseen_blocks(ix.unseen));
     }
+    blocks.extend(
+        ix.real
+            .blocks(img("real_photos.png", &ix.real_figure.caption(), false)),
+    );
     blocks.extend(curve_blocks(ix.original_curves));
     blocks.extend(data_blocks(ix.grid));
     blocks.extend(definition_blocks());
@@ -643,8 +664,13 @@ fn file_blocks() -> Vec<Block> {
             "`val_map_original.*`, `val_clsloc_original.*`: the validation curves scored as \
              the original code."
                 .to_owned(),
-            "`*.png`, `*.svg`: the plots (`val_grid` as PNG only); text drawn with the \
-             embedded DejaVu Sans font."
+            "`real_photos.csv`, `real_photos.png`: the real photos each run predicted \
+             (CSV: one row per run and photo, the predicted class, its score, right or \
+             wrong, the landmarks found and counted of PCK@0.1; PNG: the overlays the runs \
+             drew beside the ground truth)."
+                .to_owned(),
+            "`*.png`, `*.svg`: the plots (`val_grid` and `real_photos` as PNG only); text \
+             drawn with the embedded DejaVu Sans font."
                 .to_owned(),
             "`index.md`, `index.html`: this page; the HTML embeds the PNG plots.".to_owned(),
         ]),

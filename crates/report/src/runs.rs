@@ -10,6 +10,7 @@ use garm_taxonomy::Taxonomy;
 use crate::ablation::Ablation;
 use crate::augmentation::Augmentation;
 use crate::error::ReportError;
+use crate::real::RealPhotos;
 
 /// The file name of a run log inside its run folder.
 pub const RUN_LOG_FILE: &str = "run.mcap";
@@ -63,6 +64,9 @@ pub struct RunSummary {
     pub augment_departures: Vec<String>,
     /// The classes the run trained on (the log's `taxonomy.json`; CTU's for older logs).
     pub taxonomy: Taxonomy,
+    /// What the run wrote into `RUN/real/` ([`crate::real::RealPhotos::load`]): its
+    /// predictions of the real photos; `None` when it predicted none.
+    pub real: Option<RealPhotos>,
 }
 
 impl RunSummary {
@@ -81,6 +85,7 @@ impl RunSummary {
             departures: Vec::new(),
             augment_departures: Vec::new(),
             taxonomy: Taxonomy::ctu(),
+            real: None,
         }
     }
 
@@ -146,6 +151,7 @@ impl RunSummary {
                 reason,
                 path: path.to_path_buf(),
             })?,
+            real: None,
         })
     }
 
@@ -241,7 +247,10 @@ pub fn load_runs(runs_dir: &Path) -> Result<(Vec<RunSummary>, Vec<String>), Repo
             path: path.clone(),
             source,
         })?;
-        let run = RunSummary::from_log(&name, &path, &log)?;
+        let mut run = RunSummary::from_log(&name, &path, &log)?;
+        if let Some(folder) = path.parent() {
+            run.real = RealPhotos::load(folder)?;
+        }
         if log.truncated {
             warnings.push(format!(
                 "run {name}: the log is cut short ({}); its complete part is used",

@@ -214,13 +214,104 @@ mod fixtures {
         w.finish().unwrap();
     }
 
-    /// A temporary runs folder with every run of [`RUNS`].
+    /// A temporary runs folder with every run of [`RUNS`], the real photos of
+    /// [`REAL_PREDICTIONS`] in the runs that predicted them.
     pub fn runs_dir() -> tempfile::TempDir {
         let tmp = tempfile::tempdir().unwrap();
         for (folder, ablation, seed) in RUNS {
             write_run(tmp.path(), folder, ablation, seed);
         }
+        for (folder, pred) in REAL_PREDICTIONS {
+            write_real(&tmp.path().join(folder), REAL_GT, pred);
+        }
         tmp
+    }
+
+    /// Two real photos, in their own pixels. cloA00023: pants, box 200 x 100 (PCK radius
+    /// 0.1 x 200 = 20 px), five landmarks of which three count (the two fold_1 ends do not);
+    /// cloA01158: polo, box 100 x 150 (radius 15 px), two landmarks.
+    pub const REAL_GT: &str = r#"{"images":[
+      {"id":"cloA00023","width_px":320,"height_px":256,
+       "garment":{"class":"pants","box":[0,0,200,100]},
+       "landmarks":[{"class":"crotch","x":100,"y":50},{"class":"top-left","x":0,"y":0},
+                    {"class":"top-right","x":200,"y":0},{"class":"fold_1","x":50,"y":100},
+                    {"class":"fold_1","x":150,"y":100}]},
+      {"id":"cloA01158","width_px":320,"height_px":256,
+       "garment":{"class":"polo","box":[0,0,100,150]},
+       "landmarks":[{"class":"left-armpit","x":10,"y":40},{"class":"right-armpit","x":90,"y":40}]}]}"#;
+
+    /// What base-s1, base-s2 and sc-s1 predicted (bridge-s1 and ad-s1 predicted nothing):
+    ///
+    /// * base-s1: cloA00023 pants 0.90, right: crotch (160,50) at .9 is 60 px away but
+    ///   (110,50) at .3 is 10 px away (any point of the class counts: hit), top-left (30,0)
+    ///   30 px (miss), top-right (200,10) 10 px (hit), the fold_1 guess does not count:
+    ///   2 of 3. cloA01158 tshirt 0.60, wrong: left-armpit exact (hit), right-armpit
+    ///   (90,60) 20 px > 15 (miss): 1 of 2. Run: 1 of 2 classes right, 3 of 5 = 60 %.
+    /// * base-s2: cloA00023 pants 0.80, right: crotch (100,70) 20 px (inclusive: hit),
+    ///   top-left exact (hit), no top-right: 2 of 3. cloA01158 polo 0.70, right: both
+    ///   armpits within 15 px (5 and 0 px): 2 of 2. Run: 2 of 2, 4 of 5 = 80 %.
+    /// * sc-s1: cloA00023 towel 0.50, wrong: top-left exact, top-right (180,0) 20 px
+    ///   (both hits), no crotch: 2 of 3. cloA01158 polo 0.95, right, no landmarks: 0 of 2.
+    ///   Run: 1 of 2, 2 of 5 = 40 %.
+    ///
+    /// GarmNet: 3 of 4 classes right, PCK mean (60 + 80) / 2 = 70, sample sd of 60 and
+    /// 80 = sqrt(10^2 + 10^2) = 14.1; GarmNet (S.C.): 1 of 2, 40; all: 4 of 6, mean
+    /// (60 + 80 + 40) / 3 = 60, sample sd sqrt((0 + 20^2 + 20^2) / 2) = 20.
+    pub const REAL_PREDICTIONS: [(&str, &str); 3] = [
+        (
+            "base-s1",
+            r#"{"decoding":{"mode":"per-class","min_distance_px":0},"images":[
+          {"id":"cloA00023","width_px":320,"height_px":256,
+           "garment":{"class":"pants","box":[0,0,200,100],"score":0.9},
+           "landmarks":[{"class":"crotch","x":160,"y":50,"score":0.9},
+                        {"class":"crotch","x":110,"y":50,"score":0.3},
+                        {"class":"top-left","x":30,"y":0,"score":0.8},
+                        {"class":"top-right","x":200,"y":10,"score":0.7},
+                        {"class":"fold_1","x":300,"y":250,"score":0.7}]},
+          {"id":"cloA01158","width_px":320,"height_px":256,
+           "garment":{"class":"tshirt","box":[0,0,100,150],"score":0.6},
+           "landmarks":[{"class":"left-armpit","x":10,"y":40,"score":0.5},
+                        {"class":"right-armpit","x":90,"y":60,"score":0.5}]}]}"#,
+        ),
+        (
+            "base-s2",
+            r#"{"images":[
+          {"id":"cloA00023","width_px":320,"height_px":256,
+           "garment":{"class":"pants","box":[0,0,190,100],"score":0.8},
+           "landmarks":[{"class":"crotch","x":100,"y":70,"score":0.9},
+                        {"class":"top-left","x":0,"y":0,"score":0.8}]},
+          {"id":"cloA01158","width_px":320,"height_px":256,
+           "garment":{"class":"polo","box":[0,0,100,150],"score":0.7},
+           "landmarks":[{"class":"left-armpit","x":13,"y":44,"score":0.5},
+                        {"class":"right-armpit","x":90,"y":40,"score":0.5}]}]}"#,
+        ),
+        (
+            "sc-s1",
+            r#"{"images":[
+          {"id":"cloA00023","width_px":320,"height_px":256,
+           "garment":{"class":"towel","box":[0,0,200,100],"score":0.5},
+           "landmarks":[{"class":"top-left","x":0,"y":0,"score":0.9},
+                        {"class":"top-right","x":180,"y":0,"score":0.9}]},
+          {"id":"cloA01158","width_px":320,"height_px":256,
+           "garment":{"class":"polo","box":[0,0,100,150],"score":0.95}}]}"#,
+        ),
+    ];
+
+    /// Writes `RUN/real/` with the two files and a small overlay PNG per photo and kind.
+    pub fn write_real(run: &Path, gt: &str, pred: &str) {
+        let real = run.join("real");
+        std::fs::create_dir_all(real.join("overlays")).unwrap();
+        std::fs::write(real.join("ground_truth.json"), gt).unwrap();
+        std::fs::write(real.join("predictions.json"), pred).unwrap();
+        for (k, id) in ["cloA00023", "cloA01158"].iter().enumerate() {
+            for (j, suffix) in [".png", ".gt.png"].iter().enumerate() {
+                std::fs::write(
+                    real.join("overlays").join(format!("{id}{suffix}")),
+                    png(100 + 20 * k as u8 + j as u8),
+                )
+                .unwrap();
+            }
+        }
     }
 
     /// Mean and sample std of `values`.
@@ -323,9 +414,9 @@ fn every_file_is_written_and_every_plot_decodes() {
         }
     }
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    // Nine PNGs: every PNG file, the curves scored as the original code included (four of the
-    // five runs log it).
-    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 9);
+    // Ten PNGs: every PNG file, the curves scored as the original code included (four of the
+    // five runs log it) and the real photos (three runs predicted them).
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 10);
     assert!(
         !html.contains("src=\"data:image/png;base64,\""),
         "an image was not embedded"
@@ -338,6 +429,134 @@ fn every_file_is_written_and_every_plot_decodes() {
         );
     }
     assert!(index.contains("synthetic"));
+}
+
+/// The section "On real photos": one row per run, the predicted class, its confidence and
+/// whether it is right per photo, PCK@0.1 as issue 39 defines it (fold points left out, any
+/// point of the class), per photo and per run, and the summary, all as derived by hand in
+/// [`REAL_PREDICTIONS`]; the CSV holds the same; the figure holds the overlays.
+#[test]
+fn real_photos_section_counts_classes_and_pck_by_hand() {
+    let (_runs, out) = report_of_fixture();
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    let section = index
+        .split("## On real photos\n")
+        .nth(1)
+        .expect("the section")
+        .split("\n## ")
+        .next()
+        .unwrap();
+    assert!(
+        section.contains(
+            "| run | model | seed | `cloA00023` (pants) | `cloA01158` (polo) | classes right | PCK@0.1 (%) |"
+        ),
+        "{section}"
+    );
+    for row in [
+        "| `base-s1` | GarmNet | 1 | pants 0.90, right; 2 of 3 | tshirt 0.60, wrong; 1 of 2 | 1 of 2 | 60.0 (3 of 5) |",
+        "| `base-s2` | GarmNet | 2 | pants 0.80, right; 2 of 3 | polo 0.70, right; 2 of 2 | 2 of 2 | 80.0 (4 of 5) |",
+        "| `sc-s1` | GarmNet (S.C.) | 1 | towel 0.50, wrong; 2 of 3 | polo 0.95, right; 0 of 2 | 1 of 2 | 40.0 (2 of 5) |",
+        "| `bridge-s1` | GarmNet-B | 1 | not predicted | not predicted | - | - |",
+        "| `ad-s1` | GarmNet-B (A.D.) | 1 | not predicted | not predicted | - | - |",
+    ] {
+        assert!(section.contains(row), "no row {row} in\n{section}");
+    }
+    // One row per run in the runs table: five runs.
+    assert_eq!(section.matches("\n| `").count(), 5, "{section}");
+    for row in [
+        "| GarmNet | 2 | 3 of 4 | 70.0 ± 14.1 |",
+        "| GarmNet (S.C.) | 1 | 1 of 2 | 40.0 |",
+        "| all | 3 | 4 of 6 | 60.0 ± 20.0 |",
+    ] {
+        assert!(section.contains(row), "no row {row} in\n{section}");
+    }
+    assert!(section.contains(
+        "Summary: 4 of 6 predictions (runs x photos) name the garment class right; mean \
+         PCK@0.1 over the runs: GarmNet 70.0 %, GarmNet (S.C.) 40.0 %, overall 60.0 % (3 runs)."
+    ));
+    assert!(section.contains("](real_photos.png)"));
+    assert!(section.contains("GarmNet (run `base-s1`), GarmNet (S.C.) (run `sc-s1`)"));
+
+    let rows = read_csv(&out.join("real_photos.csv"));
+    assert_eq!(rows.len(), 6, "3 predicted runs x 2 photos");
+    let find = |run: &str, photo: &str| {
+        rows.iter()
+            .find(|r| r["run"] == run && r["photo"] == photo)
+            .unwrap_or_else(|| panic!("no row {run} {photo}"))
+    };
+    let r = find("base-s1", "cloA01158");
+    assert_eq!(
+        (
+            r["ablation"].as_str(),
+            r["true_class"].as_str(),
+            r["predicted_class"].as_str(),
+            r["class_right"].as_str()
+        ),
+        ("base", "polo", "tshirt", "false")
+    );
+    assert_close(&r["score"], 0.6);
+    assert_eq!(
+        (r["pck_hits"].as_str(), r["pck_landmarks"].as_str()),
+        ("1", "2")
+    );
+    assert_close(&r["pck_pct"], 50.0);
+    let r = find("base-s1", "cloA00023");
+    assert_eq!(r["class_right"], "true");
+    assert_close(&r["pck_pct"], 200.0 / 3.0);
+
+    // The figure: the ground truth and two runs (base-s1, sc-s1) of 16 x 16 overlays, on a
+    // canvas no smaller than the other plots; the cells hold the overlays' own pixels.
+    let png = image::open(out.join("real_photos.png")).unwrap().to_rgb8();
+    assert!(png.width() >= 600 && png.height() >= 300);
+    let overlay = |salt: u8| {
+        image::RgbImage::from_fn(16, 16, |x, y| {
+            image::Rgb([(x * 16) as u8, (y * 16) as u8, salt])
+        })
+    };
+    // Row 0 (ground truth) column 0 is cloA00023.gt.png (salt 101) at (170, 34).
+    let cell = image::imageops::crop_imm(&png, 170, 34, 16, 16).to_image();
+    assert_eq!(cell, overlay(101));
+    // Row 2 (sc-s1) column 1 is cloA01158.png (salt 120) at (170 + 16 + 10, 34 + 2 x 26).
+    let cell = image::imageops::crop_imm(&png, 196, 86, 16, 16).to_image();
+    assert_eq!(cell, overlay(120));
+}
+
+/// Runs without `real/` (the committed runs/quick) give a section that says so; a damaged
+/// predictions file stops the report naming it.
+#[test]
+fn runs_without_real_photos_say_so_and_a_damaged_file_is_named() {
+    let runs = tempfile::tempdir().unwrap();
+    write_run(runs.path(), "base-s1", "base", 1);
+    write_run(runs.path(), "sc-s1", "sc", 1);
+    let out = runs.path().join("report");
+    assert_success(&generate_into(runs.path(), &out, &[]));
+    let index = std::fs::read_to_string(out.join("index.md")).unwrap();
+    assert!(
+        index.contains(
+            "## On real photos\n\nNo run has real-photo predictions (`RUN/real/`, which `cargo \
+             xtask reproduce` writes for every run it trained, with its weights `model.bpk`): \
+             not predicted: `base-s1`, `sc-s1`.\n"
+        ),
+        "{index}"
+    );
+    assert!(!index.contains("](real_photos.png)"));
+    let csv = std::fs::read_to_string(out.join("real_photos.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1, "header only: {csv}");
+    image::open(out.join("real_photos.png")).unwrap();
+
+    write_real(
+        &runs.path().join("sc-s1"),
+        REAL_GT,
+        r#"{"images":[{"id":"elsewhere"}]}"#,
+    );
+    let failed = generate_into(runs.path(), &out, &["--force"]);
+    assert!(!failed.status.success());
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(
+        stderr.contains("unusable real-photo file")
+            && stderr.contains("sc-s1/real/predictions.json"),
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -54,12 +54,14 @@ fn q(path: &Path) -> String {
 
 /// What `garm train` writes into a run folder: a folder holding only these (and `*.tmp`)
 /// without a checkpoint is a run killed before its first epoch, removed and started again.
-const RUN_FILES: &str =
-    "config.json|taxonomy.json|run.mcap|model.bpk|checkpoint|checkpoint.tmp|checkpoint.old|*.tmp";
+const RUN_FILES: &str = "config.json|taxonomy.json|run.mcap|model.bpk|checkpoint|checkpoint.tmp|checkpoint.old|real|*.tmp";
 
 /// The job array's script: task N runs `tasks[N]`, resuming it when its folder has a
-/// checkpoint; it records `status/STAGE.ok` or `status/STAGE.failed`.
-pub fn train_script(ctx: &Ctx, tasks: &[TrainJob]) -> String {
+/// checkpoint, then predicts the real photos with the finished run (`crate::real`: into
+/// `OUT/.real-tmp/RUN`, renamed to `RUN/real`, its stamp written as the local stage writes it;
+/// skipped when that stamp is current); it records `status/STAGE.ok` or
+/// `status/STAGE.failed`.
+pub fn train_script(ctx: &Ctx, tasks: &[TrainJob]) -> Result<String> {
     let dir = slurm_dir(ctx);
     let mut cases = String::new();
     for (i, job) in tasks.iter().enumerate() {
@@ -69,14 +71,28 @@ pub fn train_script(ctx: &Ctx, tasks: &[TrainJob]) -> String {
             .filter(|a| a.as_str() != "--resume")
             .map(|a| quote(a))
             .collect();
+        let real = match crate::real::slurm_task_real(ctx, job)? {
+            Some(r) => format!(
+                " REAL_STAMP={}; REAL_FP={}; REAL_TMP={}; REAL=({});",
+                q(&r.stamp),
+                quote(&r.fingerprint),
+                q(&r.staging),
+                r.args
+                    .iter()
+                    .map(|a| quote(a))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
+            None => " REAL_STAMP=; REAL_FP=; REAL_TMP=; REAL=();".to_string(),
+        };
         cases.push_str(&format!(
-            "    {i}) STAGE={}; RUN={}; ARGS=({}) ;;\n",
+            "    {i}) STAGE={}; RUN={}; ARGS=({});{real} ;;\n",
             quote(&job.stage),
             q(&job.run),
             args.join(" ")
         ));
     }
-    format!(
+    Ok(format!(
         r#"#!/usr/bin/env bash
 # The training runs of a GarmNet grid, one per task of a Slurm job array, written by
 # `cargo xtask reproduce --executor slurm` (profile {profile}). Task N runs the N-th run
@@ -93,10 +109,38 @@ esac
 mkdir -p "$STATUS"
 rm -f "$STATUS/$STAGE.ok" "$STATUS/$STAGE.failed"
 echo "$STAGE on $(hostname), attempt ${{SLURM_RESTART_COUNT:-0}}, run $RUN"
+# The finished run predicts the real photos into $RUN/real (--real-photos; none: REAL_FP
+# is empty), unless its stamp says they are current.
+predict_real() {{
+    [ -n "$REAL_FP" ] || return 0
+    if [ -f "$RUN/real/predictions.json" ] && [ "$(cat "$REAL_STAMP" 2>/dev/null)" = "$REAL_FP" ]; then
+        echo "$STAGE: real photos up to date"
+        return 0
+    fi
+    rm -rf "$REAL_TMP"
+    mkdir -p "$REAL_TMP"
+    {garm} --threads "${{SLURM_CPUS_PER_TASK:-1}}" "${{REAL[@]}}" || return
+    rm -rf "$RUN/real"
+    mv "$REAL_TMP" "$RUN/real"
+    mkdir -p "$(dirname "$REAL_STAMP")"
+    printf %s "$REAL_FP" > "$REAL_STAMP"
+}}
+finish() {{
+    set +e
+    predict_real
+    code=$?
+    set -e
+    if [ "$code" = 0 ]; then
+        touch "$STATUS/$STAGE.ok"
+    else
+        echo "$STAGE: predicting the real photos failed" >&2
+        echo "$code" > "$STATUS/$STAGE.failed"
+    fi
+    exit "$code"
+}}
 if [ -f "$RUN/model.bpk" ]; then
     echo "$STAGE: already finished"
-    touch "$STATUS/$STAGE.ok"
-    exit 0
+    finish
 fi
 RESUME=()
 if [ -f "$RUN/checkpoint/state.json" ]; then
@@ -120,10 +164,9 @@ set +e
 code=$?
 set -e
 if [ "$code" = 0 ]; then
-    touch "$STATUS/$STAGE.ok"
-else
-    echo "$code" > "$STATUS/$STAGE.failed"
+    finish
 fi
+echo "$code" > "$STATUS/$STAGE.failed"
 exit "$code"
 "#,
         profile = ctx.profile,
@@ -133,7 +176,7 @@ exit "$code"
         status = q(&dir.join("status")),
         run_files = RUN_FILES,
         garm = q(&ctx.bin.join("garm")),
-    )
+    ))
 }
 
 /// The report job's script: `garm-report` over the runs folder, as the local stage runs it.
@@ -250,7 +293,7 @@ pub fn submit(ctx: &Ctx, tasks: Vec<TrainJob>, with_report: bool) -> Result<Subm
         std::fs::create_dir_all(dir.join(sub))
             .with_context(|| format!("cannot create {}", dir.join(sub).display()))?;
     }
-    write_script(&dir.join("train.sh"), &train_script(ctx, &tasks))?;
+    write_script(&dir.join("train.sh"), &train_script(ctx, &tasks)?)?;
     write_script(&dir.join("report.sh"), &report_script(ctx))?;
     for (i, job) in tasks.iter().enumerate() {
         println!("== slurm task {i}: {} -> {}", job.stage, job.run.display());
@@ -413,6 +456,7 @@ mod tests {
             force: false,
             bin_dir: Some(bin.to_path_buf()),
             executor,
+            real_photos: None,
         })
         .unwrap()
     }
@@ -505,7 +549,9 @@ mod tests {
     /// The task script run by bash as Slurm would run task N, with a stand-in `garm` that
     /// records its arguments and finishes the run: a fresh run starts without `--resume`,
     /// one with a checkpoint resumes, one killed before its first checkpoint starts again,
-    /// a finished one is left alone, and a folder holding a foreign file is refused.
+    /// a finished one is left alone, and a folder holding a foreign file is refused. Every
+    /// finished run then predicts the real photos into `RUN/real` with the stamp the local
+    /// stage writes, and a second task of a run with current predictions predicts nothing.
     #[test]
     fn the_task_script_resumes_restarts_and_refuses_as_documented() {
         let dir = temp("script");
@@ -516,7 +562,9 @@ mod tests {
             &fake,
             "#!/usr/bin/env bash\n\
              echo \"$*\" >> \"$FAKE_LOG\"\n\
+             case \" $* \" in *\" predict \"*) predict=1 ;; *) predict= ;; esac\n\
              while [ \"$1\" != --out ]; do shift; done\n\
+             if [ -n \"$predict\" ]; then echo '{}' > \"$2\"; exit 0; fi\n\
              mkdir -p \"$2\" && touch \"$2/model.bpk\"\n",
         )
         .unwrap();
@@ -524,6 +572,7 @@ mod tests {
         std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
         let out = dir.join("out");
         let c = ctx(&out, &bin, slurm());
+        let c2 = ctx(&out, &bin, slurm());
         let runs: Vec<TrainJob> = ["a", "b", "c", "d", "e"]
             .iter()
             .map(|n| TrainJob {
@@ -570,14 +619,48 @@ mod tests {
         let codes: Vec<Option<i32>> = (0..5).map(|i| task(i).status.code()).collect();
         assert_eq!(codes, [Some(0), Some(0), Some(0), Some(0), Some(3)]);
         let calls = std::fs::read_to_string(&log).unwrap();
-        let lines: Vec<&str> = calls.lines().collect();
-        // Three calls (d was finished, e refused), each with the task's cores; only b resumes.
+        let (predicts, lines): (Vec<&str>, Vec<&str>) =
+            calls.lines().partition(|l| l.contains(" predict "));
+        // Three trainings (d was finished, e refused), each with the task's cores; only b
+        // resumes.
         assert_eq!(lines.len(), 3, "{calls}");
         assert!(
             lines
                 .iter()
                 .all(|l| l.starts_with("--threads 3 train --out"))
         );
+        // Four predictions of the real photos (a, b, c after training, d finished before),
+        // each into its staging folder OUT/.real-tmp/RUN, renamed into RUN/real with the
+        // local stamp.
+        assert_eq!(predicts.len(), 4, "{calls}");
+        for (n, call) in ["a", "b", "c", "d"].iter().zip(&predicts) {
+            let run = out.join(n).display().to_string();
+            assert!(
+                call.starts_with("--threads 3 --backend cpu predict --run "),
+                "{call}"
+            );
+            let staging = out.join(".real-tmp").join(n).display().to_string();
+            assert!(call.contains(&format!("--run {run} ")), "{call}");
+            assert!(
+                call.contains(&format!("--out {staging}/predictions.json")),
+                "{call}"
+            );
+            assert!(
+                call.contains("--decode per-class") && call.contains("--ctu "),
+                "{call}"
+            );
+            assert!(out.join(n).join("real/predictions.json").is_file(), "{n}");
+            assert!(!out.join(".real-tmp").join(n).exists(), "{n}");
+            let stamp = out.join(format!(".stamps/real-{n}.stamp"));
+            let want = crate::real::slurm_task_real(&c2, &sub.tasks["abcd".find(n).unwrap()])
+                .unwrap()
+                .unwrap();
+            assert_eq!(stamp, want.stamp);
+            assert_eq!(std::fs::read_to_string(&stamp).unwrap(), want.fingerprint);
+        }
+        // The same task again: trained and predicted, it calls garm no more.
+        assert_eq!(task(0).status.code(), Some(0));
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), calls);
         assert!(!lines[0].contains("--resume") && lines[1].ends_with("--resume --quiet"));
         assert!(!lines[2].contains("--resume"), "c starts again");
         assert!(

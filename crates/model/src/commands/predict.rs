@@ -5,10 +5,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use burn::prelude::Device;
-use garm_eval::EvalSet;
+use garm_eval::{EvalSet, GarmentRecord, ImageRecord, LandmarkRecord};
 use garm_io::Staged;
 use garm_model::predict::{Predictor, read_image};
 use garm_model::train::validate::{prediction_record, recorded_taxonomy};
+use garm_taxonomy::Taxonomy;
 
 use super::{coco_result, stage_text};
 use crate::cli::{DecodeArg, PredictArgs, PredictFormat};
@@ -85,11 +86,14 @@ fn predict_mcap(args: PredictArgs, input: PathBuf, device: Device) -> Result<()>
     Ok(())
 }
 
-/// Image files: the predictions as garm-eval JSON (to `--out` or stdout), and overlays.
+/// Image files (or the photos of a `--ctu` tree): the predictions as garm-eval JSON (to
+/// `--out` or stdout), overlays, and with `--gt` the tree's ground truth.
 fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
     let PredictArgs {
         run,
         images,
+        ctu,
+        gt,
         out,
         overlay,
         labels,
@@ -99,6 +103,20 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         force,
         ..
     } = args;
+    let annotations = match &ctu {
+        Some(dir) => Some(ctu_annotations(dir)?),
+        None => None,
+    };
+    let (images, ids) = match &annotations {
+        Some(found) => (
+            found.iter().map(|a| a.color_image.clone()).collect(),
+            found.iter().map(|a| a.id.clone()).collect(),
+        ),
+        None => {
+            let ids = image_ids(&images);
+            (images, ids)
+        }
+    };
     if format == PredictFormat::Coco && decoding.decode != DecodeArg::PerClass {
         bail!("--format coco holds one point per keypoint: add --decode per-class");
     }
@@ -113,13 +131,18 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         .iter()
         .map(PathBuf::as_path)
         .chain([run.as_path()])
+        .chain(ctu.as_deref())
         .collect();
-    // Both outputs are checked before the (slow) model load and the first image;
-    // one inside the other would be replaced by it on commit.
-    if let (Some(path), Some(dir)) = (&out, &overlay) {
-        garm_io::check_distinct(&[path, dir])?;
+    // The outputs are checked before the (slow) model load and the first image;
+    // one inside another would be replaced by it on commit.
+    let outputs: Vec<&Path> = [&out, &overlay, &gt]
+        .into_iter()
+        .filter_map(|p| p.as_deref())
+        .collect();
+    if outputs.len() > 1 {
+        garm_io::check_distinct(&outputs)?;
     }
-    if let Some(path) = &out {
+    for path in [&out, &gt].into_iter().flatten() {
         garm_io::check_output(path, force, &inputs)?;
     }
     let overlay_dir = match &overlay {
@@ -130,20 +153,31 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         .with_context(|| format!("cannot load run {}", run.display()))?;
     predictor.selection = decoding.selection(1.0);
     let taxonomy = &predictor.taxonomy;
+    if let Some(dir) = &ctu
+        && let Some(reason) = taxonomy.mismatch(garm_taxonomy::Taxonomy::ctu_ref())
+    {
+        bail!(
+            "run {} was trained on other classes than CTU's ({reason}): --ctu needs a run of \
+             CTU's classes {}",
+            run.display(),
+            dir.display()
+        );
+    }
     let mut set = EvalSet {
         decoding: Some(decoding.record()),
         images: Vec::new(),
         taxonomy: recorded_taxonomy(taxonomy),
     };
-    for (path, id) in images.iter().zip(image_ids(&images)) {
+    for (i, (path, id)) in images.iter().zip(ids).enumerate() {
         let image = read_image(path)?;
         let p = predictor.predict(&[&image]).remove(0);
         if let Some(dir) = &overlay_dir {
             let drawn = garm_model::overlay::draw_prediction(&image, &p, taxonomy, labels);
-            let file = dir.path().join(format!("{id}.png"));
-            drawn
-                .save_with_format(&file, image::ImageFormat::Png)
-                .with_context(|| format!("cannot write {}", file.display()))?;
+            save_png(&drawn, &dir.path().join(format!("{id}.png")))?;
+            if let Some(a) = annotations.as_ref().map(|found| &found[i]) {
+                let truth = ground_truth_overlay(&image, a, taxonomy, labels);
+                save_png(&truth, &dir.path().join(format!("{id}.gt.png")))?;
+            }
         }
         let frame_px = (f64::from(image.width()), f64::from(image.height()));
         set.images
@@ -170,9 +204,21 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         Some(path) => Some(stage_text(path, &(json.clone() + "\n"), force, &inputs)?),
         None => None,
     };
+    let staged_gt = match (&gt, &annotations) {
+        (Some(path), Some(found)) => {
+            let truth = ground_truth_set(found, taxonomy);
+            truth.validate_ground_truth(&path.display().to_string())?;
+            let text = serde_json::to_string_pretty(&truth)? + "\n";
+            Some(stage_text(path, &text, force, &inputs)?)
+        }
+        _ => None,
+    };
     if let Some(dir) = overlay_dir {
         let dir = dir.commit()?;
         eprintln!("{} overlays -> {}", images.len(), dir.display());
+    }
+    if let Some(staged) = staged_gt {
+        staged.commit()?;
     }
     match staged_out {
         Some(staged) => {
@@ -181,6 +227,82 @@ fn predict_files(args: PredictArgs, device: Device) -> Result<()> {
         None => println!("{json}"),
     }
     Ok(())
+}
+
+fn save_png(picture: &image::RgbImage, file: &Path) -> Result<()> {
+    picture
+        .save_with_format(file, image::ImageFormat::Png)
+        .with_context(|| format!("cannot write {}", file.display()))
+}
+
+/// The annotated samples of the CTU tree `dir`, sorted by path; ids must be unique.
+fn ctu_annotations(dir: &Path) -> Result<Vec<garm_data::ctu::Annotation>> {
+    let files = garm_data::ctu::discover(dir)?;
+    if let Some((i, first)) = garm_data::ctu::duplicate_ids(&files).into_iter().next() {
+        bail!(
+            "sample id {} appears twice, in {} and {}",
+            files[i].id,
+            first.display(),
+            files[i].path.display()
+        );
+    }
+    files
+        .iter()
+        .map(|f| garm_data::ctu::load_annotation(f).map_err(anyhow::Error::from))
+        .collect()
+}
+
+/// The ground truth of `found` in each photo's pixels: the class, the box spanning the
+/// landmarks (`garm_data::sample::box_of`, as the import makes it) and every landmark.
+fn ground_truth_set(found: &[garm_data::ctu::Annotation], taxonomy: &Taxonomy) -> EvalSet {
+    let name = |id: Option<&str>| id.unwrap_or("?").to_string();
+    EvalSet {
+        decoding: None,
+        taxonomy: recorded_taxonomy(taxonomy),
+        images: found
+            .iter()
+            .map(|a| ImageRecord {
+                id: a.id.clone(),
+                width_px: Some(f64::from(a.width_px)),
+                height_px: Some(f64::from(a.height_px)),
+                garment: Some(GarmentRecord {
+                    class: name(taxonomy.garment_name(a.garment_id)),
+                    r#box: garm_data::sample::box_of(&a.landmarks)
+                        .unwrap_or([0.0; 4])
+                        .map(f64::from),
+                    score: None,
+                }),
+                landmarks: a
+                    .landmarks
+                    .iter()
+                    .map(|l| LandmarkRecord {
+                        class: name(taxonomy.landmark_name(l.landmark_id)),
+                        x: f64::from(l.x_px),
+                        y: f64::from(l.y_px),
+                        score: None,
+                    })
+                    .collect(),
+            })
+            .collect(),
+    }
+}
+
+/// The photo with its ground truth drawn as `garm-data show` draws a sample.
+fn ground_truth_overlay(
+    image: &image::RgbImage,
+    a: &garm_data::ctu::Annotation,
+    taxonomy: &Taxonomy,
+    labels: garm_layout::Labels,
+) -> image::RgbImage {
+    let b = garm_data::sample::box_of(&a.landmarks).unwrap_or([0.0; 4]);
+    let [x1, y1, x2, y2] = b.map(|v| v.round() as i64);
+    let n = a.landmarks.len();
+    let caption = format!(
+        "{} (ground truth), box {x1},{y1} - {x2},{y2} px, {n} landmark{}",
+        taxonomy.garment_name(a.garment_id).unwrap_or("?"),
+        if n == 1 { "" } else { "s" }
+    );
+    garm_data::overlay::draw_overlay(image, &a.landmarks, taxonomy, b, &caption, labels)
 }
 
 /// The `image_id` of each image in `file`'s `images`, matched by file name.

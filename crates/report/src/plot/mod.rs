@@ -8,6 +8,7 @@ pub mod bars;
 pub mod curves;
 pub mod font;
 pub mod grid;
+pub mod real;
 pub mod style;
 pub mod text;
 pub mod ticks;
