@@ -318,7 +318,7 @@ mod tests {
         assert_eq!(
             found,
             [
-                "garm-eval (layer 2) depends on garm-model (layer 3): dependencies point to lower layers only",
+                "garm-eval (layer 2) depends on garm-model (layer 4): dependencies point to lower layers only",
                 "garm-eval (layer 2) depends on garm-runlog (layer 2): dependencies point to lower layers only",
                 "xtask links workspace crate garm-io",
             ]

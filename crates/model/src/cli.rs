@@ -65,9 +65,8 @@ pub struct TrainArgs {
     /// Which ablation of the paper to train.
     #[arg(long, value_enum)]
     pub ablation: AblationArg,
-    /// Training configuration (JSON, e.g. configs/quick.json; configs/train-augment.json
-    /// is the quick profile with training-time augmentation, its `train_augment` section);
-    /// every field's allowed range is in configs/README.md, and an out-of-range value is
+    /// Training configuration (JSON, e.g. configs/quick.json, which augments every training
+    /// image anew each epoch: its `train_augment` section); every field's allowed range is in configs/README.md, and an out-of-range value is
     /// refused before anything is written.
     #[arg(long)]
     pub config: PathBuf,

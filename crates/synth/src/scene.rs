@@ -123,7 +123,9 @@ pub fn build(
     let (outline, layers, details) = loop {
         let t = template(garment_id, front, &garment.cut_key, rng);
         let mut amp = match shape {
-            Shape::Wrinkled => u(rng, 0.012, 0.026),
+            // A crumpled garment's edge strays a few centimetres (2-4.5 % of its
+            // height) from its cut; one spread flat, half a per cent at most.
+            Shape::Wrinkled => u(rng, 0.02, 0.045),
             _ => u(rng, 0.0, 0.005),
         };
         let mut outline = perturb(&t.outline, amp, rng);

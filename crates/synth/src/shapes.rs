@@ -554,7 +554,9 @@ fn pants(rng: &mut impl Rng, pose: &mut impl Rng) -> Template {
     let waist_width = uniform(rng, 0.19, 0.24);
     let crotch_y = waist_y + uniform(rng, 0.27, 0.34);
     let hem = uniform(rng, 0.065, 0.09);
-    let leg = uniform(rng, 0.62, 0.72);
+    // The inseam of trousers is 1.7-2.3 times their flat waist width (a 40 cm waist
+    // over a 68-92 cm inseam: sizing tables from short chinos to long skinny jeans).
+    let leg = 2.0 * waist_width * uniform(rng, 1.7, 2.3);
     let leg_end = |beta: f64| -> (Pt, Pt) {
         let o = [waist_width * 0.5, crotch_y];
         let c = [o[0] + leg * beta.sin(), o[1] + leg * beta.cos()];

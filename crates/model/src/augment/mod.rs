@@ -77,7 +77,8 @@ pub struct TrainAugment {
 }
 
 impl Default for TrainAugment {
-    /// Off; the other values are those of `configs/train-augment.json`, moderate ones.
+    /// Off; the other values are moderate ones (configs/quick.json widens the photometric
+    /// ranges: configs/README.md, "Training-time augmentation").
     fn default() -> Self {
         TrainAugment {
             enabled: false,

@@ -471,39 +471,31 @@ mod tests {
         }
     }
 
-    const TRAIN_AUGMENT: &str = include_str!("../../../../configs/train-augment.json");
-
-    /// configs/train-augment.json is configs/quick.json with an enabled `train_augment`
-    /// section and nothing else changed (`garm train` reads one file, so the preset is a
-    /// whole profile; this keeps it from drifting from quick's).
+    /// configs/quick.json trains with the `train_augment` section on (decided on the
+    /// development split: configs/README.md, "Training-time augmentation"), with the
+    /// section's defaults but for the wider photometric ranges it documents; the paper's
+    /// and the tiny profile have none (the paper did no training-time augmentation).
     #[test]
-    fn the_train_augment_preset_is_quick_with_the_section_on() {
+    fn the_quick_profile_augments_at_training_time_and_the_paper_does_not() {
         let dir = tempfile::tempdir().unwrap();
-        let quick = include_str!("../../../../configs/quick.json");
-        let q = TrainConfig::from_file(&write(dir.path(), quick)).unwrap();
-        let a = TrainConfig::from_file(&write(dir.path(), TRAIN_AUGMENT)).unwrap();
-        assert!(!q.train_augment.enabled, "quick.json's default stays off");
-        assert_eq!(q.train_augment, TrainAugment::default());
-        assert!(a.train_augment.enabled);
-        // Its values are the section's defaults, turned on.
-        let on = TrainAugment {
+        let read = |text: &str| TrainConfig::from_file(&write(dir.path(), text)).unwrap();
+        let quick = read(include_str!("../../../../configs/quick.json")).train_augment;
+        let wider = TrainAugment {
             enabled: true,
+            brightness: 0.3,
+            contrast: 0.3,
+            saturation: 0.5,
+            greyscale_probability: 0.2,
+            blur_probability: 0.2,
             ..TrainAugment::default()
         };
-        assert_eq!(a.train_augment, on);
-        let mut same = a.clone();
-        same.train_augment = TrainAugment::default();
-        assert_eq!(
-            same, q,
-            "the preset differs from quick.json beyond train_augment"
-        );
-        // quick.json has no section: the raw files differ by exactly that key.
-        let mut raw: serde_json::Value = serde_json::from_str(TRAIN_AUGMENT).unwrap();
-        raw.as_object_mut().unwrap().remove("train_augment");
-        assert_eq!(
-            raw,
-            serde_json::from_str::<serde_json::Value>(quick).unwrap()
-        );
+        assert_eq!(quick, wider);
+        for text in [
+            include_str!("../../../../configs/paper.json"),
+            include_str!("../../../../configs/tiny.json"),
+        ] {
+            assert_eq!(read(text).train_augment, TrainAugment::default());
+        }
     }
 
     /// The committed runs' configs (written before the section existed) still parse, with
