@@ -427,7 +427,6 @@ mod tests {
             ("tiny", TINY),
             ("quick", include_str!("../../../../configs/quick.json")),
             ("paper", include_str!("../../../../configs/paper.json")),
-            ("train-augment", TRAIN_AUGMENT),
         ];
         for (name, text) in presets {
             let base: serde_json::Value = serde_json::from_str(text).unwrap();
@@ -523,7 +522,8 @@ mod tests {
             runs.display()
         );
         let dir = tempfile::tempdir().unwrap();
-        let swapped = TRAIN_AUGMENT
+        const QUICK: &str = include_str!("../../../../configs/quick.json");
+        let swapped = QUICK
             .replace("\"scale_min\": 0.9", "\"scale_min\": 1.2")
             .replace("\"scale_max\": 1.1", "\"scale_max\": 1.0");
         let err = TrainConfig::from_file(&write(dir.path(), &swapped))
@@ -535,12 +535,12 @@ mod tests {
             ),
             "{err}"
         );
-        let typo = TRAIN_AUGMENT.replace("\"noise_sigma\"", "\"noise\"");
+        let typo = QUICK.replace("\"noise_sigma\"", "\"noise\"");
         let err = TrainConfig::from_file(&write(dir.path(), &typo))
             .unwrap_err()
             .to_string();
         assert!(err.contains("unknown field `noise`"), "{err}");
-        let flat = TrainConfig::from_file(&write(dir.path(), TRAIN_AUGMENT))
+        let flat = TrainConfig::from_file(&write(dir.path(), QUICK))
             .unwrap()
             .flatten();
         assert_eq!(flat["train_augment.enabled"], "true");

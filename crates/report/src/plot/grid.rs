@@ -373,11 +373,35 @@ fn draw_cell_shapes(
     Ok(())
 }
 
-type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
+pub(super) type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
 /// A landmark dot of a cell: its position in the cell's pixels and its class name.
 type Dot<'s> = ((i32, i32), &'s str);
-type BitmapResult<'b> =
+pub(super) type BitmapResult<'b> =
     Result<(), DrawingAreaErrorKind<<CrispText<'b> as DrawingBackend>::ErrorType>>;
+
+/// A row's title (the model's name in its colour) and, under it, its subtitle, left-aligned
+/// at `x`, centred on `y_mid` (the validation grid's and the real photos' rows).
+pub(super) fn draw_row_title<'b>(
+    root: &Root<'b>,
+    title: &str,
+    color: RGBColor,
+    subtitle: String,
+    (x, y_mid): (i32, i32),
+) -> BitmapResult<'b> {
+    root.draw(&Text::new(
+        title.to_owned(),
+        (x, y_mid - 12),
+        TextStyle {
+            color: color.to_backend_color(),
+            ..anchored(LABEL_PX, HPos::Left, VPos::Center)
+        },
+    ))?;
+    root.draw(&Text::new(
+        subtitle,
+        (x, y_mid + 12),
+        anchored(TICK_PX, HPos::Left, VPos::Center),
+    ))
+}
 
 fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
     if grid.rows.is_empty() {
@@ -403,19 +427,8 @@ fn draw_overlays<'b>(grid: &ValGrid<'_>, root: &Root<'b>) -> BitmapResult<'b> {
             RowKind::Prediction(a) => (a.paper_name(), ablation_color(a)),
             RowKind::GroundTruth => ("ground truth", BLACK),
         };
-        root.draw(&Text::new(
-            title.to_owned(),
-            (PAD as i32, y_mid - 12),
-            TextStyle {
-                color: color.to_backend_color(),
-                ..anchored(LABEL_PX, HPos::Left, VPos::Center)
-            },
-        ))?;
-        root.draw(&Text::new(
-            format!("run {}, epoch {}", row.run, row.epoch),
-            (PAD as i32, y_mid + 12),
-            anchored(TICK_PX, HPos::Left, VPos::Center),
-        ))?;
+        let subtitle = format!("run {}, epoch {}", row.run, row.epoch);
+        draw_row_title(root, title, color, subtitle, (PAD as i32, y_mid))?;
         for (c, cell) in row.cells.iter().enumerate() {
             let at = cell_origin(r, c);
             let caption_at = (

@@ -13,6 +13,7 @@ use crate::ablation::Ablation;
 use crate::error::ReportError;
 use crate::plot::encode_png;
 use crate::plot::font;
+use crate::plot::grid::{BitmapResult, Root, draw_row_title};
 use crate::plot::style::{LABEL_PX, TICK_PX, ablation_color, anchored};
 use crate::plot::text::CrispText;
 use crate::real::predicted_runs;
@@ -247,9 +248,6 @@ pub fn render_real_figure(
     encode_png(NAME, &rgb, w, h)
 }
 
-type Root<'b> = DrawingArea<CrispText<'b>, plotters::coord::Shift>;
-type LabelResult<'b> =
-    Result<(), DrawingAreaErrorKind<<CrispText<'b> as DrawingBackend>::ErrorType>>;
 
 /// The photo ids above the columns, each row's title on its left, and "no overlay" on the
 /// grey cells.
@@ -261,7 +259,7 @@ fn draw_labels<'b>(
     col_w: &[u32],
     row_h: &[u32],
     root: &Root<'b>,
-) -> LabelResult<'b> {
+) -> BitmapResult<'b> {
     for (c, id) in figure.ids.iter().enumerate() {
         root.draw(&Text::new(
             id.clone(),
@@ -275,19 +273,7 @@ fn draw_labels<'b>(
             Some(a) => (a.paper_name(), ablation_color(a)),
             None => ("ground truth", BLACK),
         };
-        root.draw(&Text::new(
-            title.to_owned(),
-            (PAD as i32, y_mid - 12),
-            TextStyle {
-                color: color.to_backend_color(),
-                ..anchored(LABEL_PX, HPos::Left, VPos::Center)
-            },
-        ))?;
-        root.draw(&Text::new(
-            format!("run {}", row.run),
-            (PAD as i32, y_mid + 12),
-            anchored(TICK_PX, HPos::Left, VPos::Center),
-        ))?;
+        draw_row_title(root, title, color, format!("run {}", row.run), (PAD as i32, y_mid))?;
         for (c, cell) in cells[r].iter().enumerate() {
             if cell.is_none() {
                 root.draw(&Text::new(
