@@ -248,7 +248,6 @@ pub fn render_real_figure(
     encode_png(NAME, &rgb, w, h)
 }
 
-
 /// The photo ids above the columns, each row's title on its left, and "no overlay" on the
 /// grey cells.
 fn draw_labels<'b>(
@@ -273,7 +272,13 @@ fn draw_labels<'b>(
             Some(a) => (a.paper_name(), ablation_color(a)),
             None => ("ground truth", BLACK),
         };
-        draw_row_title(root, title, color, format!("run {}", row.run), (PAD as i32, y_mid))?;
+        draw_row_title(
+            root,
+            title,
+            color,
+            format!("run {}", row.run),
+            (PAD as i32, y_mid),
+        )?;
         for (c, cell) in cells[r].iter().enumerate() {
             if cell.is_none() {
                 root.draw(&Text::new(
