@@ -497,22 +497,29 @@ mod tests {
         }
     }
 
-    /// The committed runs' configs (written before the section existed) still parse, with
-    /// the section off; a present section is checked like any other field.
+    /// The committed runs' configs parse and carry the quick profile's section; a config
+    /// without the section (every one written before it existed) parses with it off; a
+    /// present section is checked like any other field.
     #[test]
     fn configs_without_the_section_parse_with_it_off_and_bad_sections_are_refused() {
+        const QUICK: &str = include_str!("../../../../configs/quick.json");
+        let profile = {
+            let dir = tempfile::tempdir().unwrap();
+            let quick = TrainConfig::from_file(&write(dir.path(), QUICK)).unwrap();
+            let mut raw: serde_json::Value = serde_json::from_str(QUICK).unwrap();
+            raw.as_object_mut().unwrap().remove("train_augment");
+            let without = write(dir.path(), &raw.to_string());
+            let off = TrainConfig::from_file(&without).unwrap().train_augment;
+            assert_eq!(off, TrainAugment::default());
+            quick.train_augment
+        };
         let runs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../runs/quick");
         let mut seen = 0;
         for entry in std::fs::read_dir(&runs).unwrap() {
             let path = entry.unwrap().path().join("config.json");
             if path.is_file() {
                 let c = TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
-                assert_eq!(
-                    c.train_augment,
-                    TrainAugment::default(),
-                    "{}",
-                    path.display()
-                );
+                assert_eq!(c.train_augment, profile, "{}", path.display());
                 seen += 1;
             }
         }
@@ -522,7 +529,6 @@ mod tests {
             runs.display()
         );
         let dir = tempfile::tempdir().unwrap();
-        const QUICK: &str = include_str!("../../../../configs/quick.json");
         let swapped = QUICK
             .replace("\"scale_min\": 0.9", "\"scale_min\": 1.2")
             .replace("\"scale_max\": 1.1", "\"scale_max\": 1.0");
