@@ -200,7 +200,7 @@ fn predict_run(ctx: &Ctx, run: &Path, photos: &Path) -> Result<()> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::Pipeline;
 
@@ -209,7 +209,9 @@ mod tests {
         crate::context(&pipeline(out, bin, real_photos)).unwrap()
     }
 
-    fn pipeline(out: &Path, bin: &Path, real_photos: Option<&str>) -> Pipeline {
+    /// The tiny profile's pipeline writing into `out`, calling the binaries in `bin` (the
+    /// Slurm executor's tests start from it too).
+    pub(crate) fn pipeline(out: &Path, bin: &Path, real_photos: Option<&str>) -> Pipeline {
         Pipeline {
             profile: "tiny".into(),
             data: None,

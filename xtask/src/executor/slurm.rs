@@ -446,17 +446,8 @@ mod tests {
     /// A context of the tiny profile writing into `out`, its binaries in `bin`.
     fn ctx(out: &Path, bin: &Path, executor: ExecutorArgs) -> Ctx {
         crate::context(&Pipeline {
-            profile: "tiny".into(),
-            data: None,
-            out: Some(out.to_path_buf()),
-            seeds: Some(1),
-            pretrained: None,
-            jobs: None,
-            backend: "cpu".into(),
-            force: false,
-            bin_dir: Some(bin.to_path_buf()),
             executor,
-            real_photos: None,
+            ..crate::real::tests::pipeline(out, bin, None)
         })
         .unwrap()
     }
